@@ -1,0 +1,195 @@
+"""The robot and its scene, built in code with `mujoco.MjSpec`.
+
+One compiled `mujoco.MjModel` feeds both MJX and CPU MuJoCo.
+
+Frames. Module i (0 = head) is a body whose local x axis points toward the
+head; its origin is the module centre. Joint k (1..n_joints) joins module k-1
+to module k at the hinge point half a pitch behind module k-1's centre. Yaw
+joints turn about local z, pitch joints about local y. For each joint the
+"left" direction is `axis x x_hat` (+y for yaw, -z for pitch): the cable on
+that side lengthens as the joint angle grows, as SPEC §3's Lgeo_left does.
+
+Cables are spatial tendons through two sites: one on the parent at axial
+offset +L2 from the hinge, one on the child at -L2, both at lateral offset L1
+on their side. The tendon length is therefore the straight-line distance of
+SPEC §3 by construction (tests/test_model.py checks it).
+
+Each cable is driven by a position actuator on its tendon whose force is
+limited to [-T_max, 0]: it pulls when stretched past its commanded (spool)
+length and never pushes. README ("Cable model") says why this and not a
+dead-band tendon spring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from mjx_sidewind.params import HORIZONTAL, RobotParams, SimConfig
+
+SIDES = ("left", "right")
+N_MARKERS_DEFAULT = 13  # SPEC §5.1: centre of geometry from 13 markers
+_X_TO_Z_QUAT = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # capsule z -> x
+_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                "euler": mujoco.mjtIntegrator.mjINT_EULER}
+_SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
+def module_name(i: int) -> str:
+  return f"module_{i}"
+
+
+def joint_name(k: int) -> str:
+  return f"joint_{k}"
+
+
+def cable_name(k: int, side: str) -> str:
+  return f"cable_{k}_{side}"
+
+
+def post_name(p: int) -> str:
+  return f"post_{p}"
+
+
+def joint_axis(plane: str) -> np.ndarray:
+  """Hinge axis in the child's frame for a joint of `plane`."""
+  return np.array([0.0, 0.0, 1.0]) if plane == HORIZONTAL else np.array([0.0, 1.0, 0.0])
+
+
+def left_direction(plane: str) -> np.ndarray:
+  """Unit vector toward the "left" cable: axis x x_hat."""
+  return np.cross(joint_axis(plane), [1.0, 0.0, 0.0])
+
+
+def _friction5(mu: float) -> list[float]:
+  # Sliding, torsional, rolling. Torsional and rolling are unused at condim 3.
+  return [mu, mu, 0.005, 1e-4, 1e-4]
+
+
+def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.MjSpec:
+  """Returns the MjSpec of the robot on a ground plane with `n_posts` mocap posts."""
+  spec = mujoco.MjSpec()
+  spec.modelname = "mjx_sidewind"
+  spec.option.timestep = sim.dt
+  spec.option.integrator = _INTEGRATORS[sim.integrator]
+  spec.option.solver = _SOLVERS[sim.solver]
+  spec.option.iterations = sim.iterations
+  spec.option.ls_iterations = sim.ls_iterations
+  spec.option.cone = _CONES[sim.cone]
+  spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+  spec.compiler.degree = False
+
+  radius = robot.module_radius
+  half_cyl = max(robot.module_length / 2 - radius, 1e-4)
+  solref = [robot.contact_timeconst, robot.contact_dampratio]
+  world = spec.worldbody
+
+  world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                 contype=0, conaffinity=0, rgba=[0.55, 0.55, 0.5, 1])
+
+  modules, parent = [], world
+  for i in range(robot.n_modules):
+    pos = [0.0, 0.0, radius] if i == 0 else [-robot.pitch, 0.0, 0.0]
+    body = parent.add_body(name=module_name(i), pos=pos)
+    if i == 0:
+      body.add_freejoint(name="root")
+    else:
+      plane = robot.joint_planes[i - 1]
+      body.add_joint(name=joint_name(i), type=mujoco.mjtJoint.mjJNT_HINGE,
+                     pos=[robot.pitch / 2, 0, 0], axis=joint_axis(plane).tolist(),
+                     limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                     range=[-math.radians(robot.joint_range_deg),
+                            math.radians(robot.joint_range_deg)],
+                     solref_limit=[robot.joint_stop_timeconst, 1.0])
+    body.add_geom(name=module_name(i), type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                  size=[radius, half_cyl, 0], quat=list(_X_TO_Z_QUAT), mass=robot.module_mass,
+                  contype=0, conaffinity=0, rgba=[0.2, 0.45, 0.8, 1])
+    modules.append(body)
+    parent = body
+
+  # Markers: head tip, each hinge, tail tip (evenly spaced at the pitch).
+  modules[0].add_site(name="marker_0", pos=[robot.pitch / 2, 0, 0], size=[0.005, 0, 0])
+  for k in range(1, robot.n_modules):
+    modules[k].add_site(name=f"marker_{k}", pos=[robot.pitch / 2, 0, 0], size=[0.005, 0, 0])
+  modules[-1].add_site(name=f"marker_{robot.n_modules}", pos=[-robot.pitch / 2, 0, 0],
+                       size=[0.005, 0, 0])
+
+  L1, L2 = robot.cable_lateral_offset, robot.cable_axial_offset
+  for k in range(1, robot.n_modules):
+    side_dir = left_direction(robot.joint_planes[k - 1])
+    for side, sign in zip(SIDES, (1.0, -1.0)):
+      offset = sign * L1 * side_dir
+      p_site = modules[k - 1].add_site(name=f"{cable_name(k, side)}_parent",
+                                       pos=(np.array([-robot.pitch / 2 + L2, 0, 0]) + offset).tolist(),
+                                       size=[0.003, 0, 0])
+      c_site = modules[k].add_site(name=f"{cable_name(k, side)}_child",
+                                   pos=(np.array([robot.pitch / 2 - L2, 0, 0]) + offset).tolist(),
+                                   size=[0.003, 0, 0])
+      tendon = spec.add_tendon(name=cable_name(k, side), width=0.001)
+      tendon.wrap_site(p_site.name)
+      tendon.wrap_site(c_site.name)
+      act = spec.add_actuator(name=cable_name(k, side), trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                              target=cable_name(k, side))
+      act.set_to_position(kp=robot.cable_stiffness, dampratio=robot.cable_damping_ratio)
+      act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+      act.forcerange = [-robot.max_tension, 0.0]
+      act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+  for p in range(n_posts):
+    # Mocap posts: their positions are per-environment state (Data.mocap_pos).
+    body = world.add_body(name=post_name(p), mocap=True, pos=[10.0 + p, 10.0, robot.post_height / 2])
+    body.add_geom(name=post_name(p), type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                  size=[robot.post_diameter / 2, robot.post_height / 2, 0],
+                  contype=0, conaffinity=0, rgba=[0.9, 0.9, 0.85, 1])
+
+  # Explicit contact pairs: MJX pays for every candidate pair, every step.
+  def add_pair(g1: str, g2: str, mu: float):
+    spec.add_pair(geomname1=g1, geomname2=g2, condim=3, friction=_friction5(mu), solref=solref)
+
+  for i in range(robot.n_modules):
+    add_pair("ground", module_name(i), robot.ground_friction)
+  for p in range(n_posts):
+    for i in range(robot.n_modules):
+      add_pair(post_name(p), module_name(i), robot.post_friction)
+  if robot.self_contact:
+    for i in range(robot.n_modules):
+      for j in range(i + robot.self_contact_min_separation, robot.n_modules):
+        add_pair(module_name(i), module_name(j), robot.ground_friction)
+
+  for m in range(robot.n_modules + 1):
+    spec.add_sensor(name=f"marker_{m}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"marker_{m}")
+  for k in range(1, robot.n_modules):
+    spec.add_sensor(name=joint_name(k), type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                    objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint_name(k))
+  for k in range(1, robot.n_modules):
+    for side in SIDES:
+      spec.add_sensor(name=f"{cable_name(k, side)}_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                      objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=cable_name(k, side))
+  return spec
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorLayout:
+  """Slices of `sensordata` for each observable."""
+
+  markers: slice  # (n_markers*3,) world positions, m
+  joint_angles: slice  # (n_joints,) rad
+  cable_forces: slice  # (2*n_joints,) actuator force, N (<= 0: pulling)
+
+
+def sensor_layout(robot: RobotParams) -> SensorLayout:
+  n_mark, n_j = robot.n_modules + 1, robot.n_joints
+  return SensorLayout(markers=slice(0, 3 * n_mark),
+                      joint_angles=slice(3 * n_mark, 3 * n_mark + n_j),
+                      cable_forces=slice(3 * n_mark + n_j, 3 * n_mark + 3 * n_j))
+
+
+def build_model(robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
+                n_posts: int = 0) -> mujoco.MjModel:
+  """Compiles the robot and scene into an MjModel."""
+  return build_spec(robot, sim, n_posts).compile()

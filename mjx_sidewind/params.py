@@ -1,0 +1,308 @@
+"""Physical and numerical parameters of the robot, its gait and the simulation.
+
+Every default here names its source: the robot's design (SPEC §1-4, restated
+from the source robot), a maker's datasheet, geometry derived from those, or an
+assumption of ours. Assumptions are marked as such; each is a parameter so a
+user with a measurement can replace it.
+
+Three kinds of parameter live here:
+  * `RobotParams`  (frozen dataclass, static): geometry, mass, cable and servo
+    properties. Changing it rebuilds the MuJoCo model and recompiles.
+  * `SimConfig`    (frozen dataclass, static): time step, solver, scene shape.
+    Changing it recompiles.
+  * `GaitParams`   (NamedTuple of arrays, traced): the gait template and the
+    compliance G. Changing its values never recompiles; it can be batched with
+    `jax.vmap` and differentiated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+# --- Servo: DYNAMIXEL 2XL430-W250-T datasheet, per axis at 11.1 V (SPEC §1). ---
+SERVO_STALL_TORQUE_NM = 1.4
+SERVO_NO_LOAD_SPEED_RPM = 57.0
+SERVO_MASS_KG = 0.0982  # the dual unit, both axes
+PULLEY_INNER_DIAMETER_M = 0.0095  # SPEC §1
+
+# Positional stiffness of the servo's own loop. The XL430 control table's
+# default Position P Gain is 640, i.e. KPP = 640/128 = 5 PWM units per encoder
+# tick (4096 ticks/rev); the PWM limit is 885, so the loop reaches full PWM
+# (taken as stall torque) at 885/5 = 177 ticks = 0.2715 rad of output shaft.
+SERVO_POSITION_STIFFNESS_NM_PER_RAD = SERVO_STALL_TORQUE_NM / (177 * 2 * math.pi / 4096)
+
+# The line is "non-elastic" (SPEC §1): by default it does not stretch and the
+# cable's compliance is the servo loop's alone. A finite axial rigidity EA (N)
+# adds the line in series, e.g. 5e3 N for a 0.30 mm braid (200 N at 4 %).
+LINE_AXIAL_RIGIDITY_N = math.inf
+
+# Cable anchors (SPEC §3). SPEC bounds phi = atan(L1/L2) to (41.25, 48.75) deg
+# and r = hypot(L1, L2) <= l0. We take r = l0 and phi = 48 deg, near the top
+# of that range: the outside cable's moment arm r*sin(phi - |alpha|/2) at the
+# reference amplitude (75 deg) is then 7.6 mm instead of 5.5 mm at phi = 45
+# deg, and its singular angle 2*phi = 96 deg sits well past the joint stop;
+# the inside cable keeps a positive length (1.1 mm) at 82.5 deg. Derived, not
+# measured; README ("Why the robot sidewinds") gives the measured effect.
+CABLE_ANCHOR_ANGLE_DEG = 48.0
+LOOSENING_RATE_M_PER_RAD = 0.0418  # l0, SPEC §4
+
+HORIZONTAL, VERTICAL = "yaw", "pitch"
+PHASE_REFERENCES = ("plane_index", "body_position")
+CONE_TYPES = ("pyramidal", "elliptic")
+INTEGRATORS = ("implicitfast", "euler")
+SOLVERS = ("newton", "cg")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotParams:
+  """The robot's geometry, mass, cables and servos (SI units).
+
+  Defaults follow SPEC §1-4; derived and assumed values say so.
+  """
+
+  n_modules: int = 12  # SPEC §1
+  module_length: float = 0.100  # m, SPEC §1 (capsule tip to tip)
+  module_diameter: float = 0.075  # m, SPEC §1
+  body_length: float = 1.31  # m, SPEC §1; module pitch = body_length / n_modules
+  pitch_joints: tuple[int, ...] = (3, 6, 9)  # joints bending vertically, SPEC §1
+
+  # Cable anchors: lateral offset L1 from the hinge axis and axial offset L2
+  # on each side of it (SPEC §3); derivation at CABLE_ANCHOR_ANGLE_DEG.
+  cable_lateral_offset: float = LOOSENING_RATE_M_PER_RAD * math.sin(
+      math.radians(CABLE_ANCHOR_ANGLE_DEG))  # L1 = 31.1 mm
+  cable_axial_offset: float = LOOSENING_RATE_M_PER_RAD * math.cos(
+      math.radians(CABLE_ANCHOR_ANGLE_DEG))  # L2 = 28.0 mm
+  loosening_rate: float = LOOSENING_RATE_M_PER_RAD  # l0, m/rad
+
+  # Mechanical joint stop, just above the largest commanded angle of SPEC
+  # §5.3 (82.5 deg). Without it a joint pushed past 2*phi reaches the point
+  # where the outside cable crosses the hinge axis, has no moment arm and
+  # cannot pull the joint back (seen in simulation: joints stuck near 90 deg
+  # at 295 N tension). Derived.
+  joint_range_deg: float = 83.0
+  # Stiffness of the joint stop as a MuJoCo solref time constant (s): a hard
+  # stop, at the smallest value the default 2 ms step resolves (>= 2 dt).
+  joint_stop_timeconst: float = 0.005
+
+  # Mass per module, from the parts: servo 98.2 g (datasheet); PLA case, a
+  # 1.5 mm wall over the 0.10 m x 0.075 m cylinder with end caps
+  # (0.0324 m^2 x 1.5 mm x 1240 kg/m^3 = 60.3 g; wall thickness assumed);
+  # pulleys, fasteners and line 10 g (estimate); mesh skin 10 g (estimate).
+  servo_mass: float = SERVO_MASS_KG
+  case_wall_thickness: float = 1.5e-3  # m, assumption
+  pla_density: float = 1240.0  # kg/m^3, PLA
+  hardware_mass: float = 0.010  # kg, estimate
+  skin_mass: float = 0.010  # kg per module, estimate
+
+  # Cable = braided line in series with the servo's position loop.
+  line_axial_rigidity: float = LINE_AXIAL_RIGIDITY_N  # EA, N; inf = inextensible
+  servo_position_stiffness: float = SERVO_POSITION_STIFFNESS_NM_PER_RAD  # N m/rad
+  # Damping of the cable-servo pair as a damping ratio against the joint's
+  # effective inertia (MuJoCo `dampratio`). Not measured: critical damping
+  # stands for the servo loop's derivative action and line hysteresis.
+  cable_damping_ratio: float = 1.0
+  stall_torque: float = SERVO_STALL_TORQUE_NM  # N m
+  pulley_radius: float = PULLEY_INNER_DIAMETER_M / 2  # m
+  no_load_speed_rpm: float = SERVO_NO_LOAD_SPEED_RPM
+
+  # Contact. SPEC §1: skin on hard ground, Coulomb friction ~0.7. Posts (PVC)
+  # against the same skin: no figure in the source, we assume the ground's.
+  ground_friction: float = 0.7
+  post_friction: float = 0.7  # assumption
+  post_diameter: float = 0.05  # m, SPEC §5.2
+  post_height: float = 0.30  # m, taller than the body can lift; assumption
+  # Self-contact between modules at least this many links apart along the
+  # chain. Modules 1 or 2 apart cannot touch inside the joint range (checked in
+  # tests/test_model.py); 3 or more apart can when the body coils.
+  self_contact: bool = True
+  self_contact_min_separation: int = 3
+  # Contact softness: MuJoCo's default solref time constant (0.02 s) and
+  # damping ratio 1. The time step must stay below half the time constant.
+  contact_timeconst: float = 0.02  # s
+  contact_dampratio: float = 1.0
+
+  def __post_init__(self):
+    check_int_range("n_modules", self.n_modules, 3, 64)
+    check_range("module_length", self.module_length, 1e-3, 1.0)
+    check_range("module_diameter", self.module_diameter, 1e-3, 1.0)
+    check_range("body_length", self.body_length, self.n_modules * self.module_length, 100.0)
+    for j in self.pitch_joints:
+      check_int_range("pitch_joints[]", j, 1, self.n_joints)
+    check_range("cable_lateral_offset", self.cable_lateral_offset, 1e-4, self.module_diameter / 2)
+    check_range("cable_axial_offset", self.cable_axial_offset, 1e-4, self.pitch / 2)
+    check_range("loosening_rate", self.loosening_rate, 0.0, 1.0)
+    check_range("joint_range_deg", self.joint_range_deg, 1.0, 179.0)
+    check_range("cable_damping_ratio", self.cable_damping_ratio, 0.0, 100.0)
+    for name in ("servo_mass", "hardware_mass", "skin_mass", "case_wall_thickness",
+                 "pla_density", "line_axial_rigidity", "servo_position_stiffness",
+                 
+                 "stall_torque", "pulley_radius", "no_load_speed_rpm", "post_diameter",
+                 "post_height", "contact_timeconst", "joint_stop_timeconst"):
+      check_range(name, getattr(self, name), 0.0, math.inf, low_inclusive=False)
+    check_range("ground_friction", self.ground_friction, 0.0, 10.0)
+    check_range("post_friction", self.post_friction, 0.0, 10.0)
+    check_int_range("self_contact_min_separation", self.self_contact_min_separation, 2,
+                    self.n_modules)
+    check_range("contact_dampratio", self.contact_dampratio, 0.0, 100.0, low_inclusive=False)
+
+  # --- derived quantities -------------------------------------------------
+  @property
+  def n_joints(self) -> int:
+    return self.n_modules - 1
+
+  @property
+  def pitch(self) -> float:
+    """Hinge-to-hinge module pitch, m."""
+    return self.body_length / self.n_modules
+
+  @property
+  def module_radius(self) -> float:
+    return self.module_diameter / 2
+
+  @property
+  def case_mass(self) -> float:
+    """PLA case mass from shell area, wall thickness and density, kg."""
+    r, length = self.module_radius, self.module_length
+    area = 2 * math.pi * r * length + 2 * math.pi * r**2
+    return area * self.case_wall_thickness * self.pla_density
+
+  @property
+  def module_mass(self) -> float:
+    """Mass of one module, kg."""
+    return self.servo_mass + self.case_mass + self.hardware_mass + self.skin_mass
+
+  @property
+  def total_mass(self) -> float:
+    return self.n_modules * self.module_mass
+
+  @property
+  def max_tension(self) -> float:
+    """Largest cable tension: stall torque over pulley radius, N."""
+    return self.stall_torque / self.pulley_radius
+
+  @property
+  def max_reel_speed(self) -> float:
+    """No-load spool surface speed, m/s."""
+    return self.no_load_speed_rpm * 2 * math.pi / 60 * self.pulley_radius
+
+  @property
+  def free_line_length(self) -> float:
+    """Line length that stretches: spool (module centre) to the next module's anchor, m."""
+    return self.pitch / 2 + self.cable_axial_offset
+
+  @property
+  def cable_stiffness(self) -> float:
+    """Axial stiffness of line in series with the servo loop, N/m."""
+    k_line = self.line_axial_rigidity / self.free_line_length  # inf if inextensible
+    k_servo = self.servo_position_stiffness / self.pulley_radius**2
+    return 1.0 / (1.0 / k_line + 1.0 / k_servo)
+
+  @property
+  def joint_planes(self) -> tuple[str, ...]:
+    """Bending plane of joints 1..n_joints, head to tail."""
+    return tuple(VERTICAL if j in self.pitch_joints else HORIZONTAL
+                 for j in range(1, self.n_joints + 1))
+
+  def plane_joint_ids(self, plane: str) -> np.ndarray:
+    """0-based indices of the joints that bend in `plane`, head to tail."""
+    return np.array([i for i, p in enumerate(self.joint_planes) if p == plane], dtype=np.int32)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+  """Numerical and controller settings; static (changing any recompiles).
+
+  Defaults are justified in README ("Numerics") from measurements in
+  benchmarks/stability.py.
+  """
+
+  dt: float = 0.002  # s, physics and control step
+  integrator: str = "implicitfast"
+  solver: str = "newton"
+  iterations: int = 4
+  ls_iterations: int = 8
+  cone: str = "pyramidal"
+  n_posts: int = 5  # posts per environment when the scene has posts
+  matmul_precision: str = "highest"
+  # Where each joint sits on its wave (SPEC §2 leaves it open; gait.wave_coordinate).
+  # "body_position" keeps the two waves a quarter period apart at every point
+  # of the body; "plane_index" (j/N within each plane) lets the vertical wave
+  # drift up to 65 deg from that relation by joint 9. README ("Why the robot
+  # sidewinds") gives the measured difference.
+  phase_reference: str = "body_position"
+
+  def __post_init__(self):
+    check_range("dt", self.dt, 0.0, 0.05, low_inclusive=False)
+    check_choice("integrator", self.integrator, INTEGRATORS)
+    check_choice("solver", self.solver, SOLVERS)
+    check_int_range("iterations", self.iterations, 1, 100)
+    check_int_range("ls_iterations", self.ls_iterations, 1, 100)
+    check_choice("cone", self.cone, CONE_TYPES)
+    check_int_range("n_posts", self.n_posts, 0, 64)
+    check_choice("matmul_precision", self.matmul_precision, ("default", "high", "highest"))
+    check_choice("phase_reference", self.phase_reference, PHASE_REFERENCES)
+
+
+class GaitParams(NamedTuple):
+  """Gait template and compliance (SPEC §2, §4). Traced: batch and differentiate freely.
+
+  Angles in rad, frequencies in cycles per body (xi) and Hz (omega).
+  """
+
+  amp_h: float | np.ndarray  # A_H, rad
+  xi_h: float | np.ndarray  # waves per body, horizontal
+  amp_v: float | np.ndarray  # A_V, rad
+  xi_v: float | np.ndarray  # waves per body, vertical
+  omega: float | np.ndarray  # temporal frequency, Hz
+  G: float | np.ndarray  # generalized compliance of horizontal joints
+  G_v: float | np.ndarray  # compliance of vertical joints (source: 0)
+  phase0: float | np.ndarray = 0.0  # starting phase of the gait, rad
+
+
+# SPEC §2 reference gait. omega: the fastest the spool can follow, with margin;
+# derivation in `mjx_sidewind.gait.max_cable_rate_per_hz` and README.
+REFERENCE_AMP_H_DEG = 75.0
+REFERENCE_XI_H = 1.0
+REFERENCE_AMP_V_DEG = 25.0
+REFERENCE_XI_V = 1.0
+# Fraction of the no-load reel speed the reference gait may demand at its
+# peak; the rest is headroom for the servo slowing under load. Assumption.
+REEL_SPEED_MARGIN = 0.8
+G_MAX = 3.0  # largest compliance accepted; SPEC §5 sweeps go to 1.5.
+FREQUENCY_MAX_HZ = 2.0
+
+
+def reference_gait(robot: RobotParams = RobotParams(), G: float = 0.0, G_v: float = 0.0,
+                   phase0: float = 0.0) -> GaitParams:
+  """SPEC §2 reference gait with the frequency this robot's servo can track."""
+  from mjx_sidewind.gait import trackable_frequency  # local: gait imports params
+
+  gait = GaitParams(amp_h=math.radians(REFERENCE_AMP_H_DEG), xi_h=REFERENCE_XI_H,
+                    amp_v=math.radians(REFERENCE_AMP_V_DEG), xi_v=REFERENCE_XI_V,
+                    omega=1.0, G=G, G_v=G_v, phase0=phase0)
+  return gait._replace(omega=trackable_frequency(robot, gait, REEL_SPEED_MARGIN))
+
+
+def validate_gait(gait: GaitParams, robot: RobotParams) -> None:
+  """Checks a concrete (host) gait against its allowed ranges; raises ValueError."""
+  limit = math.radians(robot.joint_range_deg)
+  for name, low, high in (("amp_h", 0.0, limit), ("amp_v", 0.0, limit),
+                          ("xi_h", 0.0, 10.0), ("xi_v", 0.0, 10.0),
+                          ("omega", 0.0, FREQUENCY_MAX_HZ), ("G", 0.0, G_MAX),
+                          ("G_v", 0.0, G_MAX)):
+    values = np.asarray(getattr(gait, name), dtype=float)
+    low_ok = values > low if name in ("xi_h", "xi_v", "omega") else values >= low
+    if not (np.all(np.isfinite(values)) and np.all(low_ok) and np.all(values <= high)):
+      bracket = "(" if name in ("xi_h", "xi_v", "omega") else "["
+      unit = " rad" if name.startswith("amp") else ""
+      raise ValueError(f"gait.{name} = {values} is outside the allowed range "
+                       f"{bracket}{low:g}, {high:g}]{unit}")
+  phase = np.asarray(gait.phase0, dtype=float)
+  if not np.all(np.isfinite(phase)):
+    raise ValueError(f"gait.phase0 = {phase} must be finite")

@@ -1,0 +1,295 @@
+"""Episodes: initial state, open-loop cable controller and rollouts in MJX and CPU MuJoCo.
+
+The controller is open loop: the commanded cable lengths depend on time and
+the gait only, and each spool follows its command at no more than the no-load
+reel speed (`gait.servo_step`). Both backends take their controls from the same
+jax function and their observables from the same MuJoCo sensors, so an MJX
+`Trajectory` and a CPU MuJoCo `Trajectory` of one episode are directly
+comparable.
+
+Batching: `Simulator.rollout` is a pure function of one episode; `batch_rollout`
+vmaps it over gait parameters and initial conditions and jit-compiles once per
+(horizon, sampling) pair. Changing any traced value (G, gait, heading, posts)
+never recompiles.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import mujoco.rollout
+import numpy as np
+from mujoco import mjx
+
+from mjx_sidewind import gait as gait_lib
+from mjx_sidewind import model as model_lib
+from mjx_sidewind.params import GaitParams, RobotParams, SimConfig
+from mjx_sidewind.validate import check_choice, check_int_range
+
+TERRAINS = ("flat", "posts")
+BACKENDS = ("mjx", "mujoco")
+_CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
+
+
+class InitialCondition(NamedTuple):
+  """Where and how an episode starts. Traced; batch along a leading axis."""
+
+  centre_xy: jax.Array  # (2,) centre of geometry of the markers, m
+  heading: jax.Array  # () rad, direction of the tail-to-head line from +x
+  post_xy: jax.Array  # (n_posts, 2) post centres, m; (0, 2) on flat ground
+
+
+class Trajectory(NamedTuple):
+  """Compact observables of one episode (add a leading batch axis for batches).
+
+  Samples are taken every `sample_every` steps; the s-th sample is the state at
+  time `time[s]`.
+  """
+
+  time: jax.Array  # (S,) s
+  markers: jax.Array  # (S, n_markers, 3) world positions, m
+  joint_angles: jax.Array  # (S, n_joints) rad
+  tensions: jax.Array  # (S, n_joints, 2) cable tension (left, right), N >= 0
+  cable_work_abs: jax.Array  # () J, sum of |tension x spool displacement|
+  cable_work_signed: jax.Array  # () J, work done by the spools (reeling in under tension > 0)
+  max_speed: jax.Array  # () m/s, largest |qvel| of the free joint's linear part seen
+
+
+def _yaw_quat(yaw):
+  return jnp.stack([jnp.cos(yaw / 2), 0.0 * yaw, 0.0 * yaw, jnp.sin(yaw / 2)])
+
+
+class Simulator:
+  """The robot in one scene, ready for MJX and CPU MuJoCo.
+
+  Args:
+    robot: physical parameters (static).
+    sim: numerical settings (static).
+    terrain: "flat" or "posts" (a row of `sim.n_posts` mocap posts).
+  """
+
+  def __init__(self, robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
+               terrain: str = "flat"):
+    check_choice("terrain", terrain, TERRAINS)
+    for name in ("contact_timeconst", "joint_stop_timeconst"):
+      if getattr(robot, name) < 2 * sim.dt:
+        raise ValueError(f"robot.{name} = {getattr(robot, name)} must be at least 2 * dt = "
+                         f"{2 * sim.dt:g} s for MuJoCo to resolve it")
+    self.robot, self.sim, self.terrain = robot, sim, terrain
+    self.n_posts = sim.n_posts if terrain == "posts" else 0
+    self.mj_model = model_lib.build_model(robot, sim, self.n_posts)
+    self.mjx_model = mjx.put_model(self.mj_model)
+    self.layout = model_lib.sensor_layout(robot)
+    self._module_geoms = np.array([self.mj_model.geom(model_lib.module_name(i)).id
+                                   for i in range(robot.n_modules)])
+    self._half_cyl = self.mj_model.geom_size[self._module_geoms, 1]
+    self._marker_sites = np.array([self.mj_model.site(f"marker_{k}").id
+                                   for k in range(robot.n_modules + 1)])
+
+  # --- time ---------------------------------------------------------------
+  def steps_per_cycle(self, gait: GaitParams) -> int:
+    """Whole physics steps in one gait cycle at the (host) gait frequency."""
+    return int(round(1.0 / (float(gait.omega) * self.sim.dt)))
+
+  # --- controller ---------------------------------------------------------
+  def cable_targets(self, t: jax.Array, gait: GaitParams) -> jax.Array:
+    """Commanded cable lengths at time t, flattened in actuator order, m."""
+    return gait_lib.commanded_lengths(t, gait, self.robot, self.sim.phase_reference).reshape(-1)
+
+  def spool_update(self, spool: jax.Array, step: jax.Array, gait: GaitParams) -> jax.Array:
+    """Spool lengths (the actuators' ctrl) for physics step `step`."""
+    target = self.cable_targets(step * self.sim.dt, gait)
+    return gait_lib.servo_step(spool, target, self.robot.max_reel_speed * self.sim.dt)
+
+  def spool_sequence(self, gait: GaitParams, n_steps: int) -> jax.Array:
+    """Controls of every step, (n_steps, n_actuators): the CPU MuJoCo path's input."""
+    def body(spool, step):
+      spool = self.spool_update(spool, step, gait)
+      return spool, spool
+    _, seq = jax.lax.scan(body, self.cable_targets(0.0, gait), jnp.arange(n_steps))
+    return seq
+
+  # --- initial state ------------------------------------------------------
+  def initial_qpos(self, gait: GaitParams, ic: InitialCondition) -> jax.Array:
+    """Body in its commanded shape at t = 0, resting just above the ground, placed by `ic`."""
+    m = self.mjx_model
+    alpha0 = gait_lib.commanded_angles(0.0, gait, self.robot, self.sim.phase_reference)
+    qpos = jnp.asarray(self.mj_model.qpos0, dtype=alpha0.dtype).at[7:].set(alpha0)
+    d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
+    markers = d.site_xpos[self._marker_sites]
+    centre = markers[:, :2].mean(axis=0)
+    axis = markers[0, :2] - markers[-1, :2]
+    yaw = ic.heading - jnp.arctan2(axis[1], axis[0])
+    rot = jnp.array([[jnp.cos(yaw), -jnp.sin(yaw)], [jnp.sin(yaw), jnp.cos(yaw)]])
+    root_xy = rot @ (qpos[:2] - centre) + ic.centre_xy
+    # Lowest point of any capsule: segment end nearest the ground minus radius.
+    axis_z = jnp.abs(d.geom_xmat[self._module_geoms, 2, 2])
+    lowest = jnp.min(d.geom_xpos[self._module_geoms, 2] - self._half_cyl * axis_z)
+    z = qpos[2] - lowest + self.robot.module_radius + _CLEARANCE
+    return qpos.at[:3].set(jnp.concatenate([root_xy, z[None]])).at[3:7].set(_yaw_quat(yaw))
+
+  def mocap_pos(self, ic: InitialCondition) -> jax.Array:
+    """Post positions (n_posts, 3) with their centres at mid-height."""
+    h = jnp.full((self.n_posts, 1), self.robot.post_height / 2, dtype=ic.post_xy.dtype)
+    return jnp.concatenate([ic.post_xy, h], axis=1)
+
+  def initial_data(self, gait: GaitParams, ic: InitialCondition) -> mjx.Data:
+    m = self.mjx_model
+    d = mjx.make_data(m)
+    d = d.replace(qpos=self.initial_qpos(gait, ic), mocap_pos=self.mocap_pos(ic),
+                  ctrl=self.cable_targets(0.0, gait))
+    return mjx.forward(m, d)
+
+  # --- MJX rollout ----------------------------------------------------------
+  def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
+              sample_every: int, model: mjx.Model | None = None) -> Trajectory:
+    """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
+
+    `model` replaces the MJX model, e.g. with batched friction via
+    `mjx_model.tree_replace`; default: this simulator's.
+    """
+    m = self.mjx_model if model is None else model
+    lay, nj = self.layout, self.robot.n_joints
+    d0 = self.initial_data(gait, ic)
+    spool0 = self.cable_targets(0.0, gait)
+
+    def physics_step(carry, step):
+      d, spool, work_abs, work_signed, vmax = carry
+      new_spool = self.spool_update(spool, step, gait)
+      d = mjx.step(m, d.replace(ctrl=new_spool))
+      tension = -d.sensordata[lay.cable_forces]
+      dspool = new_spool - spool
+      work_abs = work_abs + jnp.sum(tension * jnp.abs(dspool))
+      work_signed = work_signed - jnp.sum(tension * dspool)
+      vmax = jnp.maximum(vmax, jnp.linalg.norm(d.qvel[:3]))
+      return (d, new_spool, work_abs, work_signed, vmax), None
+
+    def sample(carry, first_step):
+      steps = first_step + jnp.arange(sample_every)
+      carry, _ = jax.lax.scan(physics_step, carry, steps)
+      d = carry[0]
+      s = d.sensordata
+      obs = (d.time - self.sim.dt, s[lay.markers].reshape(-1, 3), s[lay.joint_angles],
+             -s[lay.cable_forces].reshape(nj, 2))
+      return carry, obs
+
+    zero = jnp.zeros((), dtype=spool0.dtype)
+    carry0 = (d0, spool0, zero, zero, zero)
+    firsts = jnp.arange(n_samples) * sample_every
+    (_, _, work_abs, work_signed, vmax), (t, markers, angles, tensions) = jax.lax.scan(
+        sample, carry0, firsts)
+    return Trajectory(time=t, markers=markers, joint_angles=angles, tensions=tensions,
+                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax)
+
+  def batch_rollout(self, n_samples: int, sample_every: int):
+    """Jitted rollout over a batch of (gait, ic): both with a leading batch axis."""
+    key = (n_samples, sample_every)
+    cache = self.__dict__.setdefault("_batch_fns", {})
+    if key not in cache:
+      fn = jax.vmap(lambda g, ic: self.rollout(g, ic, n_samples, sample_every))
+      cache[key] = jax.jit(fn)
+    return cache[key]
+
+  # --- CPU MuJoCo rollout ---------------------------------------------------
+  def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
+                     sample_every: int, n_threads: int | None = None,
+                     mj_model: mujoco.MjModel | None = None) -> Trajectory:
+    """The same episodes (leading batch axis) in C MuJoCo on a thread pool; numpy out."""
+    m = self.mj_model if mj_model is None else mj_model
+    n_steps = n_samples * sample_every
+    batch = int(np.shape(np.asarray(ic.heading))[0])
+    n_threads = n_threads or os.cpu_count() or 1
+    init_fn = jax.jit(jax.vmap(lambda g, c: (self.initial_qpos(g, c), self.mocap_pos(c),
+                                             self.cable_targets(0.0, g))))
+    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init_fn(gait, ic))
+    controls = np.asarray(jax.jit(jax.vmap(lambda g: self.spool_sequence(g, n_steps)))(gait),
+                          dtype=np.float64)
+
+    datas = [mujoco.MjData(m) for _ in range(n_threads)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
+    d = datas[0]
+    for b in range(batch):
+      mujoco.mj_resetData(m, d)
+      d.qpos[:] = qpos[b]
+      d.mocap_pos[:] = mocap[b]
+      mujoco.mj_getState(m, d, state0[b], spec)
+
+    lay, nj = self.layout, self.robot.n_joints
+    take = np.arange(n_samples) * sample_every + sample_every - 1
+    markers = np.zeros((batch, n_samples, self.robot.n_modules + 1, 3))
+    angles = np.zeros((batch, n_samples, nj))
+    tensions = np.zeros((batch, n_samples, nj, 2))
+    work_abs, work_signed, vmax = np.zeros(batch), np.zeros(batch), np.zeros(batch)
+    chunk = max(sample_every, (200_000 // max(batch, 1)) // sample_every * sample_every)
+    state = state0
+    qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)  # FULLPHYSICS: time, qpos, qvel, ...
+    prev_spool = spool0
+    for start in range(0, n_steps, chunk):
+      stop = min(start + chunk, n_steps)
+      states, sens = mujoco.rollout.rollout(m, datas, state, controls[:, start:stop])
+      tension = -sens[:, :, lay.cable_forces]
+      spools = np.concatenate([prev_spool[:, None], controls[:, start:stop]], axis=1)
+      dspool = np.diff(spools, axis=1)
+      work_abs += np.sum(tension * np.abs(dspool), axis=(1, 2))
+      work_signed -= np.sum(tension * dspool, axis=(1, 2))
+      vmax = np.maximum(vmax, np.linalg.norm(states[:, :, qvel_lin], axis=2).max(axis=1))
+      sel = take[(take >= start) & (take < stop)]
+      idx = np.searchsorted(take, sel)
+      markers[:, idx] = sens[:, sel - start, lay.markers].reshape(batch, len(sel), -1, 3)
+      angles[:, idx] = sens[:, sel - start, lay.joint_angles]
+      tensions[:, idx] = tension[:, sel - start].reshape(batch, len(sel), nj, 2)
+      state, prev_spool = states[:, -1], controls[:, stop - 1]
+    time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
+    return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
+                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax)
+
+  def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
+          backend: str = "mjx") -> Trajectory:
+    """Batched episodes on the chosen backend, as numpy arrays."""
+    check_choice("backend", backend, BACKENDS)
+    check_int_range("n_samples", n_samples, 1, 10**7)
+    check_int_range("sample_every", sample_every, 1, 10**7)
+    if backend == "mujoco":
+      return self.mujoco_rollout(gait, ic, n_samples, sample_every)
+    with jax.default_matmul_precision(self.sim.matmul_precision):
+      out = self.batch_rollout(n_samples, sample_every)(gait, ic)
+    return jax.tree.map(np.asarray, out)
+
+
+def batch_gait(gait: GaitParams, batch: int) -> GaitParams:
+  """Broadcasts every gait field to shape (batch,), float32 for MJX."""
+  return GaitParams(*(jnp.broadcast_to(jnp.asarray(x, dtype=jnp.float32), (batch,)) for x in gait))
+
+
+def flat_initial_conditions(headings: np.ndarray, centres: np.ndarray | None = None
+                            ) -> InitialCondition:
+  """Initial conditions on flat ground: (B,) headings (rad), optional (B, 2) centres (m)."""
+  headings = jnp.asarray(headings, dtype=jnp.float32)
+  batch = headings.shape[0]
+  centres = jnp.zeros((batch, 2), jnp.float32) if centres is None else jnp.asarray(
+      centres, jnp.float32)
+  return InitialCondition(centre_xy=centres, heading=headings,
+                          post_xy=jnp.zeros((batch, 0, 2), jnp.float32))
+
+
+def row_of_posts(spacing: float, n_posts: int, offset: float = 0.0, row_y: float = 0.0
+                 ) -> np.ndarray:
+  """Post centres (n_posts, 2) along the x axis at y = row_y, centred on x = offset, m."""
+  x = (np.arange(n_posts) - (n_posts - 1) / 2) * spacing + offset
+  return np.stack([x, np.full(n_posts, row_y)], axis=1)
+
+
+def default_backend() -> str:
+  """MJX where JAX sees an accelerator, else CPU MuJoCo (faster on CPUs, README "Backends")."""
+  return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "mujoco"
+
+
+def sample_every_for(sim: SimConfig, interval_s: float) -> int:
+  """Steps between samples for a sampling interval (s), at least one."""
+  return max(1, int(math.floor(interval_s / sim.dt + 1e-9)))

@@ -1,0 +1,38 @@
+"""Input checks at the library boundary: each error names the field and its allowed range."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+
+def check_range(name: str, value: float, low: float, high: float, *,
+                low_inclusive: bool = True, high_inclusive: bool = True) -> float:
+  """Returns `value` as float if low <(=) value <(=) high, else raises ValueError."""
+  try:
+    x = float(value)
+  except (TypeError, ValueError):
+    raise ValueError(f"{name} must be a number, got {value!r}") from None
+  ok_low = x >= low if low_inclusive else x > low
+  ok_high = x <= high if high_inclusive else x < high
+  if not (math.isfinite(x) or (math.isinf(high) and x == high)) or not (ok_low and ok_high):
+    lb = "[" if low_inclusive else "("
+    rb = "]" if high_inclusive else ")"
+    raise ValueError(f"{name} = {value!r} is outside the allowed range {lb}{low:g}, {high:g}{rb}")
+  return x
+
+
+def check_int_range(name: str, value: int, low: int, high: int) -> int:
+  """Returns `value` if it is an integer in [low, high], else raises ValueError."""
+  if isinstance(value, bool) or not isinstance(value, int):
+    raise ValueError(f"{name} must be an integer, got {value!r}")
+  if not low <= value <= high:
+    raise ValueError(f"{name} = {value} is outside the allowed range [{low}, {high}]")
+  return value
+
+
+def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
+  """Returns `value` if it is one of `choices`, else raises ValueError."""
+  if value not in choices:
+    raise ValueError(f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}")
+  return value

@@ -1,0 +1,45 @@
+"""Shared fixtures. MJX compiles are expensive on CPU, so compiled functions are session-scoped."""
+
+import jax
+import numpy as np
+import pytest
+
+import mjx_sidewind as ms
+from mjx_sidewind.rollout import flat_initial_conditions, row_of_posts
+
+
+def pytest_addoption(parser):
+  parser.addoption("--runslow", action="store_true", help="run tests marked slow")
+
+
+def pytest_collection_modifyitems(config, items):
+  skip_slow = pytest.mark.skip(reason="slow: pass --runslow")
+  skip_gpu = pytest.mark.skip(reason="needs a GPU")
+  has_gpu = jax.default_backend() in ("gpu", "cuda", "rocm")
+  for item in items:
+    if "slow" in item.keywords and not config.getoption("--runslow"):
+      item.add_marker(skip_slow)
+    if "gpu" in item.keywords and not has_gpu:
+      item.add_marker(skip_gpu)
+
+
+@pytest.fixture(scope="session")
+def flat_sim():
+  return ms.Simulator(terrain="flat")
+
+
+@pytest.fixture(scope="session")
+def posts_sim():
+  return ms.Simulator(terrain="posts")
+
+
+@pytest.fixture(scope="session")
+def reference():
+  return ms.reference_gait()
+
+
+def posts_initial_conditions(headings, spacings, n_posts, row_y=0.6):
+  """Robot at the origin, a row of posts `row_y` m away along +y, one spacing per episode."""
+  ic = flat_initial_conditions(np.asarray(headings))
+  posts = np.stack([row_of_posts(s, n_posts, row_y=row_y) for s in spacings]).astype(np.float32)
+  return ic._replace(post_xy=jax.numpy.asarray(posts))

@@ -1,0 +1,44 @@
+"""`mjx-sidewind run`: JSON output and clear errors with non-zero exit."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mjx_sidewind import cli
+
+
+def test_run_json_cpu_mujoco(capsys):
+  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-episodes", "1",
+                   "--json"]) == 0
+  out = json.loads(capsys.readouterr().out)
+  for key in ("speed_m_per_cycle", "speed_bl_per_cycle", "n_episodes", "backend", "dt"):
+    assert key in out
+  assert out["backend"] == "mujoco" and out["n_episodes"] == 1 and out["dt"] == 0.002
+  assert out["speed_bl_per_cycle"] > 0.1 and out["n_unstable"] == 0
+
+
+def test_run_table(capsys):
+  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-episodes", "1"]) == 0
+  assert "body lengths/cycle" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--G", "-0.5"], "gait.G"),
+    (["--amp-h", "89"], "gait.amp_h"),
+    (["--xi-h", "0"], "gait.xi_h"),
+    (["--omega", "-1"], "gait.omega"),
+    (["--dt", "0"], "dt"),
+    (["--cycles", "1"], "--cycles"),
+])
+def test_bad_input_exits_nonzero_naming_field(args, field, capsys):
+  assert cli.main(["run", "--backend", "mujoco", *args]) == 2
+  err = capsys.readouterr().err
+  assert field in err and "allowed range" in err
+
+
+def test_unknown_option_exits_nonzero():
+  proc = subprocess.run([sys.executable, "-m", "mjx_sidewind.cli", "run", "--no-such-flag"],
+                        capture_output=True, text=True)
+  assert proc.returncode == 2 and "unrecognized arguments" in proc.stderr

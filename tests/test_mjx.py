@@ -1,0 +1,155 @@
+"""MJX against CPU MuJoCo on the same model, and compile-once batching.
+
+Tolerances. MJX runs in float32, C MuJoCo in float64, and both solve the
+contact problem iteratively with the same settings (Newton, 4 iterations, 8
+line-search steps), so agreement is limited by float32 round-off amplified by
+stiff cables (228 kN/m) and contacts:
+  * one step from the same state: velocities to 2e-3 (m/s or rad/s: constraint
+    impulses of a stiff system solved in float32), so positions to 1e-5 (that
+    velocity error over one 2 ms step, plus float32 rounding of ~1 m
+    coordinates); cable forces to 0.5 N of up to 295 N;
+  * 200 steps (0.4 s) step by step: marker positions within 1 mm;
+  * a 1.5 s episode at G = 0 through both rollout paths (controller included):
+    markers within 5 mm (measured 4 mm), cable work within 10 % (measured 4 %:
+    it sums |tension x spool step| and float32 tension chatter adds up).
+    With slack cables (G = 1) the body flops while settling from its initial
+    pose and the paths part by 2.5 cm within 0.25 s (measured); such episodes,
+    like any beyond a few seconds, compare by statistics (issue 6).
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+import mjx_sidewind as ms
+from conftest import posts_initial_conditions
+from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
+
+POS_TOL, VEL_TOL, FORCE_TOL = 1e-5, 2e-3, 0.5
+
+
+def _assert_close(name, mjx_value, mj_value, atol):
+  mjx_value, mj_value = np.asarray(mjx_value), np.asarray(mj_value)
+  err = np.max(np.abs(mjx_value - mj_value)) if mj_value.size else 0.0
+  assert err <= atol, f"{name}: max |MJX - MuJoCo| = {err:.3g} > {atol:g}"
+
+
+@pytest.fixture(scope="module")
+def stepped_pair(flat_sim, reference):
+  """C MuJoCo state after 300 steps of the reference gait, plus the jitted MJX step."""
+  m = flat_sim.mj_model
+  d = mujoco.MjData(m)
+  gait = batch_gait(reference, 1)
+  ic = flat_initial_conditions(np.array([0.3]))
+  d.qpos[:] = np.asarray(jax.vmap(flat_sim.initial_qpos)(gait, ic))[0]
+  controls = np.asarray(flat_sim.spool_sequence(reference, 600), dtype=np.float64)
+  for n in range(300):
+    d.ctrl[:] = controls[n]
+    mujoco.mj_step(m, d)
+  step = jax.jit(mjx.step)
+  return m, d, controls, step
+
+
+def test_one_step_field_by_field(stepped_pair, flat_sim):
+  m, d, controls, step = stepped_pair
+  d.ctrl[:] = controls[300]
+  dx = step(flat_sim.mjx_model, mjx.put_data(m, d))
+  d_ref = mujoco.MjData(m)
+  mujoco.mj_copyData(d_ref, m, d)
+  mujoco.mj_step(m, d_ref)
+  _assert_close("qpos", dx.qpos, d_ref.qpos, POS_TOL)
+  _assert_close("qvel", dx.qvel, d_ref.qvel, VEL_TOL)
+  _assert_close("ten_length", dx.ten_length, d_ref.ten_length, POS_TOL)
+  _assert_close("actuator_force", dx.actuator_force, d_ref.actuator_force, FORCE_TOL)
+  _assert_close("sensordata[markers]", dx.sensordata[:39], d_ref.sensordata[:39], POS_TOL)
+  assert int(np.sum(np.asarray(dx._impl.contact.dist) < 0)) == int(np.sum(d_ref.contact.dist < 0))
+
+
+def test_short_horizon_step_by_step(stepped_pair, flat_sim):
+  m, d, controls, step = stepped_pair
+  d_ref = mujoco.MjData(m)
+  mujoco.mj_copyData(d_ref, m, d)
+  dx = mjx.put_data(m, d)
+  worst = 0.0
+  for n in range(300, 500):
+    d_ref.ctrl[:] = controls[n]
+    mujoco.mj_step(m, d_ref)
+    dx = step(flat_sim.mjx_model, dx.replace(ctrl=jnp.asarray(controls[n], jnp.float32)))
+    worst = max(worst, float(np.abs(np.asarray(dx.sensordata[:39]) - d_ref.sensordata[:39]).max()))
+    assert worst < 1e-3, f"markers differ by {worst:.3g} m after {n - 299} steps"
+
+
+N_SAMPLES, SAMPLE_EVERY = 3, 250  # 1.5 s at dt = 2 ms
+
+
+@pytest.fixture(scope="module")
+def compiled_flat(flat_sim):
+  return flat_sim.batch_rollout(N_SAMPLES, SAMPLE_EVERY)
+
+
+def _count_compiles(fn):
+  """Runs fn() and returns how many XLA backend compilations it caused."""
+  events = []
+
+  def listener(event, *args, **kwargs):
+    if event == "/jax/core/compile/backend_compile_duration":
+      events.append(event)
+
+  jax.monitoring.register_event_duration_secs_listener(listener)
+  try:
+    jax.block_until_ready(fn())
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listener)
+  return len(events)
+
+
+def test_rollout_matches_cpu_mujoco(flat_sim, reference):
+  gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
+  ic = flat_initial_conditions(np.array([0.0, 2.0]))
+  traj_mjx = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mjx")
+  traj_mj = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mujoco")
+  np.testing.assert_allclose(traj_mjx.time, traj_mj.time, atol=1e-4)  # float32 clock
+  _assert_close("markers", traj_mjx.markers, traj_mj.markers, 5e-3)
+  np.testing.assert_allclose(traj_mjx.cable_work_abs, traj_mj.cable_work_abs, rtol=0.10)
+  assert np.all(traj_mj.cable_work_abs > 0)
+
+
+def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
+  """G, gait, initial condition and post positions are traced: one compile per shape."""
+  def flat_call(G, amp, heading):
+    gaits = batch_gait(reference._replace(G=G, amp_h=amp), 2)
+    return flat_sim.run(gaits, flat_initial_conditions(np.array([heading, heading + 1])),
+                        N_SAMPLES, SAMPLE_EVERY, backend="mjx")
+
+  flat_call(0.0, math.radians(75), 0.0)  # warm-up compiles
+  assert _count_compiles(lambda: flat_call(1.0, math.radians(60), 1.3).markers) == 0
+  assert _count_compiles(lambda: flat_call(0.5, math.radians(70), -2.0).markers) == 0
+
+  def posts_call(spacing, heading):
+    gaits = batch_gait(reference, 2)
+    ic = posts_initial_conditions([heading, heading], [spacing, spacing + 0.1], posts_sim.n_posts)
+    return posts_sim.run(gaits, ic, 1, 50, backend="mjx")
+
+  posts_call(0.6, 0.0)
+  assert _count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("terrain", ["flat", "posts"])
+def test_mjx_ten_cycles_stay_finite(terrain, flat_sim, posts_sim, reference):
+  """The MJX twin of test_physics.test_ten_cycles_stay_finite_and_grounded."""
+  sim = flat_sim if terrain == "flat" else posts_sim
+  G = jnp.asarray([0.0, 0.5, 1.0, 1.5])
+  gaits = batch_gait(reference, 4)._replace(G=G)
+  headings = np.linspace(0, 2 * math.pi, 4, endpoint=False)
+  ic = (flat_initial_conditions(headings) if terrain == "flat" else
+        posts_initial_conditions(headings, [0.6, 0.65, 0.7, 0.8], sim.n_posts))
+  spc = sim.steps_per_cycle(reference) // 20
+  traj = sim.run(gaits, ic, 200, spc, backend="mjx")
+  assert np.all(np.isfinite(traj.markers)) and np.all(traj.max_speed < 2.5)
+  assert np.all(traj.markers[..., 2] > 0.0) and np.all(traj.markers[..., 2] < 0.5)
