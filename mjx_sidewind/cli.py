@@ -1,4 +1,4 @@
-"""Command line: `mjx-sidewind run` (flat-ground episodes)."""
+"""Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row)."""
 
 from __future__ import annotations
 
@@ -8,15 +8,15 @@ import math
 import sys
 import time
 
-import numpy as np
-
-SAMPLES_PER_CYCLE = 20
+DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are measured
 
 
 def _add_run_parser(sub) -> None:
-  p = sub.add_parser("run", help="run a small batch of episodes on flat ground",
+  p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
-                     "on flat ground and prints the centre-of-geometry displacement per cycle.")
+                     "from sampled initial conditions and prints the per-cell summary.")
+  p.add_argument("--terrain", default="flat", choices=("flat", "posts"))
+  p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
   p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
   p.add_argument("--G-v", type=float, default=0.0, help="compliance of vertical joints [0, 3]")
   p.add_argument("--amp-h", type=float, default=75.0, help="horizontal amplitude A_H, deg")
@@ -25,34 +25,70 @@ def _add_run_parser(sub) -> None:
   p.add_argument("--xi-v", type=float, default=1.0, help="vertical waves per body")
   p.add_argument("--omega", type=float, default=None,
                  help="gait frequency, Hz (default: the fastest the servo tracks, see README)")
-  p.add_argument("--cycles", type=int, default=3, help="gait cycles per episode [2, 1000]")
-  p.add_argument("--n-episodes", type=int, default=2, help="episodes in the batch [1, 100000]")
+  p.add_argument("--cycles", type=int, default=None,
+                 help="gait cycles per episode [2, 1000] (default 3 flat, 10 posts)")
+  p.add_argument("--n-ic", "--n-episodes", dest="n_ic", type=int, default=2,
+                 help="initial conditions (episodes) [1, 100000]")
   p.add_argument("--backend", default="auto", choices=("auto", "mjx", "mujoco"),
                  help="auto: mjx on an accelerator, CPU MuJoCo otherwise")
-  p.add_argument("--seed", type=int, default=0, help="seed of headings and starting phases")
+  p.add_argument("--seed", type=int, default=0, help="seed of the initial conditions")
   p.add_argument("--dt", type=float, default=None, help="time step, s (default 0.002)")
+  p.add_argument("--work", default="absolute", choices=("absolute", "signed"),
+                 help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
   p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def _print_table(result: dict, per_cycle, bl: float) -> None:
+  print(f"{result['terrain']} ground, backend {result['backend']} ({result['device']}), "
+        f"dt {result['dt'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, "
+        f"G {result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
+        f"in {result['wall_s']:.1f} s")
+  if result["terrain"] == "flat":
+    print("centre-of-geometry displacement per cycle (cycles 2.., m; cycle 1 settles):")
+    print("episode " + " ".join(f"{'c' + str(c + 2):>7}" for c in range(per_cycle.shape[1])))
+    for e, row in enumerate(per_cycle):
+      print(f"{e:7d} " + " ".join(f"{x:7.3f}" for x in row))
+  rows = [("speed", f"{result['speed_m_per_cycle']:.3f} +- {result['speed_m_per_cycle_std']:.3f} "
+           f"m/cycle = {result['speed_bl_per_cycle']:.3f} body lengths/cycle"),
+          ("cost of transport", f"{result['cost_of_transport']:.2f} +- "
+           f"{result['cost_of_transport_std']:.2f} ({result['work']} work)"),
+          ("body wavelength", f"{result['wavelength_m']:.3f} m")]
+  if result["terrain"] == "posts":
+    lo, hi = result["traverse_probability_ci"]
+    rows += [("spacing", f"{result['spacing_m']:.3f} m (spacing/wavelength "
+              f"{result['spacing_m'] / result['wavelength_m']:.2f})"),
+             ("traverse probability", f"{result['traverse_probability']:.3f} "
+              f"(95% Wilson {lo:.3f}-{hi:.3f}), {result['n_success']}/{result['n_episodes']}, "
+              f"{result['n_jammed']} jammed"),
+             ("cycles to traverse", f"{result['cycles_to_traverse_mean']:.2f} +- "
+              f"{result['cycles_to_traverse_std']:.2f}"),
+             ("reorientation", f"{result['reorientation_deg_mean']:.1f} +- "
+              f"{result['reorientation_deg_std']:.1f} deg")]
+  rows.append(("unstable episodes", str(result["n_unstable"])))
+  for name, value in rows:
+    print(f"  {name:22s} {value}")
 
 
 def _run(args) -> int:
   # Imports here keep `--help` and argument errors fast.
   import jax
+  import numpy as np
 
-  from mjx_sidewind import metrics
+  from mjx_sidewind import experiments as ex
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                    validate_gait)
-  from mjx_sidewind.rollout import Simulator, batch_gait, default_backend, flat_initial_conditions
-  from mjx_sidewind.validate import check_int_range
+  from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind.validate import check_int_range, check_range
 
-  check_int_range("--cycles", args.cycles, 2, 1000)
-  check_int_range("--n-episodes", args.n_episodes, 1, 100_000)
-  sim_kwargs = {}
-  if args.dt is not None:
-    sim_kwargs["dt"] = args.dt
-  if args.phase_reference is not None:
-    sim_kwargs["phase_reference"] = args.phase_reference
+  cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
+  check_int_range("--cycles", cycles, 2, 1000)
+  check_int_range("--n-ic", args.n_ic, 1, 100_000)
+  if args.terrain == "posts":
+    check_range("--spacing", args.spacing, 0.1, 5.0)
+  sim_kwargs = {k: v for k, v in (("dt", args.dt), ("phase_reference", args.phase_reference))
+                if v is not None}
   robot, sim_cfg = RobotParams(), SimConfig(**sim_kwargs)
   gait = GaitParams(amp_h=math.radians(args.amp_h), xi_h=args.xi_h, amp_v=math.radians(args.amp_v),
                     xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v)
@@ -64,56 +100,31 @@ def _run(args) -> int:
   validate_gait(gait, robot)
   backend = default_backend() if args.backend == "auto" else args.backend
 
-  simulator = Simulator(robot, sim_cfg, "flat")
-  rng = np.random.default_rng(args.seed)
-  headings = rng.uniform(0, 2 * math.pi, args.n_episodes)
-  phases = rng.uniform(0, 2 * math.pi, args.n_episodes)
-  gaits = batch_gait(gait, args.n_episodes)._replace(phase0=np.asarray(phases, np.float32))
-  ic = flat_initial_conditions(headings)
-  steps_per_cycle = simulator.steps_per_cycle(gait)
-  sample_every = max(1, steps_per_cycle // SAMPLES_PER_CYCLE)
-  n_samples = args.cycles * SAMPLES_PER_CYCLE
-  period = 1.0 / gait.omega
-
+  simulator = Simulator(robot, sim_cfg, args.terrain)
+  experiment = ex.Experiment(simulator, ex.ExperimentConfig(terrain=args.terrain,
+                                                            n_cycles=cycles, work=args.work))
+  offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
+  ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
+                                               simulator.n_posts, offset)
+  horizon = experiment.horizon(gait)
   start = time.perf_counter()
-  traj = simulator.run(gaits, ic, n_samples, sample_every, backend)
+  m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
-  speed, across = metrics.steady_speed(traj.time, traj.markers, period, SAMPLES_PER_CYCLE - 1)
-  per_cycle = metrics.per_cycle_displacement(traj.markers, SAMPLES_PER_CYCLE)
-  speed, across, per_cycle = map(np.asarray, (speed, across, per_cycle))
-  finite = np.all(np.isfinite(traj.markers), axis=(1, 2, 3))
-  bl = robot.body_length
-  result = {
-      "backend": backend,
-      "device": jax.devices()[0].device_kind if backend == "mjx" else "cpu (MuJoCo C)",
-      "dt": sim_cfg.dt,
-      "n_episodes": args.n_episodes,
-      "cycles": args.cycles,
-      "gait": {k: float(v) for k, v in gait._asdict().items()},
-      "gait_period_s": period,
-      "speed_m_per_cycle": float(np.mean(speed)),
-      "speed_bl_per_cycle": float(np.mean(speed) / bl),
-      "speed_m_per_cycle_episodes": speed.tolist(),
-      "across_body_axis_fraction": float(np.mean(across)),
-      "per_cycle_displacement_m": per_cycle.tolist(),
-      "n_unstable": int(np.sum(~finite)),
-      "wall_s": wall,
-      "env_steps_per_s": args.n_episodes * n_samples * sample_every / wall,
-  }
+  result = {"terrain": args.terrain, "backend": backend,
+            "device": jax.devices()[0].device_kind if backend == "mjx" else "cpu (MuJoCo C)",
+            "dt": sim_cfg.dt, "cycles": cycles, "seed": args.seed, "work": args.work,
+            "gait": {k: float(v) for k, v in gait._asdict().items()},
+            "gait_period_s": 1.0 / gait.omega, **ex.summarize(m, args.terrain),
+            "wall_s": wall, "env_steps_per_s": args.n_ic * horizon[0] * horizon[1] / wall}
+  if args.terrain == "posts":
+    result["spacing_m"] = args.spacing
+    result["travel_offset_deg"] = math.degrees(offset)
+  else:
+    result["per_cycle_displacement_m"] = m.per_cycle_displacement_m.tolist()
   if args.json:
     print(json.dumps(result, indent=2))
-    return 0
-  print(f"backend {backend} ({result['device']}), dt {sim_cfg.dt * 1e3:g} ms, "
-        f"gait period {period:.2f} s, G {args.G:g}, {args.n_episodes} episodes x {args.cycles} "
-        f"cycles in {wall:.1f} s")
-  print("centre-of-geometry displacement per cycle (cycles 2.., m):")
-  header = "episode " + " ".join(f"{'c' + str(c + 2):>7}" for c in range(per_cycle.shape[1]))
-  print(header + "   steady m/cyc  BL/cyc  across")
-  for e in range(args.n_episodes):
-    cells = " ".join(f"{x:7.3f}" for x in per_cycle[e])
-    print(f"{e:7d} {cells}   {speed[e]:12.3f} {speed[e] / bl:7.3f} {across[e]:7.2f}")
-  print(f"mean: {result['speed_m_per_cycle']:.3f} m/cycle = {result['speed_bl_per_cycle']:.3f} "
-        f"body lengths/cycle, {result['across_body_axis_fraction']:.0%} across the body axis")
+  else:
+    _print_table(result, np.asarray(m.per_cycle_displacement_m), robot.body_length)
   return 0
 
 

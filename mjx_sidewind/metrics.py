@@ -1,7 +1,7 @@
 """Per-episode metrics computed from a `Trajectory` (jax.numpy; numpy arrays work too).
 
 Shapes below are for one episode; every function broadcasts over leading
-batch axes.
+batch axes unless it says otherwise. Time in s, lengths in m, angles in rad.
 """
 
 from __future__ import annotations
@@ -28,31 +28,99 @@ def body_axis(markers):
   return axis * sign
 
 
+def heading(markers):
+  """Heading of the body: angle of its tail-to-head principal axis from +x, (..., S), rad."""
+  axis = body_axis(markers)
+  return jnp.arctan2(axis[..., 1], axis[..., 0])
+
+
+def mean_angle(angles, weights=None):
+  """Circular mean over the last axis, optionally weighted (weights >= 0), rad."""
+  w = jnp.ones_like(angles) if weights is None else weights
+  return jnp.arctan2(jnp.sum(w * jnp.sin(angles), -1), jnp.sum(w * jnp.cos(angles), -1))
+
+
+def wrap_angle(angle):
+  """Wraps to (-pi, pi]."""
+  return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)
+
+
+def window_displacement(time, markers, first_sample):
+  """Centre-of-geometry displacement (..., 2) and elapsed time (...) from `first_sample` to the end."""
+  cog = centre_of_geometry(markers)[..., :2]
+  return cog[..., -1, :] - cog[..., first_sample, :], time[..., -1] - time[..., first_sample]
+
+
 def steady_speed(time, markers, cycle_period, first_sample):
   """Displacement per gait cycle after `first_sample` and its direction.
 
   Args:
     time: (..., S) sample times, s.
     markers: (..., S, n_markers, 3), m.
-    cycle_period: gait period, s.
+    cycle_period: gait period, s (scalar or (...)).
     first_sample: static index where the measuring window starts.
 
   Returns:
     (speed in m per cycle, fraction of the displacement across the mean body axis).
   """
-  cog = centre_of_geometry(markers)[..., :2]
-  disp = cog[..., -1, :] - cog[..., first_sample, :]
-  elapsed = time[..., -1] - time[..., first_sample]
-  speed = jnp.linalg.norm(disp, axis=-1) / elapsed * cycle_period
+  disp, elapsed = window_displacement(time, markers, first_sample)
+  distance = jnp.linalg.norm(disp, axis=-1)
+  speed = distance / elapsed * cycle_period
   axis = body_axis(markers[..., first_sample:, :, :]).mean(axis=-2)
   axis = axis / jnp.linalg.norm(axis, axis=-1, keepdims=True)
   along = jnp.abs(jnp.sum(disp * axis, axis=-1))
-  across = jnp.sqrt(jnp.maximum(jnp.sum(disp**2, axis=-1) - along**2, 0.0))
-  return speed, across / jnp.maximum(jnp.linalg.norm(disp, axis=-1), 1e-12)
+  across = jnp.sqrt(jnp.maximum(distance**2 - along**2, 0.0))
+  return speed, across / jnp.maximum(distance, 1e-12)
 
 
 def per_cycle_displacement(markers, samples_per_cycle):
-  """Net displacement of the centre of geometry over each whole cycle, (..., n_cycles), m."""
+  """Net displacement of the centre of geometry over each whole cycle after the first, m."""
   cog = centre_of_geometry(markers)[..., :2]
   ends = cog[..., samples_per_cycle - 1::samples_per_cycle, :]
   return jnp.linalg.norm(jnp.diff(ends, axis=-2), axis=-1)
+
+
+def cost_of_transport(work, mass, distance, gravity=9.81):
+  """Mechanical cost of transport c_mt = W / (m g d), dimensionless (SPEC §5.1)."""
+  return work / (mass * gravity * jnp.maximum(distance, 1e-9))
+
+
+def wavelength(markers, first_sample):
+  """Wavelength of the body's actual shape along its mean axis, averaged over samples, m.
+
+  For each sample the tangent angles of the marker polyline, as a function of
+  arc length s, are projected on exp(-2 pi i k s / L) for k on a fine grid of
+  waves per body; the k with the largest projection is the number of waves
+  the body holds. The wavelength along the body's axis is its projected
+  length along that axis divided by k. SPEC §5.3 plots against this measured
+  value, not the commanded xi.
+  """
+  xy = markers[..., first_sample:, :, :2]
+  seg = xy[..., :-1, :] - xy[..., 1:, :]  # tail-ward segments -> head-ward vectors
+  seg_len = jnp.linalg.norm(seg, axis=-1)
+  tangent = jnp.arctan2(seg[..., 1], seg[..., 0])
+  tangent = jnp.unwrap(tangent, axis=-1)
+  tangent = tangent - tangent.mean(axis=-1, keepdims=True)
+  s = jnp.cumsum(seg_len, axis=-1) - seg_len / 2
+  arc = jnp.sum(seg_len, axis=-1, keepdims=True)
+  ks = jnp.linspace(0.3, 3.0, 271)  # waves per body
+  phase = 2 * jnp.pi * ks[:, None] * (s[..., None, :] / arc[..., None, :])
+  power = jnp.abs(jnp.sum(tangent[..., None, :] * jnp.exp(-1j * phase), axis=-1))
+  k_best = ks[jnp.argmax(power, axis=-1)]
+  axis = body_axis(markers[..., first_sample:, :, :])
+  along = jnp.einsum("...ni,...i->...n", xy, axis)
+  projected = along.max(axis=-1) - along.min(axis=-1)
+  return jnp.mean(projected / k_best, axis=-1)
+
+
+# --- post row -------------------------------------------------------------------------
+
+def distance_to_posts(markers, post_xy):
+  """Ground-plane distance from each post centre to the body's centre line, (..., S, n_posts), m."""
+  a = markers[..., :-1, None, :2]  # (..., S, n_seg, 1, 2)
+  b = markers[..., 1:, None, :2]
+  p = post_xy[..., None, None, :, :]  # (..., 1, 1, n_posts, 2)
+  ab = b - a
+  t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+  closest = a + t[..., None] * ab
+  return jnp.linalg.norm(p - closest, axis=-1).min(axis=-2)

@@ -27,6 +27,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_sidewind import gait as gait_lib
+from mjx_sidewind import metrics
 from mjx_sidewind import model as model_lib
 from mjx_sidewind.params import GaitParams, RobotParams, SimConfig
 from mjx_sidewind.validate import check_choice, check_int_range
@@ -40,7 +41,7 @@ class InitialCondition(NamedTuple):
   """Where and how an episode starts. Traced; batch along a leading axis."""
 
   centre_xy: jax.Array  # (2,) centre of geometry of the markers, m
-  heading: jax.Array  # () rad, direction of the tail-to-head line from +x
+  heading: jax.Array  # () rad, tail-to-head principal axis of the markers from +x
   post_xy: jax.Array  # (n_posts, 2) post centres, m; (0, 2) on flat ground
 
 
@@ -55,9 +56,10 @@ class Trajectory(NamedTuple):
   markers: jax.Array  # (S, n_markers, 3) world positions, m
   joint_angles: jax.Array  # (S, n_joints) rad
   tensions: jax.Array  # (S, n_joints, 2) cable tension (left, right), N >= 0
-  cable_work_abs: jax.Array  # () J, sum of |tension x spool displacement|
-  cable_work_signed: jax.Array  # () J, work done by the spools (reeling in under tension > 0)
+  cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
+  cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
   max_speed: jax.Array  # () m/s, largest |qvel| of the free joint's linear part seen
+  unstable: jax.Array  # () bool: the state went non-finite (MJX) or MuJoCo reset it (C)
 
 
 def _yaw_quat(yaw):
@@ -106,12 +108,18 @@ class Simulator:
     target = self.cable_targets(step * self.sim.dt, gait)
     return gait_lib.servo_step(spool, target, self.robot.max_reel_speed * self.sim.dt)
 
-  def spool_sequence(self, gait: GaitParams, n_steps: int) -> jax.Array:
-    """Controls of every step, (n_steps, n_actuators): the CPU MuJoCo path's input."""
+  def spool_sequence(self, gait: GaitParams, n_steps: int, spool: jax.Array | None = None,
+                     first_step: jax.Array | int = 0) -> jax.Array:
+    """Controls of steps first_step.. first_step+n_steps-1, (n_steps, n_actuators).
+
+    `spool` is the spool state before `first_step` (default: the t = 0 command).
+    This is the CPU MuJoCo path's input.
+    """
     def body(spool, step):
       spool = self.spool_update(spool, step, gait)
       return spool, spool
-    _, seq = jax.lax.scan(body, self.cable_targets(0.0, gait), jnp.arange(n_steps))
+    spool = self.cable_targets(0.0, gait) if spool is None else spool
+    _, seq = jax.lax.scan(body, spool, first_step + jnp.arange(n_steps))
     return seq
 
   # --- initial state ------------------------------------------------------
@@ -123,8 +131,7 @@ class Simulator:
     d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
     markers = d.site_xpos[self._marker_sites]
     centre = markers[:, :2].mean(axis=0)
-    axis = markers[0, :2] - markers[-1, :2]
-    yaw = ic.heading - jnp.arctan2(axis[1], axis[0])
+    yaw = ic.heading - metrics.heading(markers)
     rot = jnp.array([[jnp.cos(yaw), -jnp.sin(yaw)], [jnp.sin(yaw), jnp.cos(yaw)]])
     root_xy = rot @ (qpos[:2] - centre) + ic.centre_xy
     # Lowest point of any capsule: segment end nearest the ground minus radius.
@@ -159,7 +166,7 @@ class Simulator:
     spool0 = self.cable_targets(0.0, gait)
 
     def physics_step(carry, step):
-      d, spool, work_abs, work_signed, vmax = carry
+      d, spool, work_abs, work_signed, vmax, bad = carry
       new_spool = self.spool_update(spool, step, gait)
       d = mjx.step(m, d.replace(ctrl=new_spool))
       tension = -d.sensordata[lay.cable_forces]
@@ -167,7 +174,8 @@ class Simulator:
       work_abs = work_abs + jnp.sum(tension * jnp.abs(dspool))
       work_signed = work_signed - jnp.sum(tension * dspool)
       vmax = jnp.maximum(vmax, jnp.linalg.norm(d.qvel[:3]))
-      return (d, new_spool, work_abs, work_signed, vmax), None
+      bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
+      return (d, new_spool, work_abs, work_signed, vmax, bad), None
 
     def sample(carry, first_step):
       steps = first_step + jnp.arange(sample_every)
@@ -175,16 +183,17 @@ class Simulator:
       d = carry[0]
       s = d.sensordata
       obs = (d.time - self.sim.dt, s[lay.markers].reshape(-1, 3), s[lay.joint_angles],
-             -s[lay.cable_forces].reshape(nj, 2))
+             -s[lay.cable_forces].reshape(nj, 2), carry[2], carry[3])
       return carry, obs
 
     zero = jnp.zeros((), dtype=spool0.dtype)
-    carry0 = (d0, spool0, zero, zero, zero)
+    carry0 = (d0, spool0, zero, zero, zero, jnp.zeros((), bool))
     firsts = jnp.arange(n_samples) * sample_every
-    (_, _, work_abs, work_signed, vmax), (t, markers, angles, tensions) = jax.lax.scan(
-        sample, carry0, firsts)
+    (_, _, _, _, vmax, bad), (t, markers, angles, tensions, work_abs, work_signed) = (
+        jax.lax.scan(sample, carry0, firsts))
     return Trajectory(time=t, markers=markers, joint_angles=angles, tensions=tensions,
-                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax)
+                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
+                      unstable=bad)
 
   def batch_rollout(self, n_samples: int, sample_every: int):
     """Jitted rollout over a batch of (gait, ic): both with a leading batch axis."""
@@ -196,6 +205,14 @@ class Simulator:
     return cache[key]
 
   # --- CPU MuJoCo rollout ---------------------------------------------------
+  def _cpu_jit(self, name: str, fn, *static):
+    """Jitted, vmapped helper of the CPU path, cached per static arguments."""
+    cache = self.__dict__.setdefault("_cpu_fns", {})
+    key = (name, *static)
+    if key not in cache:
+      cache[key] = jax.jit(jax.vmap(fn))
+    return cache[key]
+
   def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
                      sample_every: int, n_threads: int | None = None,
                      mj_model: mujoco.MjModel | None = None) -> Trajectory:
@@ -204,11 +221,9 @@ class Simulator:
     n_steps = n_samples * sample_every
     batch = int(np.shape(np.asarray(ic.heading))[0])
     n_threads = n_threads or os.cpu_count() or 1
-    init_fn = jax.jit(jax.vmap(lambda g, c: (self.initial_qpos(g, c), self.mocap_pos(c),
-                                             self.cable_targets(0.0, g))))
-    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init_fn(gait, ic))
-    controls = np.asarray(jax.jit(jax.vmap(lambda g: self.spool_sequence(g, n_steps)))(gait),
-                          dtype=np.float64)
+    init = self._cpu_jit("init", lambda g, c: (self.initial_qpos(g, c), self.mocap_pos(c),
+                                               self.cable_targets(0.0, g)))
+    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic))
 
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -225,29 +240,42 @@ class Simulator:
     markers = np.zeros((batch, n_samples, self.robot.n_modules + 1, 3))
     angles = np.zeros((batch, n_samples, nj))
     tensions = np.zeros((batch, n_samples, nj, 2))
-    work_abs, work_signed, vmax = np.zeros(batch), np.zeros(batch), np.zeros(batch)
+    work_abs, work_signed = np.zeros((batch, n_samples)), np.zeros((batch, n_samples))
+    vmax, unstable = np.zeros(batch), np.zeros(batch, bool)
+    done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
+    # Chunks of whole samples, about 2e5 env-steps each, bound host memory.
     chunk = max(sample_every, (200_000 // max(batch, 1)) // sample_every * sample_every)
     state = state0
     qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)  # FULLPHYSICS: time, qpos, qvel, ...
     prev_spool = spool0
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      states, sens = mujoco.rollout.rollout(m, datas, state, controls[:, start:stop])
+      controls_fn = self._cpu_jit("controls", lambda g, s, first, n=stop - start:
+                                  self.spool_sequence(g, n, s, first), stop - start)
+      controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, jnp.float32),
+                                        jnp.full(batch, start)), dtype=np.float64)
+      states, sens = mujoco.rollout.rollout(m, datas, state, controls)
       tension = -sens[:, :, lay.cable_forces]
-      spools = np.concatenate([prev_spool[:, None], controls[:, start:stop]], axis=1)
+      spools = np.concatenate([prev_spool[:, None], controls], axis=1)
       dspool = np.diff(spools, axis=1)
-      work_abs += np.sum(tension * np.abs(dspool), axis=(1, 2))
-      work_signed -= np.sum(tension * dspool, axis=(1, 2))
+      cum_abs = done_abs[:, None] + np.cumsum(np.sum(tension * np.abs(dspool), axis=2), axis=1)
+      cum_signed = done_signed[:, None] - np.cumsum(np.sum(tension * dspool, axis=2), axis=1)
+      done_abs, done_signed = cum_abs[:, -1], cum_signed[:, -1]
       vmax = np.maximum(vmax, np.linalg.norm(states[:, :, qvel_lin], axis=2).max(axis=1))
+      # C MuJoCo resets the data (time back to 0) when the state blows up.
+      clock = np.concatenate([state[:, :1], states[:, :, 0]], axis=1)
+      unstable |= np.any(np.diff(clock, axis=1) <= 0, axis=1) | ~np.all(np.isfinite(sens), (1, 2))
       sel = take[(take >= start) & (take < stop)]
       idx = np.searchsorted(take, sel)
       markers[:, idx] = sens[:, sel - start, lay.markers].reshape(batch, len(sel), -1, 3)
       angles[:, idx] = sens[:, sel - start, lay.joint_angles]
       tensions[:, idx] = tension[:, sel - start].reshape(batch, len(sel), nj, 2)
-      state, prev_spool = states[:, -1], controls[:, stop - 1]
+      work_abs[:, idx], work_signed[:, idx] = cum_abs[:, sel - start], cum_signed[:, sel - start]
+      state, prev_spool = states[:, -1], controls[:, -1]
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
     return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
-                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax)
+                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
+                      unstable=unstable)
 
   def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
           backend: str = "mjx") -> Trajectory:

@@ -28,6 +28,7 @@ from mujoco import mjx
 
 import mjx_sidewind as ms
 from conftest import posts_initial_conditions
+from test_physics import assert_sidewinds
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
 POS_TOL, VEL_TOL, FORCE_TOL = 1e-5, 2e-3, 0.5
@@ -115,8 +116,8 @@ def test_rollout_matches_cpu_mujoco(flat_sim, reference):
   traj_mj = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mujoco")
   np.testing.assert_allclose(traj_mjx.time, traj_mj.time, atol=1e-4)  # float32 clock
   _assert_close("markers", traj_mjx.markers, traj_mj.markers, 5e-3)
-  np.testing.assert_allclose(traj_mjx.cable_work_abs, traj_mj.cable_work_abs, rtol=0.10)
-  assert np.all(traj_mj.cable_work_abs > 0)
+  np.testing.assert_allclose(traj_mjx.cable_work_abs[:, -1], traj_mj.cable_work_abs[:, -1], rtol=0.10)
+  assert np.all(traj_mj.cable_work_abs[:, -1] > 0) and np.all(np.diff(traj_mj.cable_work_abs) >= 0)
 
 
 def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
@@ -139,6 +140,10 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
   assert _count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
 
 
+def test_reference_gait_sidewinds_mjx(flat_sim, reference):
+  assert_sidewinds(flat_sim, "mjx", reference)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("terrain", ["flat", "posts"])
 def test_mjx_ten_cycles_stay_finite(terrain, flat_sim, posts_sim, reference):
@@ -151,5 +156,6 @@ def test_mjx_ten_cycles_stay_finite(terrain, flat_sim, posts_sim, reference):
         posts_initial_conditions(headings, [0.6, 0.65, 0.7, 0.8], sim.n_posts))
   spc = sim.steps_per_cycle(reference) // 20
   traj = sim.run(gaits, ic, 200, spc, backend="mjx")
-  assert np.all(np.isfinite(traj.markers)) and np.all(traj.max_speed < 2.5)
+  assert not np.any(traj.unstable) and np.all(np.isfinite(traj.markers))
+  assert np.all(traj.max_speed < 2.5)
   assert np.all(traj.markers[..., 2] > 0.0) and np.all(traj.markers[..., 2] < 0.5)

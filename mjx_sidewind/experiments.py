@@ -1,0 +1,304 @@
+"""The experiments of SPEC §5 as batch functions: (gaits, initial conditions) -> per-episode metrics.
+
+Geometry of the post row. Posts stand on the x axis (the "row line" y = 0),
+`spacing` apart. An episode starts with the body's centre of geometry at
+(0, -distance). The body does not travel square to its axis: on flat ground
+the reference gait carries it at about -55 deg (G = 0) to -120 deg (G = 1)
+from its heading (the tail-to-head principal axis; measured by
+`Experiment.travel_offset`, a short flat-ground calibration per gait). The
+heading is set so that this travel direction points at +y, square to the
+row, plus the sampled attack angle. The post lattice is shifted along x by
+`lattice_offset` of a spacing, which sets where along the row the body
+arrives.
+
+Definitions (all measured from the markers, on the device):
+  * crossed: every marker beyond the row line (y > 0) at some sample; the
+    crossing cycle is the time of the first such sample over the gait period.
+  * in contact: some post centre within module radius + post radius +
+    `contact_margin` of the body's centre line.
+  * jammed: during some whole gait cycle before crossing, the centre of
+    geometry moved less than `jam_progress` while the body touched a post at
+    one or more samples of that cycle.
+  * success: crossed within `n_cycles`, never jammed before, and stable.
+  * heading before the row: circular mean over the second half of cycle 1
+    (after settling from the initial pose, before any contact for the default
+    distances); after: over the gait cycle following the crossing sample (or
+    what remains of the episode). Reorientation = after - before, wrapped to
+    (-180, 180] deg.
+  * speed, cost of transport and wavelength use the steady window: from the
+    end of cycle 1 to the end (flat ground) or to first post contact (posts).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_sidewind import metrics
+from mjx_sidewind.params import GaitParams
+from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory, batch_gait, row_of_posts
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+SAMPLES_PER_CYCLE = 20
+WORK_KINDS = ("absolute", "signed")
+
+
+@dataclasses.dataclass(frozen=True)
+class InitialConditionRanges:
+  """Uniform ranges the initial-condition sampler draws from (SI units, angles in deg)."""
+
+  distance: tuple[float, float] = (0.6, 0.9)  # centre of geometry to row line, m
+  attack_angle_deg: tuple[float, float] = (-30.0, 30.0)  # heading minus pi
+  lattice_offset: tuple[float, float] = (0.0, 1.0)  # fraction of a spacing
+  phase: tuple[float, float] = (0.0, 2 * math.pi)  # gait starting phase, rad
+
+  def __post_init__(self):
+    for name, low, high in (("distance", 0.3, 10.0), ("attack_angle_deg", -90.0, 90.0),
+                            ("lattice_offset", 0.0, 1.0), ("phase", -10.0, 10.0)):
+      lo, hi = getattr(self, name)
+      check_range(f"{name}[0]", lo, low, high)
+      check_range(f"{name}[1]", hi, lo, high)
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+  """Static settings of an experiment (changing any recompiles)."""
+
+  terrain: str = "flat"  # "flat" (SPEC §5.1) or "posts" (§5.2, §5.3)
+  n_cycles: int = 10  # gait cycles per episode; SPEC §5.2's limit for posts
+  work: str = "absolute"  # cable work for the cost of transport
+  jam_progress: float = 0.02  # m per cycle: under 10 % of a normal cycle's 0.21 m
+  contact_margin: float = 0.005  # m
+  unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
+
+  def __post_init__(self):
+    check_choice("terrain", self.terrain, ("flat", "posts"))
+    check_int_range("n_cycles", self.n_cycles, 2, 1000)
+    check_choice("work", self.work, WORK_KINDS)
+    check_range("jam_progress", self.jam_progress, 0.0, 1.0)
+    check_range("contact_margin", self.contact_margin, 0.0, 0.1)
+    check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
+
+
+class EpisodeMetrics(NamedTuple):
+  """Per-episode outcome (add a leading batch axis for batches)."""
+
+  speed_m_per_cycle: jax.Array
+  speed_bl_per_cycle: jax.Array
+  cost_of_transport: jax.Array
+  wavelength_m: jax.Array
+  crossed: jax.Array  # bool
+  jammed: jax.Array  # bool
+  success: jax.Array  # bool
+  cycles_to_traverse: jax.Array  # +inf where not crossed
+  reorientation_deg: jax.Array  # nan where not crossed
+  unstable: jax.Array  # bool
+  per_cycle_displacement_m: jax.Array  # (n_cycles - 1,) net displacement over cycles 2..n
+
+
+def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0,
+                              ranges: InitialConditionRanges = InitialConditionRanges()):
+  """Reproducible initial conditions for a post row (or flat ground if n_posts = 0).
+
+  `spacing` (m) and `travel_offset` (rad, travel direction minus heading) are
+  scalars or (n,) arrays. Returns (InitialCondition, phase0 (n,), dict of the
+  sampled values).
+  """
+  check_int_range("n", n, 1, 10**8)
+  rng = np.random.default_rng(seed)
+  draw = {name: rng.uniform(*getattr(ranges, name), n)
+          for name in ("distance", "attack_angle_deg", "lattice_offset", "phase")}
+  spacing = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))
+  heading = math.pi / 2 - np.asarray(travel_offset) + np.radians(draw["attack_angle_deg"])
+  centre = np.stack([np.zeros(n), -draw["distance"]], axis=1)
+  posts = np.stack([row_of_posts(s, n_posts, offset=u * s)
+                    for s, u in zip(spacing, draw["lattice_offset"])]) if n_posts else (
+                        np.zeros((n, 0, 2)))
+  ic = InitialCondition(centre_xy=jnp.asarray(centre, jnp.float32),
+                        heading=jnp.asarray(heading, jnp.float32),
+                        post_xy=jnp.asarray(posts, jnp.float32))
+  return ic, jnp.asarray(draw["phase"], jnp.float32), dict(draw, spacing=spacing)
+
+
+def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
+                    cfg: ExperimentConfig) -> EpisodeMetrics:
+  """Metrics of one episode (pure jax; vmap for batches)."""
+  spc = SAMPLES_PER_CYCLE
+  robot = sim.robot
+  period = 1.0 / gait.omega
+  markers, time = traj.markers, traj.time
+  n_samples = markers.shape[0]
+  idx = jnp.arange(n_samples)
+  unstable = (traj.unstable | (traj.max_speed > cfg.unstable_speed)
+              | ~jnp.all(jnp.isfinite(markers)))
+
+  if cfg.terrain == "posts":
+    dist = metrics.distance_to_posts(markers, ic.post_xy).min(axis=-1)
+    touching = dist < robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
+  else:
+    touching = jnp.zeros(n_samples, bool)
+  first_touch = jnp.where(jnp.any(touching), jnp.argmax(touching), n_samples)
+
+  # Steady window: end of cycle 1 .. first contact (or the end).
+  start = spc - 1
+  stop = jnp.maximum(jnp.minimum(first_touch, n_samples) - 1, start + 1)
+  cog = metrics.centre_of_geometry(markers)[:, :2]
+  disp = cog[stop] - cog[start]
+  distance = jnp.linalg.norm(disp)
+  elapsed = time[stop] - time[start]
+  speed = distance / elapsed * period
+  work = traj.cable_work_abs if cfg.work == "absolute" else traj.cable_work_signed
+  cot = metrics.cost_of_transport(work[stop] - work[start], robot.total_mass, distance)
+  in_window = (idx >= start) & (idx <= stop)
+  per_sample_wl = metrics.wavelength(markers[:, None], 0)  # (S,)
+  wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)
+
+  # Crossing, jamming, reorientation.
+  if cfg.terrain == "posts":
+    row_y = jnp.zeros(())
+    beyond = jnp.all(markers[..., 1] > row_y, axis=-1)
+    crossed = jnp.any(beyond)
+    first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
+    cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.inf)
+    ends = cog[spc - 1::spc]
+    progress = jnp.linalg.norm(jnp.diff(ends, axis=0), axis=-1)  # cycles 2..n
+    touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
+    cycle_end = idx[2 * spc - 1::spc][:progress.shape[0]]
+    jammed = jnp.any((progress < cfg.jam_progress) & touch_cycle & (cycle_end < first_cross))
+    heading = metrics.heading(markers)
+    before = metrics.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
+    after_mask = (idx >= first_cross) & (idx < first_cross + spc)
+    after = metrics.mean_angle(heading, after_mask)
+    reorient = jnp.where(crossed, jnp.degrees(metrics.wrap_angle(after - before)), jnp.nan)
+    success = crossed & ~jammed & ~unstable
+  else:
+    crossed = jammed = success = jnp.zeros((), bool)
+    cycles = jnp.full((), jnp.inf)
+    reorient = jnp.full((), jnp.nan)
+  return EpisodeMetrics(speed_m_per_cycle=speed, speed_bl_per_cycle=speed / robot.body_length,
+                        cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,
+                        jammed=jammed, success=success, cycles_to_traverse=cycles,
+                        reorientation_deg=reorient, unstable=unstable,
+                        per_cycle_displacement_m=metrics.per_cycle_displacement(markers, spc))
+
+
+class Experiment:
+  """One scene and experiment configuration; runs batches on either backend.
+
+  MJX: rollout and metrics are one jitted function per batch shape. CPU
+  MuJoCo: the rollout runs in C, the same jitted metrics run on its output.
+  """
+
+  def __init__(self, sim: Simulator, cfg: ExperimentConfig):
+    if cfg.terrain != sim.terrain:
+      raise ValueError(f"experiment terrain {cfg.terrain!r} does not match the simulator's "
+                       f"{sim.terrain!r}")
+    self.sim, self.cfg = sim, cfg
+    self._fns = {}
+
+  def travel_offset(self, gait: GaitParams, n_episodes: int = 4, cycles: int = 3) -> float:
+    """Travel direction minus heading on flat ground for this (host) gait, rad.
+
+    CPU MuJoCo, `n_episodes` starting phases, measured after the first cycle;
+    cached per gait.
+    """
+    key = ("travel", tuple(float(x) for x in gait))
+    if key not in self._fns:
+      flat = self._fns.setdefault("flat_sim", Simulator(self.sim.robot, self.sim.sim, "flat"))
+      phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
+      ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
+      n_samples, sample_every = self.horizon(gait)
+      n_samples = cycles * SAMPLES_PER_CYCLE
+      traj = flat.run(gait_batch(gait, phases), ic, n_samples, sample_every, backend="mujoco")
+      disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
+      travel = np.arctan2(disp[:, 1], disp[:, 0])
+      head = np.asarray(metrics.mean_angle(metrics.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))
+      self._fns[key] = float(metrics.mean_angle(jnp.asarray(travel - head)))
+    return self._fns[key]
+
+  def horizon(self, gait: GaitParams) -> tuple[int, int]:
+    """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
+    sample_every = max(1, self.sim.steps_per_cycle(gait) // SAMPLES_PER_CYCLE)
+    return self.cfg.n_cycles * SAMPLES_PER_CYCLE, sample_every
+
+  def _metrics_fn(self):
+    if "metrics" not in self._fns:
+      self._fns["metrics"] = jax.jit(jax.vmap(
+          lambda t, c, g: episode_metrics(t, c, g, self.sim, self.cfg)))
+    return self._fns["metrics"]
+
+  def _mjx_fn(self, n_samples: int, sample_every: int):
+    key = ("mjx", n_samples, sample_every)
+    if key not in self._fns:
+      def one(g, c):
+        traj = self.sim.rollout(g, c, n_samples, sample_every)
+        return episode_metrics(traj, c, g, self.sim, self.cfg)
+      self._fns[key] = jax.jit(jax.vmap(one))
+    return self._fns[key]
+
+  def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
+          horizon: tuple[int, int]) -> EpisodeMetrics:
+    """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`."""
+    if backend == "mjx":
+      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
+        out = self._mjx_fn(*horizon)(gaits, ic)
+    else:
+      traj = self.sim.run(gaits, ic, *horizon, backend=backend)
+      traj = jax.tree.map(lambda x: x.astype(np.float32) if x.dtype == np.float64 else x, traj)
+      out = self._metrics_fn()(traj, ic, gaits)
+    return EpisodeMetrics(*(np.asarray(x) for x in out))
+
+
+def wilson_interval(successes, trials, z: float = 1.96):
+  """Wilson score interval of a binomial proportion, (low, high); (0, 1) for no trials."""
+  successes, trials = np.asarray(successes, float), np.asarray(trials, float)
+  safe = np.maximum(trials, 1.0)
+  p = successes / safe
+  denom = 1 + z**2 / safe
+  centre = (p + z**2 / (2 * safe)) / denom
+  half = z * np.sqrt(p * (1 - p) / safe + z**2 / (4 * safe**2)) / denom
+  low = np.where(trials > 0, centre - half, 0.0)
+  high = np.where(trials > 0, centre + half, 1.0)
+  return np.clip(low, 0, 1), np.clip(high, 0, 1)
+
+
+def summarize(m: EpisodeMetrics, terrain: str) -> dict:
+  """Per-cell summary of a batch of episodes (plain floats, JSON-ready)."""
+  stable = ~m.unstable
+  n, n_unstable = int(m.unstable.size), int(m.unstable.sum())
+
+  def stats(x, mask):
+    x = x[mask & np.isfinite(x)]
+    return (float(x.mean()) if x.size else float("nan"),
+            float(x.std(ddof=1)) if x.size > 1 else float("nan"))
+
+  speed, speed_sd = stats(m.speed_bl_per_cycle, stable)
+  speed_m, speed_m_sd = stats(m.speed_m_per_cycle, stable)
+  cot, cot_sd = stats(m.cost_of_transport, stable)
+  wl, wl_sd = stats(m.wavelength_m, stable)
+  out = {"n_episodes": n, "n_unstable": n_unstable,
+         "speed_m_per_cycle": speed_m, "speed_m_per_cycle_std": speed_m_sd,
+         "speed_bl_per_cycle": speed, "speed_bl_per_cycle_std": speed_sd,
+         "cost_of_transport": cot, "cost_of_transport_std": cot_sd,
+         "wavelength_m": wl, "wavelength_m_std": wl_sd}
+  if terrain == "posts":
+    k = int(m.success.sum())
+    low, high = wilson_interval(k, n)
+    cyc, cyc_sd = stats(m.cycles_to_traverse, m.success)
+    rot, rot_sd = stats(m.reorientation_deg, m.success)
+    out.update({"n_success": k, "n_jammed": int(m.jammed.sum()),
+                "traverse_probability": k / n, "traverse_probability_ci": [float(low), float(high)],
+                "cycles_to_traverse_mean": cyc, "cycles_to_traverse_std": cyc_sd,
+                "reorientation_deg_mean": rot, "reorientation_deg_std": rot_sd})
+  return out
+
+
+def gait_batch(gait: GaitParams, phase0) -> GaitParams:
+  """The same gait for every episode, each with its own starting phase."""
+  phase0 = jnp.asarray(phase0, jnp.float32)
+  return batch_gait(gait, phase0.shape[0])._replace(phase0=phase0)
