@@ -79,7 +79,7 @@ def main() -> None:
     t0 = time.perf_counter()
     sim.run(gaits, ic, n_samples, sample_every, backend="mjx")
     mjx_s = time.perf_counter() - t0
-    sim.run(gaits, ic, 1, sample_every, backend="mujoco")  # jit the controller
+    sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")  # jit the controller
     t0 = time.perf_counter()
     sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")
     mj_s = time.perf_counter() - t0

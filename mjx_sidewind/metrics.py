@@ -89,24 +89,27 @@ def wavelength(markers, first_sample):
   """Wavelength of the body's actual shape along its mean axis, averaged over samples, m.
 
   For each sample the tangent angles of the marker polyline, as a function of
-  arc length s, are projected on exp(-2 pi i k s / L) for k on a fine grid of
-  waves per body; the k with the largest projection is the number of waves
-  the body holds. The wavelength along the body's axis is its projected
-  length along that axis divided by k. SPEC §5.3 plots against this measured
-  value, not the commanded xi.
+  arc length s, are fitted by least squares with a + b cos(2 pi k s / L) +
+  c sin(2 pi k s / L) for k on a fine grid of waves per body; the k with the
+  smallest residual is the number of waves the body holds. The wavelength
+  along the body's axis is its projected length along that axis over k.
+  SPEC §5.3 plots against this measured value, not the commanded xi.
   """
   xy = markers[..., first_sample:, :, :2]
   seg = xy[..., :-1, :] - xy[..., 1:, :]  # tail-ward segments -> head-ward vectors
   seg_len = jnp.linalg.norm(seg, axis=-1)
-  tangent = jnp.arctan2(seg[..., 1], seg[..., 0])
-  tangent = jnp.unwrap(tangent, axis=-1)
-  tangent = tangent - tangent.mean(axis=-1, keepdims=True)
+  tangent = jnp.unwrap(jnp.arctan2(seg[..., 1], seg[..., 0]), axis=-1)
   s = jnp.cumsum(seg_len, axis=-1) - seg_len / 2
-  arc = jnp.sum(seg_len, axis=-1, keepdims=True)
+  u = s / jnp.sum(seg_len, axis=-1, keepdims=True)  # (..., n_seg) in (0, 1)
   ks = jnp.linspace(0.3, 3.0, 271)  # waves per body
-  phase = 2 * jnp.pi * ks[:, None] * (s[..., None, :] / arc[..., None, :])
-  power = jnp.abs(jnp.sum(tangent[..., None, :] * jnp.exp(-1j * phase), axis=-1))
-  k_best = ks[jnp.argmax(power, axis=-1)]
+  phase = 2 * jnp.pi * ks[:, None] * u[..., None, :]  # (..., K, n_seg)
+  basis = jnp.stack([jnp.ones_like(phase), jnp.cos(phase), jnp.sin(phase)], axis=-1)
+  gram = jnp.einsum("...kni,...knj->...kij", basis, basis) + 1e-9 * jnp.eye(3)
+  rhs = jnp.einsum("...kni,...n->...ki", basis, tangent)
+  coef = jnp.linalg.solve(gram, rhs[..., None])[..., 0]
+  residual = jnp.sum((tangent[..., None, :] - jnp.einsum("...kni,...ki->...kn", basis, coef))**2,
+                     axis=-1)
+  k_best = ks[jnp.argmin(residual, axis=-1)]
   axis = body_axis(markers[..., first_sample:, :, :])
   along = jnp.einsum("...ni,...i->...n", xy, axis)
   projected = along.max(axis=-1) - along.min(axis=-1)

@@ -1,0 +1,205 @@
+"""Experiment metrics on hand-made trajectories with known answers, the IC sampler, and small
+CPU runs of the three SPEC §5 experiments."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import mjx_sidewind as ms
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import metrics
+from mjx_sidewind.rollout import InitialCondition, Trajectory
+
+SPC = ex.SAMPLES_PER_CYCLE
+PERIOD = 15.0  # s, for the hand-made trajectories
+PITCH = 1.31 / 12
+
+
+def straight_body(centre, heading):
+  """13 markers of a straight body (tail-to-head along `heading`) around `centre`."""
+  s = (np.arange(13)[::-1] - 6) * PITCH  # head first
+  return np.stack([centre[0] + s * np.cos(heading), centre[1] + s * np.sin(heading),
+                   np.full(13, 0.0375)], axis=1)
+
+
+def trajectory(markers, power=1.0):
+  """Trajectory with the given (S, 13, 3) markers, sampled 20 times per PERIOD."""
+  n = markers.shape[0]
+  time = (np.arange(n) + 1) * PERIOD / SPC
+  return Trajectory(time=jnp.asarray(time, jnp.float32), markers=jnp.asarray(markers, jnp.float32),
+                    joint_angles=jnp.zeros((n, 11)), tensions=jnp.zeros((n, 11, 2)),
+                    cable_work_abs=jnp.asarray(power * time, jnp.float32),
+                    cable_work_signed=jnp.asarray(0.5 * power * time, jnp.float32),
+                    max_speed=jnp.float32(0.01), unstable=jnp.asarray(False))
+
+
+def gait():
+  return ms.reference_gait()._replace(omega=1 / PERIOD)
+
+
+def posts_ic(post_xy):
+  return InitialCondition(centre_xy=jnp.zeros(2), heading=jnp.zeros(()),
+                          post_xy=jnp.asarray(post_xy, jnp.float32))
+
+
+FAR_POSTS = np.array([[10.0, 0.0], [11.0, 0.0]])
+
+
+def test_translated_body_speed_and_cost_of_transport(flat_sim):
+  v = 0.01  # m/s
+  n = 4 * SPC
+  t = (np.arange(n) + 1) * PERIOD / SPC
+  markers = np.stack([straight_body((0.0, v * ti), 0.0) for ti in t])
+  cfg = ex.ExperimentConfig(terrain="flat", n_cycles=4)
+  m = ex.episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg)
+  assert float(m.speed_m_per_cycle) == pytest.approx(v * PERIOD, rel=1e-4)
+  assert float(m.speed_bl_per_cycle) == pytest.approx(v * PERIOD / 1.31, rel=1e-4)
+  mass = flat_sim.robot.total_mass
+  assert float(m.cost_of_transport) == pytest.approx(1.0 / (mass * 9.81 * v), rel=1e-3)
+  signed = ex.episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim,
+                              ex.ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))
+  assert float(signed.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-3)
+  np.testing.assert_allclose(m.per_cycle_displacement_m, v * PERIOD, rtol=1e-3)
+
+
+def test_body_beyond_line_crosses_at_the_right_cycle(posts_sim):
+  v = 0.01
+  n = 10 * SPC
+  t = (np.arange(n) + 1) * PERIOD / SPC
+  y0 = -0.6
+  markers = np.stack([straight_body((0.0, y0 + v * ti), 0.0) for ti in t])
+  cfg = ex.ExperimentConfig(terrain="posts")
+  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
+  first = t[np.argmax(y0 + v * t > 0)]
+  assert bool(m.crossed) and bool(m.success) and not bool(m.jammed)
+  assert float(m.cycles_to_traverse) == pytest.approx(first / PERIOD, rel=1e-5)
+  assert float(m.reorientation_deg) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_body_that_never_reaches_the_line_fails(posts_sim):
+  markers = np.stack([straight_body((0.0, -0.6), 0.0)] * (10 * SPC))
+  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
+                         ex.ExperimentConfig(terrain="posts"))
+  assert not bool(m.crossed) and not bool(m.success) and math.isinf(float(m.cycles_to_traverse))
+  assert not bool(m.jammed)  # stalled, but touching nothing
+  assert math.isnan(float(m.reorientation_deg))
+
+
+def test_body_stalled_against_a_post_is_jammed(posts_sim):
+  robot = posts_sim.robot
+  touch_y = -(robot.module_radius + robot.post_diameter / 2)  # centre line just touching
+  n = 10 * SPC
+  t = (np.arange(n) + 1) * PERIOD / SPC
+  y = np.minimum(-0.5 + 0.01 * t, touch_y)  # moves in, then stalls against the post at x = 0
+  markers = np.stack([straight_body((0.0, yi), 0.0) for yi in y])
+  m = ex.episode_metrics(trajectory(markers), posts_ic([[0.0, 0.0], [0.7, 0.0]]), gait(),
+                         posts_sim, ex.ExperimentConfig(terrain="posts"))
+  assert bool(m.jammed) and not bool(m.crossed) and not bool(m.success)
+
+
+def test_rotated_body_gives_its_reorientation(posts_sim):
+  v = 0.01
+  n = 10 * SPC
+  t = (np.arange(n) + 1) * PERIOD / SPC
+  y = -0.6 + v * t
+  turn = math.radians(30)  # heading 0 until the body is beyond the line, 30 deg after
+  markers = np.stack([straight_body((0.0, yi), 0.0 if yi <= 0 else turn) for yi in y])
+  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
+                         ex.ExperimentConfig(terrain="posts"))
+  assert bool(m.crossed)
+  assert float(m.reorientation_deg) == pytest.approx(30.0, abs=0.1)
+
+
+@pytest.mark.parametrize("wavelength", [0.45, 0.6, 0.9])
+def test_sine_shaped_body_gives_its_wavelength(wavelength):
+  x = np.linspace(0.6, -0.6, 13)  # head first
+  body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.zeros(13)], axis=1)
+  markers = jnp.asarray(np.stack([body] * 5), jnp.float32)
+  assert float(metrics.wavelength(markers, 0)) == pytest.approx(wavelength, rel=0.04)
+
+
+def test_wilson_interval_known_values():
+  low, high = ex.wilson_interval(0, 10)
+  assert (float(low), float(high)) == pytest.approx((0.0, 0.2775), abs=1e-4)
+  low, high = ex.wilson_interval(5, 10)
+  assert (float(low), float(high)) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+  assert tuple(map(float, ex.wilson_interval(0, 0))) == (0.0, 1.0)
+
+
+def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
+  ic1, ph1, d1 = ex.sample_initial_conditions(7, 64, 0.6, posts_sim.n_posts, -1.0)
+  ic2, ph2, _ = ex.sample_initial_conditions(7, 64, 0.6, posts_sim.n_posts, -1.0)
+  np.testing.assert_array_equal(ic1.heading, ic2.heading)
+  np.testing.assert_array_equal(ic1.post_xy, ic2.post_xy)
+  np.testing.assert_array_equal(ph1, ph2)
+  ic3, _, _ = ex.sample_initial_conditions(8, 64, 0.6, posts_sim.n_posts, -1.0)
+  assert not np.allclose(ic1.heading, ic3.heading)
+  lo, hi = ex.InitialConditionRanges().distance
+  assert np.all((d1["distance"] >= lo) & (d1["distance"] <= hi))
+  # Place the bodies and measure the clearance to the posts.
+  import jax
+  gaits = ex.gait_batch(ms.reference_gait(), ph1)
+  qpos = jax.vmap(posts_sim.initial_qpos)(gaits, ic1)
+  from mujoco import mjx
+  d = jax.vmap(lambda q: mjx.kinematics(posts_sim.mjx_model,
+                                        mjx.make_data(posts_sim.mjx_model).replace(qpos=q)))(qpos)
+  markers = d.site_xpos[:, posts_sim._marker_sites][:, None]
+  gap = metrics.distance_to_posts(markers, ic1.post_xy)[:, 0].min(axis=-1)
+  robot = posts_sim.robot
+  assert float(gap.min()) > robot.module_radius + robot.post_diameter / 2 + 0.05
+  np.testing.assert_allclose(metrics.wrap_angle(metrics.heading(markers[:, 0]) - ic1.heading), 0,
+                             atol=1e-3)
+
+
+def test_bad_experiment_config():
+  with pytest.raises(ValueError, match="n_cycles"):
+    ex.ExperimentConfig(n_cycles=1)
+  with pytest.raises(ValueError, match="work"):
+    ex.ExperimentConfig(work="net")
+  with pytest.raises(ValueError, match="attack_angle_deg"):
+    ex.InitialConditionRanges(attack_angle_deg=(-120.0, 0.0))
+  with pytest.raises(ValueError, match="terrain"):
+    ex.Experiment(ms.Simulator(terrain="flat"), ex.ExperimentConfig(terrain="posts"))
+
+
+def _plausible(summary, terrain):
+  assert summary["n_unstable"] == 0
+  assert 0.02 < summary["speed_bl_per_cycle"] < 1.0  # the robot moves, but not absurdly
+  assert 0.1 < summary["cost_of_transport"] < 50
+  assert 0.3 < summary["wavelength_m"] < 1.31  # shorter than the body
+  if terrain == "posts":
+    assert 0.0 <= summary["traverse_probability"] <= 1.0
+    lo, hi = summary["traverse_probability_ci"]
+    assert lo <= summary["traverse_probability"] <= hi
+
+
+def test_flat_experiment_small_batch(flat_sim):
+  exp = ex.Experiment(flat_sim, ex.ExperimentConfig(terrain="flat", n_cycles=3))
+  for G in (0.0, 1.0):
+    gait = ms.reference_gait(G=G)
+    ic, phase0, _ = ex.sample_initial_conditions(0, 2, 1.0, 0)
+    m = exp.run(ex.gait_batch(gait, phase0), ic, "mujoco", exp.horizon(gait))
+    _plausible(ex.summarize(m, "flat"), "flat")
+
+
+@pytest.mark.parametrize("amp_deg, xi", [(75.0, 1.0), (82.5, 1.1)])
+def test_post_row_experiment_small_batch(posts_sim, amp_deg, xi):
+  """SPEC §5.2 (reference gait) and one §5.3 wavelength variant, 4 ICs, 6 cycles."""
+  exp = ex.Experiment(posts_sim, ex.ExperimentConfig(terrain="posts", n_cycles=6))
+  gait = ms.reference_gait()._replace(amp_h=math.radians(amp_deg), xi_h=xi)
+  ic, phase0, _ = ex.sample_initial_conditions(1, 4, 0.7, posts_sim.n_posts,
+                                               exp.travel_offset(gait))
+  m = exp.run(ex.gait_batch(gait, phase0), ic, "mujoco", exp.horizon(gait))
+  summary = ex.summarize(m, "posts")
+  _plausible(summary, "posts")
+  assert np.all(np.isfinite(m.reorientation_deg[m.crossed]))
+  assert np.all((m.cycles_to_traverse[m.crossed] > 0) & (m.cycles_to_traverse[m.crossed] <= 6))
+
+
+def test_travel_offset_is_to_the_right_of_the_heading(flat_sim):
+  exp = ex.Experiment(flat_sim, ex.ExperimentConfig(terrain="flat"))
+  for G, (lo, hi) in ((0.0, (-80, -30)), (1.0, (-150, -90))):
+    offset = math.degrees(exp.travel_offset(ms.reference_gait(G=G)))
+    assert lo < offset < hi, (G, offset)
