@@ -1,4 +1,6 @@
-"""Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row)."""
+"""Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
+`sweep` (a sweep file into a results directory), `plot` (figures from one) and `tune`
+(gradient-based tuning of the gait)."""
 
 from __future__ import annotations
 
@@ -128,13 +130,90 @@ def _run(args) -> int:
   return 0
 
 
+def _add_tune_parser(sub) -> None:
+  from mjx_sidewind.tune import BOUNDS, OBJECTIVES
+  p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
+                     description="Optimizes gait parameters and compliance with optax, forward-mode "
+                     "gradients through MJX; reports the true metric on held-out initial conditions.")
+  p.add_argument("--objective", default="flat_speed", choices=tuple(OBJECTIVES))
+  p.add_argument("--params", nargs="+", default=["amp_h", "G"], choices=tuple(BOUNDS))
+  p.add_argument("--iterations", type=int, default=10)
+  p.add_argument("--learning-rate", type=float, default=0.05)
+  p.add_argument("--n-ic", type=int, default=4, help="initial conditions per gradient")
+  p.add_argument("--horizon-cycles", type=float, default=1.5)
+  p.add_argument("--settle-cycles", type=float, default=0.5)
+  p.add_argument("--start-amp-h", type=float, default=None, help="starting A_H, deg")
+  p.add_argument("--start-G", type=float, default=None, help="starting G")
+  p.add_argument("--heldout-n", type=int, default=8)
+  p.add_argument("--backend", default="auto", choices=("auto", "mjx", "mujoco"),
+                 help="backend of the held-out evaluation (tuning itself always uses MJX)")
+  p.add_argument("--baseline", action="store_true",
+                 help="also run random search with the same simulated-step budget")
+  p.add_argument("--figure", default=None, help="write the objective/parameter figure here")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--json", action="store_true")
+
+
+def _tune(args) -> int:
+  import jax  # noqa: F401
+
+  from mjx_sidewind import tune
+  from mjx_sidewind.params import RobotParams
+  from mjx_sidewind.rollout import default_backend
+
+  cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
+                        iterations=args.iterations, learning_rate=args.learning_rate,
+                        n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
+                        settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
+                        seed=args.seed)
+  start = tune.start_gait(RobotParams(), args.start_amp_h, args.start_G)
+  tuner = tune.Tuner(cfg, start=start)
+  backend = default_backend() if args.backend == "auto" else args.backend
+
+  def log(r):
+    if not args.json:
+      params = " ".join(f"{k}={v:.4g}" for k, v in r["params"].items())
+      print(f"iter {r['iteration']:3d}  objective {r['objective']:.5g}  |grad| "
+            f"{r['grad_norm']:.3g}  {params}  ({r['wall_s']:.1f} s)", flush=True)
+
+  result = tuner.run(log)
+  initial, name = tuner.heldout_metric(result["params_initial"], backend)
+  final, _ = tuner.heldout_metric(result["params_final"], backend)
+  result.update({"heldout_metric": name, "heldout_metric_initial": initial,
+                 "heldout_metric_final": final, "heldout_backend": backend,
+                 "heldout_n": cfg.heldout_n})
+  if args.baseline:
+    budget = result["steps_per_iteration"] * cfg.iterations
+    search = tune.random_search(tuner, max(1, budget // tuner.steps_per_evaluation))
+    search["heldout_metric"], _ = tuner.heldout_metric(search["params"], backend)
+    result["random_search"] = search
+  if args.figure:
+    tune.plot_history(result, args.figure)
+  if args.json:
+    print(json.dumps(result, indent=2))
+  else:
+    print(f"held-out {name}: {initial:.4g} (initial) -> {final:.4g} (tuned), "
+          f"{cfg.heldout_n} initial conditions on {backend}")
+    if args.baseline:
+      s = result["random_search"]
+      print(f"random search, {len(s['objectives'])} candidates ({s['steps']} env-steps): best "
+            f"objective {s['best_objective']:.4g}, held-out {name} {s['heldout_metric']:.4g}")
+  return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+  from mjx_sidewind import plots, sweep
+
   parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
   _add_run_parser(sub)
+  sweep.add_parser(sub)
+  plots.add_parser(sub)
+  _add_tune_parser(sub)
   args = parser.parse_args(argv)
+  handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli, "tune": _tune}
   try:
-    return _run(args)
+    return handlers[args.command](args)
   except ValueError as err:
     print(f"mjx-sidewind: error: {err}", file=sys.stderr)
     return 2

@@ -41,7 +41,8 @@ import numpy as np
 
 from mjx_sidewind import metrics
 from mjx_sidewind.params import GaitParams
-from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory, batch_gait, row_of_posts
+from mjx_sidewind.rollout import (InitialCondition, Simulator, Trajectory, batch_gait, real_dtype,
+                                  row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -119,10 +120,10 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
   posts = np.stack([row_of_posts(s, n_posts, offset=u * s)
                     for s, u in zip(spacing, draw["lattice_offset"])]) if n_posts else (
                         np.zeros((n, 0, 2)))
-  ic = InitialCondition(centre_xy=jnp.asarray(centre, jnp.float32),
-                        heading=jnp.asarray(heading, jnp.float32),
-                        post_xy=jnp.asarray(posts, jnp.float32))
-  return ic, jnp.asarray(draw["phase"], jnp.float32), dict(draw, spacing=spacing)
+  dtype = real_dtype()
+  ic = InitialCondition(centre_xy=jnp.asarray(centre, dtype), heading=jnp.asarray(heading, dtype),
+                        post_xy=jnp.asarray(posts, dtype))
+  return ic, jnp.asarray(draw["phase"], dtype), dict(draw, spacing=spacing)
 
 
 def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
@@ -249,7 +250,8 @@ class Experiment:
         out = self._mjx_fn(*horizon)(gaits, ic)
     else:
       traj = self.sim.run(gaits, ic, *horizon, backend=backend)
-      traj = jax.tree.map(lambda x: x.astype(np.float32) if x.dtype == np.float64 else x, traj)
+      dtype = real_dtype()
+      traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
       out = self._metrics_fn()(traj, ic, gaits)
     return EpisodeMetrics(*(np.asarray(x) for x in out))
 
@@ -300,5 +302,5 @@ def summarize(m: EpisodeMetrics, terrain: str) -> dict:
 
 def gait_batch(gait: GaitParams, phase0) -> GaitParams:
   """The same gait for every episode, each with its own starting phase."""
-  phase0 = jnp.asarray(phase0, jnp.float32)
+  phase0 = jnp.asarray(phase0, real_dtype())
   return batch_gait(gait, phase0.shape[0])._replace(phase0=phase0)

@@ -58,7 +58,7 @@ class Trajectory(NamedTuple):
   tensions: jax.Array  # (S, n_joints, 2) cable tension (left, right), N >= 0
   cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
   cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
-  max_speed: jax.Array  # () m/s, largest |qvel| of the free joint's linear part seen
+  max_speed: jax.Array  # () m/s, largest speed of the root module seen
   unstable: jax.Array  # () bool: the state went non-finite (MJX) or MuJoCo reset it (C)
 
 
@@ -166,16 +166,17 @@ class Simulator:
     spool0 = self.cable_targets(0.0, gait)
 
     def physics_step(carry, step):
-      d, spool, work_abs, work_signed, vmax, bad = carry
+      d, spool, work_abs, work_signed, vmax2, bad = carry
       new_spool = self.spool_update(spool, step, gait)
       d = mjx.step(m, d.replace(ctrl=new_spool))
       tension = -d.sensordata[lay.cable_forces]
       dspool = new_spool - spool
       work_abs = work_abs + jnp.sum(tension * jnp.abs(dspool))
       work_signed = work_signed - jnp.sum(tension * dspool)
-      vmax = jnp.maximum(vmax, jnp.linalg.norm(d.qvel[:3]))
+      # Squared: the norm's derivative is 0/0 at rest, which would poison reverse mode.
+      vmax2 = jnp.maximum(vmax2, jnp.sum(d.qvel[:3]**2))
       bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
-      return (d, new_spool, work_abs, work_signed, vmax, bad), None
+      return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
       steps = first_step + jnp.arange(sample_every)
@@ -189,8 +190,9 @@ class Simulator:
     zero = jnp.zeros((), dtype=spool0.dtype)
     carry0 = (d0, spool0, zero, zero, zero, jnp.zeros((), bool))
     firsts = jnp.arange(n_samples) * sample_every
-    (_, _, _, _, vmax, bad), (t, markers, angles, tensions, work_abs, work_signed) = (
+    (_, _, _, _, vmax2, bad), (t, markers, angles, tensions, work_abs, work_signed) = (
         jax.lax.scan(sample, carry0, firsts))
+    vmax = jnp.sqrt(vmax2)
     return Trajectory(time=t, markers=markers, joint_angles=angles, tensions=tensions,
                       cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
                       unstable=bad)
@@ -252,7 +254,7 @@ class Simulator:
       stop = min(start + chunk, n_steps)
       controls_fn = self._cpu_jit("controls", lambda g, s, first, n=stop - start:
                                   self.spool_sequence(g, n, s, first), stop - start)
-      controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, jnp.float32),
+      controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
                                         jnp.full(batch, start)), dtype=np.float64)
       states, sens = mujoco.rollout.rollout(m, datas, state, controls)
       tension = -sens[:, :, lay.cable_forces]
@@ -290,20 +292,26 @@ class Simulator:
     return jax.tree.map(np.asarray, out)
 
 
+def real_dtype():
+  """JAX's default float: float32, or float64 under jax_enable_x64."""
+  return jnp.result_type(float)
+
+
 def batch_gait(gait: GaitParams, batch: int) -> GaitParams:
-  """Broadcasts every gait field to shape (batch,), float32 for MJX."""
-  return GaitParams(*(jnp.broadcast_to(jnp.asarray(x, dtype=jnp.float32), (batch,)) for x in gait))
+  """Broadcasts every gait field to shape (batch,) in the default float dtype."""
+  return GaitParams(*(jnp.broadcast_to(jnp.asarray(x, dtype=real_dtype()), (batch,))
+                      for x in gait))
 
 
 def flat_initial_conditions(headings: np.ndarray, centres: np.ndarray | None = None
                             ) -> InitialCondition:
   """Initial conditions on flat ground: (B,) headings (rad), optional (B, 2) centres (m)."""
-  headings = jnp.asarray(headings, dtype=jnp.float32)
+  dtype = real_dtype()
+  headings = jnp.asarray(headings, dtype=dtype)
   batch = headings.shape[0]
-  centres = jnp.zeros((batch, 2), jnp.float32) if centres is None else jnp.asarray(
-      centres, jnp.float32)
+  centres = jnp.zeros((batch, 2), dtype) if centres is None else jnp.asarray(centres, dtype)
   return InitialCondition(centre_xy=centres, heading=headings,
-                          post_xy=jnp.zeros((batch, 0, 2), jnp.float32))
+                          post_xy=jnp.zeros((batch, 0, 2), dtype))
 
 
 def row_of_posts(spacing: float, n_posts: int, offset: float = 0.0, row_y: float = 0.0

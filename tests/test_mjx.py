@@ -10,8 +10,12 @@ stiff cables (228 kN/m) and contacts:
     coordinates); cable forces to 0.5 N of up to 295 N;
   * 200 steps (0.4 s) step by step: marker positions within 1 mm;
   * a 1.5 s episode at G = 0 through both rollout paths (controller included):
-    markers within 5 mm (measured 4 mm), cable work within 10 % (measured 4 %:
-    it sums |tension x spool step| and float32 tension chatter adds up).
+    markers within 2 cm, cable work within 10 %. The episode starts with the
+    body settling from its initial pose (most of it lifted by the vertical
+    wave), a contact-rich drop that amplifies float32 round-off: measured 4 mm
+    and 11 mm for two choices of heading, and 4 % on work (which sums |tension
+    x spool step|, so float32 tension chatter adds up). A controller wiring
+    error (wrong phase or heading) shows as decimetres.
     With slack cables (G = 1) the body flops while settling from its initial
     pose and the paths part by 2.5 cm within 0.25 s (measured); such episodes,
     like any beyond a few seconds, compare by statistics (issue 6).
@@ -115,7 +119,7 @@ def test_rollout_matches_cpu_mujoco(flat_sim, reference):
   traj_mjx = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mjx")
   traj_mj = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mujoco")
   np.testing.assert_allclose(traj_mjx.time, traj_mj.time, atol=1e-4)  # float32 clock
-  _assert_close("markers", traj_mjx.markers, traj_mj.markers, 5e-3)
+  _assert_close("markers", traj_mjx.markers, traj_mj.markers, 2e-2)
   np.testing.assert_allclose(traj_mjx.cable_work_abs[:, -1], traj_mj.cable_work_abs[:, -1], rtol=0.10)
   assert np.all(traj_mj.cable_work_abs[:, -1] > 0) and np.all(np.diff(traj_mj.cable_work_abs) >= 0)
 

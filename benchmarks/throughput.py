@@ -1,0 +1,132 @@
+"""Throughput against batch size: MJX on the default JAX device vs CPU MuJoCo on all cores.
+
+For the flat and the post scene, reference gait, dt = 2 ms, `--steps` physics
+steps per episode: MJX environment-steps/s for batch sizes 1, 2, 4, ... up to
+`--max-batch` (compile timed apart, one warm-up dropped, median of
+`--repeats`), the device memory in use at each batch (where the device
+reports it), and CPU MuJoCo's `mujoco.rollout` thread pool on every core for
+`--cpu-batches`. Prints a table and writes benchmarks/results/throughput_<device>.json.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+
+import mjx_sidewind as ms
+from mjx_sidewind import experiments as ex
+
+
+def git_revision():
+  try:
+    return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                          cwd=pathlib.Path(__file__).parent).stdout.strip() or "unknown"
+  except OSError:
+    return "unknown"
+
+
+def episodes(sim, batch):
+  ic, phase0, _ = ex.sample_initial_conditions(0, batch, 0.7, sim.n_posts, -1.0)
+  return ex.gait_batch(ms.reference_gait(), phase0), ic
+
+
+def time_mjx(sim, batch, n_samples, sample_every, repeats):
+  gaits, ic = episodes(sim, batch)
+  fn = sim.batch_rollout(n_samples, sample_every)
+  with jax.default_matmul_precision(sim.sim.matmul_precision):
+    t0 = time.perf_counter()
+    compiled = fn.lower(gaits, ic).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(gaits, ic))  # warm-up, dropped
+    runs = []
+    for _ in range(repeats):
+      t0 = time.perf_counter()
+      jax.block_until_ready(compiled(gaits, ic))
+      runs.append(time.perf_counter() - t0)
+  stats = jax.devices()[0].memory_stats() or {}
+  return compile_s, float(np.median(runs)), stats.get("peak_bytes_in_use")
+
+
+def time_mujoco(sim, batch, n_samples, sample_every):
+  gaits, ic = episodes(sim, batch)
+  sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")  # jit the controller
+  t0 = time.perf_counter()
+  sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")
+  return time.perf_counter() - t0
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--max-batch", type=int, default=64)
+  parser.add_argument("--batches", type=int, nargs="+", default=None,
+                      help="explicit MJX batch sizes (default: 1, 2, 4, ... up to --max-batch)")
+  parser.add_argument("--steps", type=int, default=1000)
+  parser.add_argument("--repeats", type=int, default=3)
+  parser.add_argument("--cpu-batches", type=int, nargs="+", default=[16, 64])
+  parser.add_argument("--scenes", nargs="+", default=["flat", "posts"])
+  parser.add_argument("--out", default=None)
+  args = parser.parse_args()
+  device = jax.devices()[0]
+  result = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
+            "cpu_count": os.cpu_count(), "host": platform.processor() or platform.machine(),
+            "dt": ms.SimConfig().dt, "steps": args.steps, "git": git_revision(),
+            "command": " ".join(sys.argv), "rows": []}
+  import mujoco
+  result["mujoco"] = mujoco.__version__
+  name = f"throughput_{result['device'].replace(' ', '_')}.json"
+  out = pathlib.Path(args.out) if args.out else pathlib.Path(__file__).parent / "results" / name
+  out.parent.mkdir(parents=True, exist_ok=True)
+  batches = args.batches or [2**k for k in range(args.max_batch.bit_length())
+                             if 2**k <= args.max_batch]
+  sample_every = 100
+  n_samples = max(1, args.steps // sample_every)
+  steps = n_samples * sample_every
+  for scene in args.scenes:
+    sim = ms.Simulator(terrain=scene)
+    for batch in batches:
+      compile_s, run_s, peak = time_mjx(sim, batch, n_samples, sample_every, args.repeats)
+      row = {"scene": scene, "backend": "mjx", "batch": batch, "compile_s": compile_s,
+             "run_s": run_s, "steps_per_s": batch * steps / run_s,
+             "episodes_per_s": batch / run_s, "peak_bytes": peak}
+      result["rows"].append(row)
+      print(json.dumps(row), flush=True)
+      out.write_text(json.dumps(result, indent=2))  # partial results survive a time-out
+    for batch in args.cpu_batches:
+      run_s = time_mujoco(sim, batch, n_samples, sample_every)
+      row = {"scene": scene, "backend": "mujoco", "threads": os.cpu_count(), "batch": batch,
+             "run_s": run_s, "steps_per_s": batch * steps / run_s, "episodes_per_s": batch / run_s}
+      result["rows"].append(row)
+      print(json.dumps(row), flush=True)
+      out.write_text(json.dumps(result, indent=2))
+
+  print(f"\n{result['device']} ({result['platform']}), jax {result['jax']}, mujoco "
+        f"{result['mujoco']}, {result['cpu_count']} CPU cores, dt {result['dt']} s, {steps} steps")
+  print(f"{'scene':6} {'backend':7} {'batch':>6} {'steps/s':>11} {'episodes/s':>11} "
+        f"{'compile s':>9} {'peak MiB':>9}")
+  for r in result["rows"]:
+    peak = f"{r['peak_bytes'] / 2**20:9.0f}" if r.get("peak_bytes") else f"{'-':>9}"
+    comp = f"{r['compile_s']:9.1f}" if "compile_s" in r else f"{'-':>9}"
+    print(f"{r['scene']:6} {r['backend']:7} {r['batch']:6d} {r['steps_per_s']:11.0f} "
+          f"{r['episodes_per_s']:11.3g} {comp} {peak}")
+  for scene in args.scenes:
+    best_mjx = max((r["steps_per_s"] for r in result["rows"]
+                    if r["scene"] == scene and r["backend"] == "mjx"), default=0)
+    best_mj = max((r["steps_per_s"] for r in result["rows"]
+                   if r["scene"] == scene and r["backend"] == "mujoco"), default=0)
+    if best_mj:
+      result[f"{scene}_mjx_over_mujoco"] = best_mjx / best_mj
+      print(f"{scene}: best MJX / best CPU MuJoCo ({result['cpu_count']} threads) = "
+            f"{best_mjx / best_mj:.2f}")
+  out.write_text(json.dumps(result, indent=2))
+  print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+  main()

@@ -1,0 +1,379 @@
+"""`mjx-sidewind sweep FILE --out DIR`: a sweep's episodes in fixed-size batches, resumable.
+
+The grid (see `sweep_file`) times `n_ic` initial conditions per cell is laid
+out as episodes in C order (cell-major, then IC). Episode inputs depend only on
+(seed, cell index, IC index), never on batching: cell c draws its ICs with
+seed SeedSequence([seed, c]). Every episode of a sweep shares one gait
+frequency (the file's `omega`, else the smallest trackable one over the
+sweep's gaits), hence one horizon, so batch k (episodes k*B .. k*B+B-1, the
+last one padded by repeating the final episode) always goes through the same
+compiled function: the sweep compiles once. On the MJX backend each batch is
+split over all devices along its batch axis (NamedSharding on a 1-D mesh, and
+shard_map so that each device runs its slice independently).
+
+DIR holds:
+  manifest.json        the sweep (file text, parsed settings), backend, batch
+                       size and the travel-direction calibration; written first
+  batches/batch_K.npz  per-episode metrics of batch K, each written atomically
+  results.nc           the labeled dataset (`build_dataset`), written at the end
+Rerunning the same command skips the batches on disk (an interrupted batch is
+lost, nothing else); a different sweep into the same DIR is refused.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import math
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import xarray as xr
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm import tqdm
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind.gait import trackable_frequency
+from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
+                                  validate_gait)
+from mjx_sidewind.rollout import BACKENDS, InitialCondition, Simulator, default_backend
+from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
+from mjx_sidewind.validate import check_choice, check_int_range
+
+IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
+RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
+MANIFEST_FORMAT = 1
+# Episodes per device when the batch size is not given: MJX on CPU peaks near
+# 4 (README throughput table); on an accelerator the batch should fill the
+# device (not tuned here); CPU MuJoCo gives each thread a few episodes.
+MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
+# variable: (long name, units); flags have units "1"
+VARIABLES = {
+    "speed_m_per_cycle": ("speed", "m/cycle"),
+    "speed_bl_per_cycle": ("speed", "body lengths/cycle"),
+    "cost_of_transport": ("mechanical cost of transport c_mt", "1"),
+    "wavelength_m": ("measured body wavelength", "m"),
+    "crossed": ("whole body crossed the row", "1"),
+    "jammed": ("jammed between posts", "1"),
+    "success": ("traversed (crossed, not jammed, stable)", "1"),
+    "cycles_to_traverse": ("cycles to traverse", "cycles"),
+    "reorientation_deg": ("reorientation", "deg"),
+    "unstable": ("simulation unstable", "1"),
+    "per_cycle_displacement_m": ("centre-of-geometry displacement per cycle", "m"),
+    "ic_distance": ("initial distance from the row line", "m"),
+    "ic_attack_angle_deg": ("initial attack angle", "deg"),
+    "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
+    "ic_phase": ("initial gait phase", "rad"),
+    "travel_offset_deg": ("flat-ground travel direction minus heading", "deg"),
+}
+_DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")
+
+
+def _cell_attrs(key: str) -> dict:
+  """Attributes of a per-cell summary variable (a key of experiments.summarize)."""
+  base = key.removesuffix("_std").removesuffix("_mean")
+  return {"long_name": f"{key.replace('_', ' ')} per cell (experiments.summarize)",
+          "units": VARIABLES[base][1] if base in VARIABLES else "1"}
+
+
+def _cell_seed(seed: int, cell: int) -> int:
+  return int(np.random.SeedSequence([seed, cell]).generate_state(1)[0])
+
+
+def _host_gait(cell: dict, omega: float) -> GaitParams:
+  return GaitParams(amp_h=math.radians(cell["amp_h_deg"]), xi_h=cell["xi_h"],
+                    amp_v=math.radians(cell["amp_v_deg"]), xi_v=cell["xi_v"], omega=omega,
+                    G=cell["G"], G_v=cell["G_v"])
+
+
+def _atomic_write(path: pathlib.Path, write) -> None:
+  """write(file) into path.tmp, then os.replace: a reader sees the old file or the new one."""
+  tmp = path.with_name(path.name + ".tmp")
+  with open(tmp, "wb") as f:
+    write(f)
+    f.flush()
+    os.fsync(f.fileno())
+  os.replace(tmp, path)
+
+
+def _git_revision() -> str:
+  """HEAD of the checkout holding this package (+"-dirty"), or "unknown"; never writes."""
+  root = pathlib.Path(__file__).resolve().parents[1]
+  env = dict(os.environ, GIT_OPTIONAL_LOCKS="0")  # git status leaves the index alone
+  try:
+    rev, dirty = (subprocess.run(["git", "-C", str(root), *cmd], capture_output=True,
+                                 text=True, check=True, env=env).stdout.strip()
+                  for cmd in (["rev-parse", "HEAD"], ["status", "--porcelain", "-uno"]))
+  except (OSError, subprocess.CalledProcessError):
+    return "unknown"
+  return rev + ("-dirty" if dirty else "")
+
+
+def default_batch_size(backend: str, n_episodes: int) -> int:
+  """Episodes per batch for this machine, no more than the sweep needs (whole devices)."""
+  if backend == "mujoco":
+    return min(MUJOCO_PER_THREAD * (os.cpu_count() or 1), n_episodes)
+  n_dev = jax.device_count()
+  per = MJX_CPU_PER_DEVICE if jax.default_backend() == "cpu" else MJX_ACCELERATOR_PER_DEVICE
+  return n_dev * min(per, -(-n_episodes // n_dev))
+
+
+class SweepRun:
+  """A sweep bound to its results directory; `run()` does the pending batches.
+
+  Args:
+    sweep: the parsed sweep file.
+    out_dir: results directory (created; may hold this sweep's earlier progress).
+    backend: "auto", "mjx" or "mujoco"; on resume "auto" takes the recorded one.
+    batch_size: episodes per compiled batch (default: `default_batch_size`, or the
+      recorded one on resume); a multiple of the device count for MJX.
+  """
+
+  def __init__(self, sweep: Sweep, out_dir, backend: str = "auto",
+               batch_size: int | None = None, quiet: bool = False):
+    check_choice("--backend", backend, ("auto", *BACKENDS))
+    self.sweep, self.dir, self.quiet = sweep, pathlib.Path(out_dir), quiet
+    manifest = self._check_manifest(backend, batch_size)
+    if manifest:
+      backend, batch_size = manifest["backend"], manifest["batch_size"]
+    self.backend = default_backend() if backend == "auto" else backend
+    self.n_devices = jax.device_count() if self.backend == "mjx" else 1
+    self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain)
+    self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(
+        terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
+    cells = sweep.cells()
+    for c, cell in enumerate(cells):  # amplitudes first: the frequency divides by them
+      validate_gait(_host_gait(cell, 1.0), self.sim.robot)
+    self.omega = sweep.omega or min(trackable_frequency(
+        self.sim.robot, _host_gait(cell, 1.0), REEL_SPEED_MARGIN) for cell in cells)
+    gaits = [_host_gait(cell, self.omega) for cell in cells]
+    self.horizon = self.exp.horizon(gaits[0])
+    self.n_episodes = len(cells) * sweep.n_ic
+    self.batch_size = batch_size or default_batch_size(self.backend, self.n_episodes)
+    check_int_range("--batch-size", self.batch_size, 1, 10**7)
+    if self.batch_size % self.n_devices:
+      raise ValueError(f"--batch-size = {self.batch_size} must be a multiple of the "
+                       f"{self.n_devices} devices it is sharded over")
+    self.n_batches = -(-self.n_episodes // self.batch_size)
+    if manifest:
+      self.travel = manifest["travel_offset_rad"]
+    else:
+      self.travel = self._calibrate(gaits)
+      self._write_manifest()
+    self._inputs(cells, gaits)
+    if self.backend == "mjx":
+      mesh = Mesh(np.array(jax.devices()), (BATCH_AXIS,))
+      self._sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+      self._mjx_fn = self._sharded_batch_fn(mesh)
+
+  def _sharded_batch_fn(self, mesh: Mesh):
+    """jit(shard_map(vmap(episode))): each device runs its slice of the batch on its own.
+
+    Under plain jit with sharded inputs, the vmapped solver loops of mjx.step would
+    all-reduce their stopping condition across devices at every iteration (and on
+    host CPU devices they deadlock); shard_map keeps every loop local.
+    """
+    def one(gait, ic):
+      traj = self.sim.rollout(gait, ic, *self.horizon)
+      return ex.episode_metrics(traj, ic, gait, self.sim, self.exp.cfg)
+    spec = PartitionSpec(BATCH_AXIS)
+    # check_vma=False: MJX's scans start from unvarying constants, which shard_map's
+    # varying-axis type check rejects; every value here is per episode anyway.
+    return jax.jit(jax.shard_map(jax.vmap(one), mesh=mesh, in_specs=(spec, spec),
+                                 out_specs=spec, check_vma=False))
+
+  # --- directory ------------------------------------------------------------
+  def _check_manifest(self, backend: str, batch_size: int | None) -> dict | None:
+    path = self.dir / MANIFEST
+    if not path.exists():
+      return None
+    manifest = json.loads(path.read_text())
+    if manifest.get("format") != MANIFEST_FORMAT or manifest["config"] != self.sweep.config():
+      old = manifest.get("config", {})
+      keys = sorted(k for k in {*old, *self.sweep.config()}
+                    if old.get(k) != self.sweep.config().get(k))
+      raise ValueError(f"{self.dir} holds a different sweep ({manifest.get('source')}; settings "
+                       f"differ in {', '.join(keys) or 'format'}): use another --out directory "
+                       f"or remove this one")
+    for name, asked, recorded in (("--backend", backend, manifest["backend"]),
+                                  ("--batch-size", batch_size, manifest["batch_size"])):
+      if asked not in (None, "auto", recorded):
+        raise ValueError(f"{self.dir} was started with {name} {recorded}; resume with that "
+                         f"(or leave {name} out), not {asked}")
+    return manifest
+
+  def _write_manifest(self) -> None:
+    (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
+    s = self.sweep
+    manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
+                "overrides": s.overrides, "config": s.config(), "backend": self.backend,
+                "batch_size": self.batch_size, "travel_offset_rad": self.travel}
+    _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()))
+
+  def _batch_path(self, k: int) -> pathlib.Path:
+    return self.dir / BATCHES / f"batch_{k:06d}.npz"
+
+  def pending(self) -> list[int]:
+    return [k for k in range(self.n_batches) if not self._batch_path(k).exists()]
+
+  # --- inputs ---------------------------------------------------------------
+  def _calibrate(self, gaits: list[GaitParams]) -> list[float]:
+    """Per cell: travel direction minus heading (rad), so post-row ICs head at the row."""
+    if self.sweep.terrain != "posts":
+      return [0.0] * len(gaits)
+    if not self.quiet:
+      print(f"calibrating the travel direction of {len(set(gaits))} gaits (CPU MuJoCo)",
+            file=sys.stderr)
+    return [self.exp.travel_offset(g) for g in gaits]
+
+  def _inputs(self, cells: list[dict], gaits: list[GaitParams]) -> None:
+    """Every episode's gait and IC (host arrays, leading episode axis) and the IC draws."""
+    n, ics, phases, draws = self.sweep.n_ic, [], [], []
+    for c, cell in enumerate(cells):
+      ic, phase0, draw = ex.sample_initial_conditions(
+          _cell_seed(self.sweep.seed, c), n, cell.get("spacing", 1.0), self.sim.n_posts,
+          self.travel[c], self.sweep.ranges)
+      ics.append(ic), phases.append(phase0), draws.append(draw)
+    self.ic = InitialCondition(*(np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
+                                 for f in InitialCondition._fields))
+    fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], np.float32), n)
+              for f in GaitParams._fields[:-1]}
+    self.gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
+    self.draws = {k: np.stack([d[k] for d in draws]) for k in _DRAWS}  # (cells, n_ic)
+
+  # --- running ----------------------------------------------------------------
+  def run_batch(self, k: int) -> None:
+    """Runs batch k and saves its episodes' metrics (the padding dropped)."""
+    first = k * self.batch_size
+    idx = np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
+    if self.backend == "mjx":
+      put = lambda a: jax.device_put(a[idx], self._sharding)  # noqa: E731
+      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
+        out = self._mjx_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
+      m = ex.EpisodeMetrics(*(np.asarray(x) for x in out))
+    else:
+      take = lambda a: jnp.asarray(a[idx])  # noqa: E731
+      m = self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
+                       self.horizon)
+    valid = min(self.batch_size, self.n_episodes - first)
+    _atomic_write(self._batch_path(k), lambda f: np.savez(f, **{
+        name: x[:valid] for name, x in m._asdict().items()}))
+
+  def run(self) -> xr.Dataset:
+    """Runs the pending batches with a progress bar, then writes and returns the dataset."""
+    todo, steps = self.pending(), self.horizon[0] * self.horizon[1]
+    done = self.n_episodes - sum(min(self.batch_size, self.n_episodes - k * self.batch_size)
+                                 for k in todo)
+    start, new = time.perf_counter(), 0
+    with tqdm(total=self.n_episodes, initial=done, unit="ep", disable=self.quiet,
+              desc=self.sweep.source, dynamic_ncols=True) as bar:
+      for k in todo:
+        self.run_batch(k)
+        count = min(self.batch_size, self.n_episodes - k * self.batch_size)
+        new += count
+        bar.update(count)
+        bar.set_postfix_str(f"{new * steps / (time.perf_counter() - start):.3g} steps/s")
+    wall = time.perf_counter() - start
+    ds = self.dataset()
+    _atomic_write(self.dir / RESULTS, lambda f: f.write(ds.to_netcdf(engine="h5netcdf")))
+    if not self.quiet:
+      rate = f"{new / wall:.3g} episodes/s, {new * steps / wall:.3g} steps/s" if new else "none"
+      print(f"{new} new episodes in {wall:.1f} s ({rate}; batch {self.batch_size}, "
+            f"{self.backend}); {self.n_episodes} in {self.dir / RESULTS}", file=sys.stderr)
+    return ds
+
+  # --- results ----------------------------------------------------------------
+  def _load_batches(self) -> ex.EpisodeMetrics:
+    parts = []
+    for k in range(self.n_batches):
+      with np.load(self._batch_path(k), allow_pickle=False) as z:
+        parts.append(ex.EpisodeMetrics(*(z[f] for f in ex.EpisodeMetrics._fields)))
+    return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
+
+  def _attrs(self) -> dict:
+    manifest = json.loads((self.dir / MANIFEST).read_text())
+    s, version = self.sweep, importlib.metadata.version
+    device = (f"{jax.device_count()} x {jax.devices()[0].device_kind}" if self.backend == "mjx"
+              else f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}")
+    attrs = {
+        "title": s.description, "sweep_file": manifest["text"], "sweep_source": s.source,
+        "overrides": json.dumps(s.overrides), "terrain": s.terrain, "n_cycles": s.n_cycles,
+        "n_ic": s.n_ic, "seed": s.seed, "work": s.work, "omega_hz": self.omega,
+        "omega_rule": ("fixed.omega of the sweep file" if s.omega else "smallest trackable "
+                       f"frequency over the sweep's gaits (margin {REEL_SPEED_MARGIN})"),
+        "n_samples": self.horizon[0], "sample_every": self.horizon[1], "dt_s": self.sim.sim.dt,
+        "backend": self.backend, "batch_size": self.batch_size, "device": device,
+        "n_devices": self.n_devices, "git_revision": _git_revision(),
+        **{f"{p}_version": version(p) for p in ("mjx_sidewind", "jax", "jaxlib", "mujoco",
+                                                "mujoco-mjx")}}
+    attrs.update({f"fixed_{p}": v for p, v in s.fixed.items()})
+    return {k.replace("-", "_"): v for k, v in attrs.items()}
+
+  def dataset(self) -> xr.Dataset:
+    """The labeled results of a finished sweep (every batch on disk)."""
+    s, m = self.sweep, self._load_batches()
+    grid, shape = s.dim_names, s.shape
+    ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
+    data = {}
+    for name, x in m._asdict().items():
+      extra = (CYCLE_DIM,) if x.ndim == 2 else ()
+      data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
+    for name, x in self.draws.items():
+      data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
+    data["travel_offset_deg"] = (grid, np.degrees(np.reshape(self.travel, shape)))
+    n = s.n_ic
+    cells = [ex.summarize(ex.EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
+             for c in range(math.prod(shape))]
+    for key in cells[0]:
+      values = np.array([cell[key] for cell in cells]).reshape(*shape, -1)
+      for suffix, column in zip(("_low", "_high") if values.shape[-1] == 2 else ("",),
+                                np.moveaxis(values, -1, 0)):
+        data[f"cell_{key}{suffix}"] = (grid, column, _cell_attrs(key + suffix))
+    coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1)}
+    for d in s.dims:
+      if list(d.values) != [d.name]:
+        coords[d.name] = np.arange(len(d))
+      for p, v in d.values.items():
+        coords[p] = ((d.name,), np.array(v), {"long_name": PARAMS[p][0], "units": PARAMS[p][1]})
+    ds = xr.Dataset(data, coords=coords, attrs=self._attrs())
+    for name, (long_name, units) in VARIABLES.items():
+      if name in ds:
+        ds[name].attrs.update(long_name=long_name, units=units)
+    return ds
+
+
+def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
+              n_ic: int | None = None, quiet: bool = False) -> xr.Dataset:
+  """Runs (or resumes) the sweep file at `path` into `out_dir`; returns the dataset."""
+  return SweepRun(load_sweep(path, n_ic), out_dir, backend, batch_size, quiet).run()
+
+
+def add_parser(sub) -> None:
+  p = sub.add_parser("sweep", help="run (or resume) a sweep file into a results directory",
+                     description="Runs a sweep file's grid x initial conditions in fixed-size "
+                     "batches into DIR (results.nc); rerun the same command to resume.")
+  p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml")
+  p.add_argument("--out", required=True, help="results directory")
+  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+                 help="auto: mjx on an accelerator, CPU MuJoCo otherwise")
+  p.add_argument("--batch-size", type=int, default=None,
+                 help="episodes per compiled batch (default: from the device)")
+  p.add_argument("--n-ic", type=int, default=None,
+                 help="initial conditions per cell, replacing the file's initial_conditions.n")
+  p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+
+
+def run_cli(args) -> int:
+  try:
+    run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet)
+  except KeyboardInterrupt:
+    print("interrupted: rerun the same command to resume", file=sys.stderr)
+    return 130
+  return 0

@@ -1,0 +1,255 @@
+"""Sweep files (TOML): a grid of gait and scene parameters times sampled initial conditions.
+
+    description = "..."            # free text, becomes the dataset's title
+    terrain = "posts"              # "flat" or "posts"
+    n_cycles = 10                  # gait cycles per episode
+    work = "absolute"              # optional: cable work in the cost of transport
+
+    [initial_conditions]
+    n = 100                        # initial conditions per grid cell
+    seed = 0                       # optional (0)
+    distance = [0.6, 0.9]          # optional uniform ranges, see InitialConditionRanges
+    attack_angle_deg = [-30, 30]
+    lattice_offset = [0, 1]
+    phase = [0, 6.283185]
+
+    [fixed]                        # optional: parameters held fixed (default: reference gait)
+    spacing = 0.70                 # m
+    omega = 0.06                   # Hz; default: the smallest trackable over the sweep's gaits
+
+    [grid]                         # one dimension per key, in file order
+    G = [0.0, 0.5, 1.0]            # a list, or {start, stop, step} with stop included
+    wave = {amp_h_deg = [82.5, 75], xi_h = [1.1, 1.0]}  # a table zips parameters: one dim
+
+Parameters (PARAMS) may appear in [fixed] or [grid] (once); `spacing` only for
+posts. Every error names the offending key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import pathlib
+import tomllib
+from typing import NamedTuple
+
+import numpy as np
+
+from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
+from mjx_sidewind.params import (FREQUENCY_MAX_HZ, G_MAX, REFERENCE_AMP_H_DEG,
+                                  REFERENCE_AMP_V_DEG, REFERENCE_XI_H, REFERENCE_XI_V,
+                                  RobotParams)
+from mjx_sidewind.validate import check_int_range, check_range
+
+_AMP_MAX = RobotParams().joint_range_deg
+# name: (label, units, low, high, low inclusive, default)
+PARAMS = {
+    "G": ("compliance G", "1", 0.0, G_MAX, True, 0.0),
+    "G_v": ("vertical compliance G_v", "1", 0.0, G_MAX, True, 0.0),
+    "amp_h_deg": ("horizontal amplitude A_H", "deg", 0.0, _AMP_MAX, True, REFERENCE_AMP_H_DEG),
+    "xi_h": ("horizontal waves per body xi_H", "1", 0.0, 10.0, False, REFERENCE_XI_H),
+    "amp_v_deg": ("vertical amplitude A_V", "deg", 0.0, _AMP_MAX, True, REFERENCE_AMP_V_DEG),
+    "xi_v": ("vertical waves per body xi_V", "1", 0.0, 10.0, False, REFERENCE_XI_V),
+    "spacing": ("post spacing", "m", 0.1, 5.0, True, 0.70),
+}
+OMEGA_KEY = "omega"  # Hz, [fixed] only: every episode of a sweep shares one horizon
+RESERVED_DIMS = ("ic", "cycle")
+_TOP = ("description", "terrain", "n_cycles", "work", "initial_conditions", "fixed", "grid")
+_RANGES = tuple(f.name for f in dataclasses.fields(InitialConditionRanges))
+_IC = ("n", "seed", *_RANGES)
+_RANGE = ("start", "stop", "step")
+MAX_CELLS, MAX_IC = 10**6, 10**6
+
+
+class Dim(NamedTuple):
+  """One grid dimension: its name and the parameter values along it (zipped if several)."""
+
+  name: str
+  values: dict[str, tuple[float, ...]]
+
+  def __len__(self):
+    return len(next(iter(self.values.values())))
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+  """A parsed, validated sweep file (`load_sweep`)."""
+
+  source: str  # file name
+  text: str  # the file as written
+  description: str
+  terrain: str
+  n_cycles: int
+  work: str
+  n_ic: int  # initial conditions per cell
+  seed: int
+  ranges: InitialConditionRanges
+  fixed: dict[str, float]  # every parameter not in the grid (defaults filled in)
+  omega: float | None  # Hz; None: the smallest trackable frequency over the sweep's gaits
+  dims: tuple[Dim, ...]
+  overrides: dict[str, int]  # command-line replacements, e.g. {"initial_conditions.n": 4}
+
+  @property
+  def shape(self) -> tuple[int, ...]:
+    return tuple(len(d) for d in self.dims)
+
+  @property
+  def dim_names(self) -> tuple[str, ...]:
+    return tuple(d.name for d in self.dims)
+
+  def cells(self) -> list[dict[str, float]]:
+    """Every cell's parameter values (fixed and swept), in C order over the grid."""
+    out = []
+    for index in itertools.product(*(range(len(d)) for d in self.dims)):
+      cell = dict(self.fixed)
+      for d, i in zip(self.dims, index):
+        cell.update({p: v[i] for p, v in d.values.items()})
+      out.append(cell)
+    return out
+
+  def config(self) -> dict:
+    """Everything that determines the results, JSON-ready (the text's comments excluded)."""
+    return json.loads(json.dumps({
+        "terrain": self.terrain, "n_cycles": self.n_cycles, "work": self.work,
+        "n_ic": self.n_ic, "seed": self.seed, "ranges": dataclasses.asdict(self.ranges),
+        "fixed": self.fixed, "omega": self.omega,
+        "dims": [[d.name, d.values] for d in self.dims]}))
+
+
+def _check_keys(section: str, table: dict, allowed) -> None:
+  for key in table:
+    if key not in allowed:
+      raise ValueError(f"unknown key '{section}{key}' (allowed: {', '.join(allowed)})")
+
+
+def _number(key: str, value) -> float:
+  if isinstance(value, bool) or not isinstance(value, (int, float)):
+    raise ValueError(f"{key} must be a number, got {value!r}")
+  return float(value)
+
+
+def _param_values(key: str, name: str, spec) -> tuple[float, ...]:
+  """A grid entry: a list of numbers or {start, stop, step}, each checked against PARAMS."""
+  if isinstance(spec, dict):
+    missing = [k for k in _RANGE if k not in spec]
+    extra = [k for k in spec if k not in _RANGE]
+    if missing or extra:
+      raise ValueError(f"{key} must be a list or a {{start, stop, step}} table "
+                       f"(missing {missing}, unknown {extra})")
+    start, stop, step = (_number(f"{key}.{k}", spec[k]) for k in _RANGE)
+    check_range(f"{key}.step", step, 0.0, math.inf, low_inclusive=False)
+    count = math.floor((stop - start) / step + 1e-9) + 1
+    check_int_range(f"{key} (number of values)", count, 1, MAX_CELLS)
+    values = [round(start + step * i, 12) for i in range(count)]
+  elif isinstance(spec, list) and spec:
+    values = [_number(f"{key}[{i}]", v) for i, v in enumerate(spec)]
+  else:
+    raise ValueError(f"{key} must be a non-empty list of numbers or a {{start, stop, step}} "
+                     f"table, got {spec!r}")
+  _, _, low, high, low_inclusive, _ = PARAMS[name]
+  for i, v in enumerate(values):
+    check_range(f"{key}[{i}]", v, low, high, low_inclusive=low_inclusive)
+  if len(set(values)) != len(values):
+    raise ValueError(f"{key} repeats a value: {values}")
+  return tuple(values)
+
+
+def _grid(grid: dict, terrain: str) -> tuple[Dim, ...]:
+  dims, seen = [], set()
+  for key, spec in grid.items():
+    if key in PARAMS:
+      dim = Dim(key, {key: _param_values(f"grid.{key}", key, spec)})
+    elif (isinstance(spec, dict) and spec and not set(spec) <= set(_RANGE)
+          and key.isidentifier() and key not in RESERVED_DIMS):
+      for p in spec:
+        if p not in PARAMS:
+          raise ValueError(f"unknown key 'grid.{key}.{p}' (allowed: {', '.join(PARAMS)})")
+      dim = Dim(key, {p: _param_values(f"grid.{key}.{p}", p, s) for p, s in spec.items()})
+      lengths = {p: len(v) for p, v in dim.values.items()}
+      if len(set(lengths.values())) != 1:
+        raise ValueError(f"grid.{key}: zipped parameters need equal lengths, got {lengths}")
+    else:
+      raise ValueError(f"unknown key 'grid.{key}' (allowed: {', '.join(PARAMS)}, or a table "
+                       f"of them zipped into one dimension)")
+    for p in dim.values:
+      if p in seen:
+        raise ValueError(f"grid.{key}: parameter '{p}' is swept twice")
+      if p == "spacing" and terrain != "posts":
+        raise ValueError(f"grid.{key}: 'spacing' applies to terrain 'posts' only")
+      seen.add(p)
+    dims.append(dim)
+  size = math.prod(len(d) for d in dims)
+  check_int_range("grid (number of cells)", size, 1, MAX_CELLS)
+  return tuple(dims)
+
+
+def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None) -> Sweep:
+  """Parses and validates sweep-file text; `n_ic` replaces initial_conditions.n."""
+  try:
+    raw = tomllib.loads(text)
+  except tomllib.TOMLDecodeError as err:
+    raise ValueError(f"{source}: not valid TOML: {err}") from None
+  try:
+    _check_keys("", raw, _TOP)
+    for key in ("initial_conditions", "fixed", "grid"):
+      if not isinstance(raw.get(key, {}), dict):
+        raise ValueError(f"'{key}' must be a table")
+    ic, fixed = raw.get("initial_conditions", {}), raw.get("fixed", {})
+    missing = [k for k in ("terrain", "n_cycles") if k not in raw]
+    missing += ["initial_conditions.n"] if n_ic is None and "n" not in ic else []
+    if missing:
+      raise ValueError(f"missing key '{missing[0]}'")
+    _check_keys("initial_conditions.", ic, _IC)
+    _check_keys("fixed.", fixed, (*PARAMS, OMEGA_KEY))
+    exp = ExperimentConfig(terrain=raw["terrain"], n_cycles=raw["n_cycles"],
+                           work=raw.get("work", "absolute"))
+    if "spacing" in fixed and exp.terrain != "posts":
+      raise ValueError("fixed.spacing: 'spacing' applies to terrain 'posts' only")
+    dims = _grid(raw.get("grid", {}), exp.terrain)
+    overrides = {} if n_ic is None else {"initial_conditions.n": n_ic}
+    n = check_int_range("initial_conditions.n", ic.get("n") if n_ic is None else n_ic, 1, MAX_IC)
+    seed = check_int_range("initial_conditions.seed", ic.get("seed", 0), 0, 2**32 - 1)
+    ranges = {}
+    for name in _RANGES:
+      if name in ic:
+        pair = ic[name]
+        if not (isinstance(pair, list) and len(pair) == 2):
+          raise ValueError(f"initial_conditions.{name} must be [low, high], got {pair!r}")
+        ranges[name] = tuple(_number(f"initial_conditions.{name}[{i}]", v)
+                             for i, v in enumerate(pair))
+    try:
+      ranges = InitialConditionRanges(**ranges)
+    except ValueError as err:
+      raise ValueError(f"initial_conditions.{err}") from None
+    swept = {p for d in dims for p in d.values}
+    values = {}
+    for name, (_, _, low, high, low_inclusive, default) in PARAMS.items():
+      if name in fixed and name in swept:
+        raise ValueError(f"fixed.{name}: '{name}' is also in [grid]")
+      if name not in swept and (name != "spacing" or exp.terrain == "posts"):
+        values[name] = check_range(f"fixed.{name}", fixed.get(name, default), low, high,
+                                   low_inclusive=low_inclusive)
+    omega = fixed.get(OMEGA_KEY)
+    if omega is not None:
+      omega = check_range(f"fixed.{OMEGA_KEY}", omega, 0.0, FREQUENCY_MAX_HZ,
+                          low_inclusive=False)
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+      raise ValueError(f"description must be a string, got {description!r}")
+  except ValueError as err:
+    raise ValueError(f"{source}: {err}") from None
+  return Sweep(source=source, text=text, description=description, terrain=exp.terrain,
+               n_cycles=exp.n_cycles, work=exp.work, n_ic=n, seed=seed, ranges=ranges,
+               fixed=values, omega=omega, dims=dims, overrides=overrides)
+
+
+def load_sweep(path, n_ic: int | None = None) -> Sweep:
+  """Reads and validates a sweep file; `n_ic` replaces its initial_conditions.n."""
+  path = pathlib.Path(path)
+  try:
+    text = path.read_text()
+  except OSError as err:
+    raise ValueError(f"cannot read sweep file {path}: {err.strerror}") from None
+  return parse_sweep(text, path.name, n_ic)

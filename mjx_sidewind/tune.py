@@ -1,0 +1,294 @@
+"""Gradient-based tuning of gait parameters and compliance through the differentiable simulation.
+
+Gradients are forward mode (`jax.jacfwd`): for the handful of tuned
+parameters it costs about one extra rollout per parameter, stores no
+trajectory, and passes through MJX's constraint solver, whose `while_loop`
+reverse mode cannot differentiate when it runs more than one iteration (one
+iteration is unstable at the default 2 ms step: benchmarks/stability.py).
+
+Parameters live in box constraints through a sigmoid reparameterization
+p = lo + (hi - lo) * sigmoid(z), so every optimizer step is valid. The
+optimizer is optax adam behind global-norm clipping; a step whose gradient is
+not finite is skipped (and logged).
+
+Objectives (larger is better; `OBJECTIVES` gives units):
+  flat_speed      centre-of-geometry speed over the window, body lengths per
+                  reference gait period (= per cycle while omega is not tuned);
+  flat_cot        minus the mechanical cost of transport over the window;
+  flat_speed_cot  speed - cot_weight * cost of transport;
+  posts_traverse  smooth surrogate of traverse probability: the mean over
+                  initial conditions of sigmoid(m / margin_scale), m the
+                  signed distance of the rearmost marker past the row line at
+                  the end of the horizon. Its gradient exists where the true
+                  success indicator is flat.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import metrics
+from mjx_sidewind.gait import trackable_frequency
+from mjx_sidewind.params import REEL_SPEED_MARGIN, GaitParams, reference_gait
+from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+BOUNDS = {  # allowed ranges of tunable parameters (rad, waves per body, Hz, -)
+    "amp_h": (math.radians(20.0), math.radians(82.5)),
+    "G": (0.0, 1.5),
+    "amp_v": (math.radians(5.0), math.radians(40.0)),
+    "xi_h": (0.5, 1.5),
+    "omega": (0.02, 0.1),
+    "G_v": (0.0, 1.0),
+}
+OBJECTIVES = {
+    "flat_speed": "body lengths per reference cycle (maximize)",
+    "flat_cot": "minus cost of transport (maximize, i.e. minimize c_mt)",
+    "flat_speed_cot": "speed (BL per reference cycle) - cot_weight x c_mt (maximize)",
+    "posts_traverse": "soft traverse probability (maximize)",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneConfig:
+  """Static settings of a tuning run."""
+
+  objective: str = "flat_speed"
+  params: tuple[str, ...] = ("amp_h", "G")
+  iterations: int = 10
+  learning_rate: float = 0.05  # in the unconstrained (logit) space
+  clip_norm: float = 1.0
+  n_ic: int = 4  # initial conditions averaged per gradient
+  horizon_cycles: float = 1.5  # simulated horizon, reference gait cycles
+  settle_cycles: float = 0.5  # start of the measuring window
+  sample_every: int = 50
+  cot_weight: float = 0.02
+  margin_scale: float = 0.1  # m
+  seed: int = 0
+  heldout_n: int = 8
+  heldout_seed: int = 10_000
+  heldout_cycles: int = 3  # flat: cycles of the held-out evaluation (posts: 10)
+
+  def __post_init__(self):
+    check_choice("objective", self.objective, tuple(OBJECTIVES))
+    if not self.params:
+      raise ValueError("params must name at least one of " + ", ".join(BOUNDS))
+    for p in self.params:
+      check_choice("params[]", p, tuple(BOUNDS))
+    if len(set(self.params)) != len(self.params):
+      raise ValueError(f"params = {self.params} repeats a name")
+    check_int_range("iterations", self.iterations, 1, 10_000)
+    check_range("learning_rate", self.learning_rate, 0.0, 10.0, low_inclusive=False)
+    check_range("clip_norm", self.clip_norm, 0.0, 1e6, low_inclusive=False)
+    check_int_range("n_ic", self.n_ic, 1, 100_000)
+    check_range("horizon_cycles", self.horizon_cycles, 0.01, 20.0)
+    check_range("settle_cycles", self.settle_cycles, 0.0, self.horizon_cycles,
+                high_inclusive=False)
+    check_int_range("sample_every", self.sample_every, 1, 100_000)
+    check_range("cot_weight", self.cot_weight, 0.0, 100.0)
+    check_range("margin_scale", self.margin_scale, 1e-4, 10.0)
+    check_int_range("heldout_n", self.heldout_n, 1, 100_000)
+    check_int_range("heldout_cycles", self.heldout_cycles, 2, 1000)
+
+  @property
+  def terrain(self) -> str:
+    return "posts" if self.objective.startswith("posts") else "flat"
+
+
+def to_params(z: jax.Array, names) -> dict:
+  """Unconstrained vector -> parameters inside BOUNDS."""
+  return {n: BOUNDS[n][0] + (BOUNDS[n][1] - BOUNDS[n][0]) * jax.nn.sigmoid(z[i])
+          for i, n in enumerate(names)}
+
+
+def to_unconstrained(params: dict, names, inset: float = 1e-3) -> jax.Array:
+  """Parameters inside BOUNDS -> unconstrained vector.
+
+  A value on a bound (G = 0, say) is moved `inset` of the range inside, where
+  the sigmoid can represent it.
+  """
+  out = []
+  for n in names:
+    lo, hi = BOUNDS[n]
+    check_range(n, params[n], lo, hi)
+    u = min(max((params[n] - lo) / (hi - lo), inset), 1 - inset)
+    out.append(math.log(u / (1 - u)))
+  return jnp.asarray(out, real_dtype())
+
+
+class Tuner:
+  """Builds the objective of a TuneConfig and optimizes it."""
+
+  def __init__(self, cfg: TuneConfig, sim: Simulator | None = None,
+               start: GaitParams | None = None):
+    self.cfg = cfg
+    self.sim = sim or Simulator(terrain=cfg.terrain)
+    if self.sim.terrain != cfg.terrain:
+      raise ValueError(f"objective {cfg.objective!r} needs terrain {cfg.terrain!r}")
+    self.start = start or reference_gait(self.sim.robot)
+    self.reference_period = 1.0 / float(self.start.omega)
+    steps_per_cycle = self.reference_period / self.sim.sim.dt
+    self.n_samples = max(2, int(round(cfg.horizon_cycles * steps_per_cycle / cfg.sample_every)))
+    self.first = min(int(round(cfg.settle_cycles * steps_per_cycle / cfg.sample_every)),
+                     self.n_samples - 2)
+    self.experiment = ex.Experiment(self.sim, ex.ExperimentConfig(terrain=cfg.terrain))
+    ranges = ex.InitialConditionRanges(distance=(0.45, 0.55)) if cfg.terrain == "posts" else (
+        ex.InitialConditionRanges())
+    offset = self.experiment.travel_offset(self.start) if cfg.terrain == "posts" else 0.0
+    self.ic, self.phase0, _ = ex.sample_initial_conditions(cfg.seed, cfg.n_ic, 0.7,
+                                                           self.sim.n_posts, offset, ranges)
+
+  @property
+  def steps_per_evaluation(self) -> int:
+    """Environment-steps of one objective evaluation (all initial conditions)."""
+    return self.cfg.n_ic * self.n_samples * self.cfg.sample_every
+
+  def gait(self, params: dict) -> GaitParams:
+    return self.start._replace(**params)
+
+  def objective_of_params(self, params: dict) -> jax.Array:
+    """Mean objective over the tuning initial conditions (pure, differentiable)."""
+    cfg, robot = self.cfg, self.sim.robot
+    gaits = ex.gait_batch(self.gait(params), self.phase0)
+
+    def one(g, c):
+      traj = self.sim.rollout(g, c, self.n_samples, cfg.sample_every)
+      disp, elapsed = metrics.window_displacement(traj.time, traj.markers, self.first)
+      distance = jnp.sqrt(jnp.sum(disp**2) + 1e-12)
+      speed_bl = distance / elapsed * self.reference_period / robot.body_length
+      work = traj.cable_work_abs[-1] - traj.cable_work_abs[self.first]
+      cot = metrics.cost_of_transport(work, robot.total_mass, distance)
+      margin = jnp.min(traj.markers[-1, :, 1])  # rearmost marker past y = 0
+      return {"flat_speed": speed_bl, "flat_cot": -cot,
+              "flat_speed_cot": speed_bl - cfg.cot_weight * cot,
+              "posts_traverse": jax.nn.sigmoid(margin / cfg.margin_scale)}[cfg.objective]
+
+    return jnp.mean(jax.vmap(one)(gaits, self.ic))
+
+  @functools.cached_property
+  def value_and_grad(self) -> Callable:
+    """Jitted z -> (objective, d objective / d z) by forward mode (compiled once per tuner)."""
+    names = self.cfg.params
+
+    def f(z):
+      return self.objective_of_params(to_params(z, names))
+
+    def vg(z):
+      return f(z), jax.jacfwd(f)(z)
+
+    return jax.jit(vg)
+
+  def run(self, log: Callable[[dict], None] | None = None) -> dict:
+    """Optimizes; returns the history and the initial and final parameters."""
+    cfg, names = self.cfg, self.cfg.params
+    z = to_unconstrained({n: float(getattr(self.start, n)) for n in names}, names)
+    opt = optax.chain(optax.clip_by_global_norm(cfg.clip_norm), optax.adam(cfg.learning_rate))
+    state = opt.init(z)
+    vg = self.value_and_grad
+    history = []
+    with jax.default_matmul_precision(self.sim.sim.matmul_precision):
+      for it in range(cfg.iterations + 1):
+        start = time.perf_counter()
+        value, grad = vg(z)
+        value, grad = float(value), np.asarray(grad)
+        finite = bool(np.isfinite(value) and np.all(np.isfinite(grad)))
+        record = {"iteration": it, "objective": value, "grad_norm": float(np.linalg.norm(grad)),
+                  "finite": finite, "wall_s": time.perf_counter() - start,
+                  "params": {n: float(v) for n, v in to_params(z, names).items()}}
+        history.append(record)
+        if log:
+          log(record)
+        if it == cfg.iterations:
+          break
+        if finite:  # a non-finite gradient step is skipped, never applied
+          updates, state = opt.update(-jnp.asarray(grad), state, z)  # ascent
+          z = optax.apply_updates(z, updates)
+    return {"objective": cfg.objective, "objective_units": OBJECTIVES[cfg.objective],
+            "params_initial": history[0]["params"], "params_final": history[-1]["params"],
+            "history": history, "steps_per_evaluation": self.steps_per_evaluation,
+            "steps_per_iteration": self.steps_per_evaluation * (1 + len(names))}
+
+  def heldout_metric(self, params: dict, backend: str) -> tuple[float, str]:
+    """The true metric on fresh initial conditions, and its name (larger is better)."""
+    cfg = self.cfg
+    gait = self.gait({k: float(v) for k, v in params.items()})
+    if "omega" not in params:
+      gait = gait._replace(omega=float(self.start.omega))
+    n_cycles = 10 if cfg.terrain == "posts" else cfg.heldout_cycles
+    experiment = ex.Experiment(self.sim, ex.ExperimentConfig(terrain=cfg.terrain,
+                                                             n_cycles=n_cycles))
+    offset = experiment.travel_offset(gait) if cfg.terrain == "posts" else 0.0
+    ic, phase0, _ = ex.sample_initial_conditions(cfg.heldout_seed, cfg.heldout_n, 0.7,
+                                                 self.sim.n_posts, offset)
+    m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, experiment.horizon(gait))
+    summary = ex.summarize(m, cfg.terrain)
+    if cfg.terrain == "posts":
+      return summary["traverse_probability"], "traverse_probability"
+    if cfg.objective == "flat_cot":
+      return -summary["cost_of_transport"], "minus_cost_of_transport"
+    if cfg.objective == "flat_speed_cot":
+      value = summary["speed_bl_per_cycle"] - cfg.cot_weight * summary["cost_of_transport"]
+      return value, "speed_bl_per_cycle_minus_weighted_cot"
+    return summary["speed_bl_per_cycle"], "speed_bl_per_cycle"
+
+
+def random_search(tuner: Tuner, n_candidates: int, seed: int = 1) -> dict:
+  """Gradient-free baseline: the best of n uniform draws inside BOUNDS, same objective."""
+  names = tuner.cfg.params
+  f = jax.jit(lambda z: tuner.objective_of_params(to_params(z, names)))
+  rng = np.random.default_rng(seed)
+  best, best_params, values = -np.inf, None, []
+  with jax.default_matmul_precision(tuner.sim.sim.matmul_precision):
+    for _ in range(n_candidates):
+      u = rng.uniform(0.02, 0.98, len(names))
+      z = jnp.asarray(np.log(u / (1 - u)), real_dtype())
+      value = float(f(z))
+      values.append(value)
+      if np.isfinite(value) and value > best:
+        best, best_params = value, {n: float(v) for n, v in to_params(z, names).items()}
+  return {"best_objective": best, "params": best_params, "objectives": values,
+          "steps": n_candidates * tuner.steps_per_evaluation}
+
+
+def start_gait(robot, amp_h_deg: float | None = None, G: float | None = None) -> GaitParams:
+  """Reference gait with optional starting amplitude and compliance; omega stays trackable."""
+  gait = reference_gait(robot)
+  if amp_h_deg is not None:
+    gait = gait._replace(amp_h=math.radians(amp_h_deg))
+  if G is not None:
+    gait = gait._replace(G=G)
+  return gait._replace(omega=trackable_frequency(robot, reference_gait(robot), REEL_SPEED_MARGIN))
+
+
+def plot_history(result: dict, path) -> None:
+  """Objective, gradient norm and parameters over iterations, PNG/SVG by suffix."""
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  hist = result["history"]
+  its = [h["iteration"] for h in hist]
+  names = list(hist[0]["params"])
+  fig, axes = plt.subplots(1, 2 + len(names), figsize=(4 * (2 + len(names)), 3.2))
+  axes[0].plot(its, [h["objective"] for h in hist], "o-")
+  axes[0].set(xlabel="iteration", ylabel=result["objective_units"], title=result["objective"])
+  axes[1].semilogy(its, [max(h["grad_norm"], 1e-12) for h in hist], "o-")
+  axes[1].set(xlabel="iteration", ylabel="gradient norm (logit space)")
+  for ax, n in zip(axes[2:], names):
+    values = [h["params"][n] for h in hist]
+    unit = "deg" if n.startswith("amp") else ("Hz" if n == "omega" else "-")
+    ax.plot(its, [math.degrees(v) for v in values] if unit == "deg" else values, "o-")
+    ax.set(xlabel="iteration", ylabel=f"{n} ({unit})")
+  fig.tight_layout()
+  fig.savefig(path)
+  plt.close(fig)

@@ -1,0 +1,102 @@
+"""Gradient-based tuning: forward-mode gradients against finite differences (float64), the
+parameter reparameterization, a short optimization, and input validation."""
+
+import json
+import math
+import subprocess
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_sidewind import cli, tune
+
+# Runs in a subprocess: float64 (jax_enable_x64) is process-wide and must not leak into
+# the other tests. Horizon 100 steps (0.2 s) at dt = 2 ms, 1 initial condition.
+GRADIENT_CHECK = r"""
+import json, jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp, numpy as np
+from mjx_sidewind import tune
+cfg = tune.TuneConfig(objective="flat_speed_cot", params=("amp_h", "G"), n_ic=1, iterations=2,
+                      horizon_cycles=100 * 0.002 * 0.066, settle_cycles=0.0, sample_every=25)
+tuner = tune.Tuner(cfg)
+z = tune.to_unconstrained({"amp_h": 1.2, "G": 0.7}, cfg.params)
+value, grad = tuner.value_and_grad(z)
+fd = []
+for eps in (1e-4, 1e-5):
+  row = []
+  for i in range(2):
+    e = jnp.zeros(2, jnp.float64).at[i].set(eps)
+    row.append((float(tuner.value_and_grad(z + e)[0]) - float(tuner.value_and_grad(z - e)[0]))
+               / (2 * eps))
+  fd.append(row)
+run = tuner.run()
+print(json.dumps({"value": float(value), "grad": np.asarray(grad).tolist(), "fd": fd,
+                  "dtype": str(grad.dtype), "history": run["history"],
+                  "params_final": run["params_final"]}))
+"""
+
+
+@pytest.fixture(scope="module")
+def gradient_check():
+  proc = subprocess.run([sys.executable, "-c", GRADIENT_CHECK], capture_output=True, text=True,
+                        timeout=1200)
+  assert proc.returncode == 0, proc.stderr[-3000:]
+  return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_forward_gradient_matches_central_differences(gradient_check):
+  """d objective / d (A_H, G) in logit space, float64, 100-step horizon: within 1e-3 relative
+  of central differences at eps = 1e-5 (eps = 1e-4 shows the truncation error, ~1e-3)."""
+  grad = np.asarray(gradient_check["grad"])
+  fd = np.asarray(gradient_check["fd"][1])
+  assert gradient_check["dtype"] == "float64"
+  assert np.all(np.abs(grad) > 1e-6)  # both parameters move the objective
+  np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-9)
+
+
+def test_short_tuning_run_stays_in_bounds(gradient_check):
+  hist = gradient_check["history"]
+  assert len(hist) == 3 and all(h["finite"] for h in hist)
+  for h in hist:
+    for name, value in h["params"].items():
+      lo, hi = tune.BOUNDS[name]
+      assert lo < value < hi
+  assert hist[-1]["params"] != hist[0]["params"]  # the optimizer moved
+
+
+def test_reparameterization_round_trip():
+  names = ("amp_h", "G", "omega")
+  params = {"amp_h": math.radians(60), "G": 0.3, "omega": 0.05}
+  back = tune.to_params(tune.to_unconstrained(params, names), names)
+  for n in names:
+    assert float(back[n]) == pytest.approx(params[n], rel=1e-5)
+  extreme = tune.to_params(jnp.array([50.0, -50.0, 0.0]), names)
+  assert float(extreme["amp_h"]) <= tune.BOUNDS["amp_h"][1]
+  assert float(extreme["G"]) >= tune.BOUNDS["G"][0]
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"objective": "fastest"}, "objective"),
+    ({"params": ("amp_h", "colour")}, "params"),
+    ({"params": ("G", "G")}, "params"),
+    ({"iterations": 0}, "iterations"),
+    ({"horizon_cycles": 1.0, "settle_cycles": 1.0}, "settle_cycles"),
+])
+def test_bad_tune_config(kwargs, field):
+  with pytest.raises(ValueError, match=field):
+    tune.TuneConfig(**kwargs)
+
+
+def test_start_outside_bounds_is_rejected_and_on_bound_moved_inside():
+  with pytest.raises(ValueError, match="G"):
+    tune.to_unconstrained({"G": 2.0}, ("G",))
+  z = tune.to_unconstrained({"G": 0.0}, ("G",))
+  assert 0.0 < float(tune.to_params(z, ("G",))["G"]) < 0.01
+
+
+def test_cli_tune_bad_input_exits_nonzero(capsys):
+  assert cli.main(["tune", "--iterations", "0"]) == 2
+  assert "iterations" in capsys.readouterr().err
