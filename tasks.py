@@ -1,8 +1,9 @@
 """Set-up and entry points needing only Python 3.11+: `python3 tasks.py demo|test`.
 
 Each command creates `.venv` on first use, installs the package into it and
-runs: `demo` a small batch of episodes on the default backend, `test` the CPU
-test suite (extra arguments go to pytest).
+runs: `demo` a small post-row sweep on the default backend (results and
+figures in runs/demo; rerunning resumes it), `test` the CPU test suite (extra
+arguments go to pytest).
 """
 
 import pathlib
@@ -35,7 +36,14 @@ def main(argv: list[str]) -> int:
     return 2
   if argv[0] == "demo":
     _ensure_env("")
-    return subprocess.run([BIN / "mjx-sidewind", "run", *argv[1:]], cwd=ROOT).returncode
+    out = ROOT / "runs" / "demo"
+    sweep = [BIN / "mjx-sidewind", "sweep", "sweeps/posts_G_spacing_ci.toml", "--out", out]
+    code = subprocess.run(sweep, cwd=ROOT).returncode
+    if code == 0:
+      code = subprocess.run([BIN / "mjx-sidewind", "plot", out], cwd=ROOT).returncode
+    if code == 0:
+      print(f"results: {out / 'results.nc'}; figures: {out / 'figures'}")
+    return code
   _ensure_env("test")
   return subprocess.run([BIN / "python", "-m", "pytest", "-q", *argv[1:]], cwd=ROOT).returncode
 
