@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from mjx_sidewind import experiments as ex
@@ -45,7 +46,7 @@ from mjx_sidewind.rollout import BACKENDS, InitialCondition, Simulator, default_
 from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
-IC_DIM, CYCLE_DIM = "ic", "cycle"
+IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 MANIFEST_FORMAT = 1
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
@@ -170,17 +171,23 @@ class SweepRun:
       self._mjx_fn = self._device_batch_fn()
 
   def _device_batch_fn(self):
-    """pmap(vmap(episode)): the batch split over every device, each running its slice alone.
+    """jit(shard_map(vmap(episode))) over a 1-D mesh of every device, inputs NamedSharded.
 
-    Not jit over a NamedSharding: the SPMD-partitioned program rounds differently
-    (float32, a few ulp) from the one-device program, and the contact dynamics
-    amplify that into different episodes. pmap compiles one per-device program, so
-    a sweep gives identical results on 1 or n devices at the same per-device batch.
+    shard_map keeps each device's slice independent: under plain jit the vmapped
+    solver loops of mjx.step would all-reduce their stop condition across devices
+    at every iteration.
     """
+    mesh = Mesh(np.array(jax.devices()), (BATCH_AXIS,))
+    self._sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+
     def one(gait, ic):
       traj = self.sim.rollout(gait, ic, *self.horizon)
       return ex.episode_metrics(traj, ic, gait, self.sim, self.exp.cfg)
-    return jax.pmap(jax.vmap(one))
+    spec = PartitionSpec(BATCH_AXIS)
+    # check_vma=False: MJX's scans start from constants that shard_map's varying-axis
+    # type check rejects; every value here is per episode anyway.
+    return jax.jit(jax.shard_map(jax.vmap(one), mesh=mesh, in_specs=(spec, spec),
+                                 out_specs=spec, check_vma=False))
 
   # --- directory ------------------------------------------------------------
   def _check_manifest(self, backend: str, batch_size: int | None) -> dict | None:
@@ -247,11 +254,10 @@ class SweepRun:
     first = k * self.batch_size
     idx = np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
     if self.backend == "mjx":
-      per_device = (self.n_devices, self.batch_size // self.n_devices)
-      split = lambda a: a[idx].reshape(*per_device, *a.shape[1:])  # noqa: E731
+      put = lambda a: jax.device_put(a[idx], self._sharding)  # noqa: E731
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._mjx_fn(jax.tree.map(split, self.gait), jax.tree.map(split, self.ic))
-      m = ex.EpisodeMetrics(*(np.asarray(x).reshape(len(idx), *x.shape[2:]) for x in out))
+        out = self._mjx_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
+      m = ex.EpisodeMetrics(*(np.asarray(x) for x in out))
     else:
       take = lambda a: jnp.asarray(a[idx])  # noqa: E731
       m = self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",

@@ -41,12 +41,14 @@ print(json.dumps({"value": float(value), "grad": np.asarray(grad).tolist(), "fd"
 
 @pytest.fixture(scope="module")
 def gradient_check():
+  """The float64 subprocess: about 4 minutes on a 2-core CPU, mostly compiling jacfwd."""
   proc = subprocess.run([sys.executable, "-c", GRADIENT_CHECK], capture_output=True, text=True,
                         timeout=1200)
   assert proc.returncode == 0, proc.stderr[-3000:]
   return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_forward_gradient_matches_central_differences(gradient_check):
   """d objective / d (A_H, G) in logit space, float64, 100-step horizon: within 1e-3 relative
   of central differences at eps = 1e-5 (eps = 1e-4 shows the truncation error, ~1e-3)."""
@@ -57,6 +59,7 @@ def test_forward_gradient_matches_central_differences(gradient_check):
   np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_short_tuning_run_stays_in_bounds(gradient_check):
   hist = gradient_check["history"]
   assert len(hist) == 3 and all(h["finite"] for h in hist)
