@@ -15,7 +15,6 @@ table and writes benchmarks/results/cable_models.json.
 """
 
 import json
-import math
 import pathlib
 import time
 

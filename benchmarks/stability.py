@@ -11,7 +11,6 @@ benchmarks/results/stability.json.
 
 import argparse
 import json
-import math
 import pathlib
 import sys
 import time

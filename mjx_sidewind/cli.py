@@ -155,8 +155,6 @@ def _add_tune_parser(sub) -> None:
 
 
 def _tune(args) -> int:
-  import jax  # noqa: F401
-
   from mjx_sidewind import tune
   from mjx_sidewind.params import RobotParams
   from mjx_sidewind.rollout import default_backend

@@ -38,6 +38,22 @@ def reference():
   return ms.reference_gait()
 
 
+def count_compiles(fn):
+  """Runs fn() and returns how many XLA backend compilations it caused."""
+  events = []
+
+  def listener(event, *args, **kwargs):
+    if event == "/jax/core/compile/backend_compile_duration":
+      events.append(event)
+
+  jax.monitoring.register_event_duration_secs_listener(listener)
+  try:
+    jax.block_until_ready(fn())
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listener)
+  return len(events)
+
+
 def posts_initial_conditions(headings, spacings, n_posts, row_y=0.6):
   """Robot at the origin, a row of posts `row_y` m away along +y, one spacing per episode."""
   ic = flat_initial_conditions(np.asarray(headings))

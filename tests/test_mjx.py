@@ -30,8 +30,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-import mjx_sidewind as ms
-from conftest import posts_initial_conditions
+from conftest import count_compiles, posts_initial_conditions
 from test_physics import assert_sidewinds
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
@@ -97,22 +96,6 @@ def compiled_flat(flat_sim):
   return flat_sim.batch_rollout(N_SAMPLES, SAMPLE_EVERY)
 
 
-def _count_compiles(fn):
-  """Runs fn() and returns how many XLA backend compilations it caused."""
-  events = []
-
-  def listener(event, *args, **kwargs):
-    if event == "/jax/core/compile/backend_compile_duration":
-      events.append(event)
-
-  jax.monitoring.register_event_duration_secs_listener(listener)
-  try:
-    jax.block_until_ready(fn())
-  finally:
-    jax.monitoring.unregister_event_duration_listener(listener)
-  return len(events)
-
-
 def test_rollout_matches_cpu_mujoco(flat_sim, reference):
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   ic = flat_initial_conditions(np.array([0.0, 2.0]))
@@ -132,8 +115,8 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
                         N_SAMPLES, SAMPLE_EVERY, backend="mjx")
 
   flat_call(0.0, math.radians(75), 0.0)  # warm-up compiles
-  assert _count_compiles(lambda: flat_call(1.0, math.radians(60), 1.3).markers) == 0
-  assert _count_compiles(lambda: flat_call(0.5, math.radians(70), -2.0).markers) == 0
+  assert count_compiles(lambda: flat_call(1.0, math.radians(60), 1.3).markers) == 0
+  assert count_compiles(lambda: flat_call(0.5, math.radians(70), -2.0).markers) == 0
 
   def posts_call(spacing, heading):
     gaits = batch_gait(reference, 2)
@@ -141,7 +124,7 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
     return posts_sim.run(gaits, ic, 1, 50, backend="mjx")
 
   posts_call(0.6, 0.0)
-  assert _count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
+  assert count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
 
 
 def test_reference_gait_sidewinds_mjx(flat_sim, reference):

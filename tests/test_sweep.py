@@ -7,11 +7,11 @@ import subprocess
 import sys
 import time
 
-import jax
 import numpy as np
 import pytest
 import xarray as xr
 
+from conftest import count_compiles
 from mjx_sidewind import plots, sweep
 from mjx_sidewind.sweep_file import load_sweep, parse_sweep
 
@@ -116,18 +116,7 @@ def test_mjx_sweep_compiles_once(tmp_path):
                        quiet=True)
   assert run.n_batches == 2
   run.run_batch(0)
-  compiles = []
-
-  def listener(event, *args, **kwargs):
-    if event == "/jax/core/compile/backend_compile_duration":
-      compiles.append(event)
-
-  jax.monitoring.register_event_duration_secs_listener(listener)
-  try:
-    run.run_batch(1)
-  finally:
-    jax.monitoring.unregister_event_duration_listener(listener)
-  assert compiles == []
+  assert count_compiles(lambda: run.run_batch(1)) == 0
   ds = run.run()
   assert ds.sizes["G"] == 2 and ds.sizes["ic"] == 2
   assert bool(np.all(np.isfinite(ds["speed_bl_per_cycle"])))
