@@ -8,13 +8,19 @@ frequency (the file's `omega`, else the smallest trackable one over the
 sweep's gaits), hence one horizon, so batch k (episodes k*B .. k*B+B-1, the
 last one padded by repeating the final episode) always goes through the same
 compiled function: the sweep compiles once. On the MJX backend each batch is
-split over all devices along its batch axis (`SweepRun._device_batch_fn`).
+split over every device along its batch axis (`SweepRun._device_batch_fn`).
+
+Results are bitwise reproducible for a given backend, batch size and device
+count: XLA compiles a different float32 program for another batch or device
+count, and contact dynamics grow its last-bit differences into different
+episodes (the statistics agree; single episodes do not). A resumed sweep
+therefore keeps the recorded backend, batch size and device count.
 
 DIR holds:
-  manifest.json        the sweep (file text, parsed settings), backend, batch
-                       size and the travel-direction calibration; written first
+  manifest.json        the sweep (file text, parsed settings), backend, batch size,
+                       device count and travel-direction calibration; written first
   batches/batch_K.npz  per-episode metrics of batch K, each written atomically
-  results.nc           the labeled dataset (`build_dataset`), written at the end
+  results.nc           the labeled dataset (`SweepRun.dataset`), written at the end
 Rerunning the same command skips the batches on disk (an interrupted batch is
 lost, nothing else); a different sweep into the same DIR is refused.
 """
@@ -30,6 +36,7 @@ import platform
 import subprocess
 import sys
 import time
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -53,6 +60,7 @@ MANIFEST_FORMAT = 1
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device (not tuned here); CPU MuJoCo gives each thread a few episodes.
 MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
+CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_batch_fn
 # variable: (long name, units); flags have units "1"
 VARIABLES = {
     "speed_m_per_cycle": ("speed", "m/cycle"),
@@ -144,11 +152,15 @@ class SweepRun:
       backend, batch_size = manifest["backend"], manifest["batch_size"]
     self.backend = default_backend() if backend == "auto" else backend
     self.n_devices = jax.device_count() if self.backend == "mjx" else 1
+    if manifest and manifest["n_devices"] != self.n_devices:
+      raise ValueError(f"{self.dir} was started on {manifest['n_devices']} devices; resume on "
+                       f"as many (this process has {self.n_devices}): results differ in float32 "
+                       "rounding between device counts")
     self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain)
     self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(
         terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
     cells = sweep.cells()
-    for c, cell in enumerate(cells):  # amplitudes first: the frequency divides by them
+    for cell in cells:  # amplitudes first: the frequency divides by them
       validate_gait(_host_gait(cell, 1.0), self.sim.robot)
     self.omega = sweep.omega or min(trackable_frequency(
         self.sim.robot, _host_gait(cell, 1.0), REEL_SPEED_MARGIN) for cell in cells)
@@ -177,6 +189,12 @@ class SweepRun:
     solver loops of mjx.step would all-reduce their stop condition across devices
     at every iteration.
     """
+    if jax.default_backend() == "cpu" and self.n_devices > 1 and (
+        int(os.environ.get("PJRT_NPROC", "0")) < CPU_POOL_PER_DEVICE * self.n_devices):
+      warnings.warn(f"{self.n_devices} CPU devices: set PJRT_NPROC >= "
+                    f"{CPU_POOL_PER_DEVICE * self.n_devices} before starting Python; jaxlib "
+                    "0.10's batched LAPACK kernels can deadlock XLA's CPU thread pool when "
+                    "several devices call them at once")
     mesh = Mesh(np.array(jax.devices()), (BATCH_AXIS,))
     self._sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
 
@@ -214,7 +232,8 @@ class SweepRun:
     s = self.sweep
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": self.backend,
-                "batch_size": self.batch_size, "travel_offset_rad": self.travel}
+                "batch_size": self.batch_size, "n_devices": self.n_devices,
+                "travel_offset_rad": self.travel}
     _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()))
 
   def _batch_path(self, k: int) -> pathlib.Path:
@@ -249,36 +268,42 @@ class SweepRun:
     self.draws = {k: np.stack([d[k] for d in draws]) for k in _DRAWS}  # (cells, n_ic)
 
   # --- running ----------------------------------------------------------------
-  def run_batch(self, k: int) -> None:
-    """Runs batch k and saves its episodes' metrics (the padding dropped)."""
+  def episodes(self, k: int) -> np.ndarray:
+    """Episode indices of batch k, padded to the batch size by repeating the last episode."""
     first = k * self.batch_size
-    idx = np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
+    return np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
+
+  def metrics(self, episodes: np.ndarray) -> ex.EpisodeMetrics:
+    """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function."""
     if self.backend == "mjx":
-      put = lambda a: jax.device_put(a[idx], self._sharding)  # noqa: E731
+      put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
         out = self._mjx_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
-      m = ex.EpisodeMetrics(*(np.asarray(x) for x in out))
-    else:
-      take = lambda a: jnp.asarray(a[idx])  # noqa: E731
-      m = self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                       self.horizon)
-    valid = min(self.batch_size, self.n_episodes - first)
+      return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
+    take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
+    return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
+                        self.horizon)
+
+  def _count(self, k: int) -> int:
+    return min(self.batch_size, self.n_episodes - k * self.batch_size)
+
+  def run_batch(self, k: int) -> None:
+    """Runs batch k and saves its episodes' metrics (the padding dropped)."""
+    m = self.metrics(self.episodes(k))
     _atomic_write(self._batch_path(k), lambda f: np.savez(f, **{
-        name: x[:valid] for name, x in m._asdict().items()}))
+        name: x[:self._count(k)] for name, x in m._asdict().items()}))
 
   def run(self) -> xr.Dataset:
     """Runs the pending batches with a progress bar, then writes and returns the dataset."""
     todo, steps = self.pending(), self.horizon[0] * self.horizon[1]
-    done = self.n_episodes - sum(min(self.batch_size, self.n_episodes - k * self.batch_size)
-                                 for k in todo)
+    done = self.n_episodes - sum(self._count(k) for k in todo)
     start, new = time.perf_counter(), 0
     with tqdm(total=self.n_episodes, initial=done, unit="ep", disable=self.quiet,
               desc=self.sweep.source, dynamic_ncols=True) as bar:
       for k in todo:
         self.run_batch(k)
-        count = min(self.batch_size, self.n_episodes - k * self.batch_size)
-        new += count
-        bar.update(count)
+        new += self._count(k)
+        bar.update(self._count(k))
         bar.set_postfix_str(f"{new * steps / (time.perf_counter() - start):.3g} steps/s")
     wall = time.perf_counter() - start
     ds = self.dataset()
