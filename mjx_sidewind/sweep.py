@@ -18,7 +18,8 @@ therefore keeps the recorded backend, batch size and device count.
 
 DIR holds:
   manifest.json        the sweep (file text, parsed settings), backend, batch size,
-                       device count and travel-direction calibration; written first
+                       devices, software versions and travel-direction calibration;
+                       written first
   batches/batch_K.npz  per-episode metrics of batch K, each written atomically
   results.nc           the labeled dataset (`SweepRun.dataset`), written at the end
 Rerunning the same command skips the batches on disk (an interrupted batch is
@@ -49,13 +50,14 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   validate_gait)
-from mjx_sidewind.rollout import BACKENDS, InitialCondition, Simulator, default_backend
+from mjx_sidewind.rollout import (BACKENDS, InitialCondition, Simulator, default_backend,
+                                   real_dtype)
 from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
 IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
-MANIFEST_FORMAT = 1
+MANIFEST_FORMAT = 2  # 2: records the device count
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device (not tuned here); CPU MuJoCo gives each thread a few episodes.
@@ -123,6 +125,14 @@ def _git_revision() -> str:
   return rev + ("-dirty" if dirty else "")
 
 
+def _software() -> dict:
+  """Versions, device and git revision of this process, as the dataset's attributes name them."""
+  version = importlib.metadata.version
+  out = {f"{p.replace('-', '_')}_version": version(p)
+         for p in ("mjx_sidewind", "jax", "jaxlib", "mujoco", "mujoco-mjx")}
+  return dict(out, git_revision=_git_revision())
+
+
 def default_batch_size(backend: str, n_episodes: int) -> int:
   """Episodes per batch for this machine, no more than the sweep needs (whole devices)."""
   if backend == "mujoco":
@@ -175,6 +185,9 @@ class SweepRun:
     self.n_batches = -(-self.n_episodes // self.batch_size)
     if manifest:
       self.travel = manifest["travel_offset_rad"]
+      if manifest["software"] != _software():
+        warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
+                      f"{_software()}")
     else:
       self.travel = self._calibrate(gaits)
       self._write_manifest()
@@ -233,6 +246,7 @@ class SweepRun:
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": self.backend,
                 "batch_size": self.batch_size, "n_devices": self.n_devices,
+                "device": self._device(), "software": _software(),
                 "travel_offset_rad": self.travel}
     _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()))
 
@@ -262,7 +276,7 @@ class SweepRun:
       ics.append(ic), phases.append(phase0), draws.append(draw)
     self.ic = InitialCondition(*(np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
                                  for f in InitialCondition._fields))
-    fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], np.float32), n)
+    fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)
               for f in GaitParams._fields[:-1]}
     self.gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
     self.draws = {k: np.stack([d[k] for d in draws]) for k in _DRAWS}  # (cells, n_ic)
@@ -322,11 +336,14 @@ class SweepRun:
         parts.append(ex.EpisodeMetrics(*(z[f] for f in ex.EpisodeMetrics._fields)))
     return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
 
+  def _device(self) -> str:
+    if self.backend == "mjx":
+      return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
+    return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
+
   def _attrs(self) -> dict:
-    manifest = json.loads((self.dir / MANIFEST).read_text())
-    s, version = self.sweep, importlib.metadata.version
-    device = (f"{jax.device_count()} x {jax.devices()[0].device_kind}" if self.backend == "mjx"
-              else f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}")
+    """Dataset attributes; device and software as recorded when the sweep started."""
+    manifest, s = json.loads((self.dir / MANIFEST).read_text()), self.sweep
     attrs = {
         "title": s.description, "sweep_file": manifest["text"], "sweep_source": s.source,
         "overrides": json.dumps(s.overrides), "terrain": s.terrain, "n_cycles": s.n_cycles,
@@ -334,12 +351,9 @@ class SweepRun:
         "omega_rule": ("fixed.omega of the sweep file" if s.omega else "smallest trackable "
                        f"frequency over the sweep's gaits (margin {REEL_SPEED_MARGIN})"),
         "n_samples": self.horizon[0], "sample_every": self.horizon[1], "dt_s": self.sim.sim.dt,
-        "backend": self.backend, "batch_size": self.batch_size, "device": device,
-        "n_devices": self.n_devices, "git_revision": _git_revision(),
-        **{f"{p}_version": version(p) for p in ("mjx_sidewind", "jax", "jaxlib", "mujoco",
-                                                "mujoco-mjx")}}
-    attrs.update({f"fixed_{p}": v for p, v in s.fixed.items()})
-    return {k.replace("-", "_"): v for k, v in attrs.items()}
+        "backend": self.backend, "batch_size": self.batch_size, "device": manifest["device"],
+        "n_devices": self.n_devices, **manifest["software"]}
+    return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items()})
 
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""

@@ -35,7 +35,6 @@ import pathlib
 import tomllib
 from typing import NamedTuple
 
-
 from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, G_MAX, REFERENCE_AMP_H_DEG,
                                   REFERENCE_AMP_V_DEG, REFERENCE_XI_H, REFERENCE_XI_V,
