@@ -213,8 +213,7 @@ class Experiment:
       flat = self._fns.setdefault("flat_sim", Simulator(self.sim.robot, self.sim.sim, "flat"))
       phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
       ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
-      n_samples, sample_every = self.horizon(gait)
-      n_samples = cycles * SAMPLES_PER_CYCLE
+      n_samples, sample_every = cycles * SAMPLES_PER_CYCLE, self.horizon(gait)[1]
       traj = flat.run(gait_batch(gait, phases), ic, n_samples, sample_every, backend="mujoco")
       disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
       travel = np.arctan2(disp[:, 1], disp[:, 0])

@@ -38,8 +38,7 @@ import optax
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics
-from mjx_sidewind.gait import trackable_frequency
-from mjx_sidewind.params import REEL_SPEED_MARGIN, GaitParams, reference_gait
+from mjx_sidewind.params import GaitParams, reference_gait
 from mjx_sidewind.rollout import Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
@@ -221,9 +220,7 @@ class Tuner:
   def heldout_metric(self, params: dict, backend: str) -> tuple[float, str]:
     """The true metric on fresh initial conditions, and its name (larger is better)."""
     cfg = self.cfg
-    gait = self.gait({k: float(v) for k, v in params.items()})
-    if "omega" not in params:
-      gait = gait._replace(omega=float(self.start.omega))
+    gait = self.gait({k: float(v) for k, v in params.items()})  # omega: start's unless tuned
     n_cycles = 10 if cfg.terrain == "posts" else cfg.heldout_cycles
     experiment = ex.Experiment(self.sim, ex.ExperimentConfig(terrain=cfg.terrain,
                                                              n_cycles=n_cycles))
@@ -267,7 +264,7 @@ def start_gait(robot, amp_h_deg: float | None = None, G: float | None = None) ->
     gait = gait._replace(amp_h=math.radians(amp_h_deg))
   if G is not None:
     gait = gait._replace(G=G)
-  return gait._replace(omega=trackable_frequency(robot, reference_gait(robot), REEL_SPEED_MARGIN))
+  return gait  # omega stays the reference gait's trackable frequency
 
 
 def plot_history(result: dict, path) -> None:
