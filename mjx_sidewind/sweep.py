@@ -46,6 +46,7 @@ import xarray as xr
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
+import mjx_sidewind
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
@@ -127,7 +128,11 @@ def _git_revision() -> str:
 
 def _software() -> dict:
   """Versions, device and git revision of this process, as the dataset's attributes name them."""
-  version = importlib.metadata.version
+  def version(package: str) -> str:
+    try:
+      return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:  # e.g. run from a checkout on PYTHONPATH
+      return mjx_sidewind.__version__ if package == "mjx_sidewind" else "not installed"
   out = {f"{p.replace('-', '_')}_version": version(p)
          for p in ("mjx_sidewind", "jax", "jaxlib", "mujoco", "mujoco-mjx")}
   return dict(out, git_revision=_git_revision())
