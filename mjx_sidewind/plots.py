@@ -11,19 +11,38 @@ Figures, each as PNG and SVG (in DIR/figures unless --out says otherwise):
                           episodes, pooled over the other grid dimensions
 A grid without a G dimension is drawn at its fixed G; the other grid dimensions
 (spacing, a zipped wave, ...) are flattened into columns.
+
+For notebooks: `sweep_figure` returns one of these as a Figure,
+`convergence_vs_n_ic` shows a sweep's answer against the number of initial
+conditions, and single episodes get a top-view time-lapse (`timelapse`),
+commanded vs actual joint angles with cable tensions (`tracking_and_tensions`),
+animations (`animate_episode`; `render_episode` + `animate_frames` through
+MuJoCo's renderer where `gl_available()`).
 """
 
 from __future__ import annotations
 
 import itertools
 import pathlib
+import warnings
 
+import jax
+import jax.numpy as jnp
+import mujoco
 import numpy as np
 import xarray as xr
+from matplotlib import colormaps
+from matplotlib.animation import FuncAnimation
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import gait as gait_lib
+from mjx_sidewind.params import GaitParams, RobotParams
+from mjx_sidewind.rollout import Simulator, Trajectory
 from mjx_sidewind.sweep import RESULTS
 from mjx_sidewind.sweep_file import PARAMS
 
@@ -185,13 +204,11 @@ def plot_sweep(ds: xr.Dataset, out_dir) -> list[pathlib.Path]:
   """Writes every figure that applies to the dataset's terrain; returns the files."""
   out_dir = pathlib.Path(out_dir)
   out_dir.mkdir(parents=True, exist_ok=True)
-  grid, written = _Grid(ds), []
-  for name, (draw, size, posts_only) in FIGURES.items():
+  written = []
+  for name, (_, _, posts_only) in FIGURES.items():
     if posts_only and ds.attrs["terrain"] != "posts":
       continue
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    draw(grid, fig)
+    fig = sweep_figure(ds, name)
     for fmt in FORMATS:
       written.append(out_dir / f"{name}.{fmt}")
       fig.savefig(written[-1], dpi=150)
@@ -216,3 +233,241 @@ def run_cli(args) -> int:
   for f in plot_sweep(ds, args.out or pathlib.Path(args.dir) / "figures"):
     print(f)
   return 0
+
+
+def sweep_figure(ds: xr.Dataset, name: str) -> Figure:
+  """One of FIGURES drawn from a sweep dataset, as a Figure (a notebook displays it)."""
+  draw, size, _ = FIGURES[name]
+  fig = Figure(figsize=size, layout="constrained")
+  FigureCanvasAgg(fig)
+  draw(_Grid(ds), fig)
+  return fig
+
+
+def convergence_vs_n_ic(ds: xr.Dataset, ax) -> None:
+  """How a sweep's answer moves with the number of initial conditions per cell, one line per G.
+
+  Uses the first n ICs of every cell (n = 1, 2, 4, .., all), pooled over the
+  other grid dimensions: at a post row the traverse probability with its 95%
+  Wilson interval, on flat ground the mean speed +- 1.96 s.e. over stable
+  episodes.
+  """
+  grid = _Grid(ds)
+  n_ic = ds.sizes["ic"]
+  ns = np.unique(np.append(2 ** np.arange(int(np.log2(n_ic)) + 1), n_ic))
+  posts = ds.attrs["terrain"] == "posts"
+  stable = ~grid.view(ds["unstable"]).astype(bool)
+  values = grid.view(ds["success" if posts else "speed_bl_per_cycle"])
+  for i, (g, dx) in enumerate(zip(grid.G, _offsets(np.log2(ns), len(grid.G)))):
+    if posts:
+      k = np.array([values[i, :, :n].sum() for n in ns])
+      trials = ns * values.shape[1]
+      low, high = ex.wilson_interval(k, trials)
+      mean = k / trials
+      err = [mean - low, high - mean]
+    else:
+      kept = [values[i, :, :n][stable[i, :, :n] & np.isfinite(values[i, :, :n])] for n in ns]
+      mean = np.array([v.mean() if v.size else np.nan for v in kept])
+      err = np.array([1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else np.nan
+                      for v in kept])
+    ax.errorbar(ns * 2.0**dx, mean, yerr=err, marker="o", capsize=3, label=f"G = {g:g}")
+  ax.set_xscale("log", base=2)
+  ax.set_xticks(ns, [f"{n}" for n in ns])
+  ax.set_xlabel("initial conditions per cell, first n (1)")
+  ax.legend(fontsize="small")
+  if posts:
+    ax.set(ylabel="traverse probability (1)", ylim=(-0.03, 1.03),
+           title="traverse probability, 95% Wilson interval")
+  else:
+    ax.set(ylabel=_label(ds, "speed_bl_per_cycle"), title="mean speed, 95% interval (1.96 s.e.)")
+  if grid.other:
+    ax.set_title(f"{ax.get_title()}\npooled over {', '.join(grid.other)}", fontsize="medium")
+
+
+# --- Single episodes: top views, tracking, animation (notebooks) --------------
+
+
+def body_outline(markers: np.ndarray, radius: float) -> np.ndarray:
+  """Closed outline (2 n + 1, 2) of a tube of `radius` (m) around n markers (n, 3), m."""
+  xy = np.asarray(markers, float)[:, :2]
+  tangent = np.gradient(xy, axis=0)
+  tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+  normal = radius * np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+  ring = np.concatenate([xy + normal, (xy - normal)[::-1]])
+  return np.concatenate([ring, ring[:1]])
+
+
+def _draw_posts(ax, post_xy, robot: RobotParams) -> None:
+  for x, y in np.asarray(post_xy if post_xy is not None else np.zeros((0, 2))):
+    ax.add_patch(Circle((x, y), robot.post_diameter / 2, color="0.3", zorder=3))
+
+
+def timelapse(ax, markers: np.ndarray, time: np.ndarray, post_xy: np.ndarray | None = None,
+              n_outlines: int = 8, robot: RobotParams = RobotParams()) -> None:
+  """Body outlines seen from above at `n_outlines` regular instants, coloured by time.
+
+  markers (S, n_markers, 3) m and time (S,) s of one episode; posts (n, 2) m
+  drawn as discs; a dot marks the head, a dashed line the centre of geometry.
+  """
+  markers, time = np.asarray(markers), np.asarray(time)
+  cmap, norm = colormaps["viridis"], Normalize(time[0], time[-1])
+  for s in np.linspace(0, len(time) - 1, n_outlines).round().astype(int):
+    colour = cmap(norm(time[s]))
+    ax.plot(*body_outline(markers[s], robot.module_radius).T, color=colour, lw=1.2)
+    ax.plot(*markers[s, 0, :2], "o", color=colour, ms=3)
+  ax.plot(*markers[:, :, :2].mean(axis=1).T, "--", color="0.4", lw=0.8)
+  _draw_posts(ax, post_xy, robot)
+  lo, hi = markers[..., :2].min(axis=(0, 1)) - 0.15, markers[..., :2].max(axis=(0, 1)) + 0.15
+  ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))  # posts beyond the body's reach left out
+  ax.set_aspect("equal", adjustable="datalim")
+  ax.set_xlabel("x (m)")
+  ax.set_ylabel("y (m)")
+  ax.figure.colorbar(ScalarMappable(norm, cmap), ax=ax, label="time (s)", shrink=0.8)
+
+
+def tracking_and_tensions(fig: Figure, sim: Simulator, gait: GaitParams, traj: Trajectory,
+                          joints=(2, 3, 6)) -> None:
+  """Commanded against actual joint angle (deg, top) and cable tensions (N, bottom) over time.
+
+  One episode (no batch axis); one column per joint, numbered 1..n_joints from the head.
+  """
+  time = np.asarray(traj.time)
+  commanded = np.asarray(jax.vmap(lambda t: gait_lib.commanded_angles(
+      t, gait, sim.robot, sim.sim.phase_reference))(jnp.asarray(time)))
+  axes = fig.subplots(2, len(joints), sharex=True, squeeze=False)
+  for col, j in zip(axes.T, joints):
+    plane = sim.robot.joint_planes[j - 1]
+    col[0].plot(time, np.degrees(commanded[:, j - 1]), "--", color="0.3", label="commanded")
+    col[0].plot(time, np.degrees(traj.joint_angles[:, j - 1]), label="actual")
+    col[0].set_title(f"joint {j} ({plane})")
+    for side, name in enumerate(("left", "right")):
+      col[1].plot(time, traj.tensions[:, j - 1, side], label=name)
+    col[1].set_xlabel("time (s)")
+  axes[0, 0].set_ylabel("joint angle (deg)")
+  axes[1, 0].set_ylabel("cable tension (N)")
+  axes[0, 0].legend(fontsize="small")
+  axes[1, 0].legend(fontsize="small")
+
+
+def _animation(fig: Figure, update, n_frames: int, interval_ms: float) -> FuncAnimation:
+  return FuncAnimation(fig, update, frames=n_frames, interval=interval_ms, blit=False)
+
+
+def animate_episode(markers: np.ndarray, time: np.ndarray, post_xy: np.ndarray | None = None,
+                    robot: RobotParams = RobotParams(), every: int = 1,
+                    interval_ms: float = 80) -> FuncAnimation:
+  """Top-view animation of one episode's body outline (markers (S, n, 3) m, time (S,) s).
+
+  In a notebook `IPython.display.HTML(anim.to_jshtml())`; as a file
+  `anim.save("episode.gif", writer="pillow")`.
+  """
+  markers, time = np.asarray(markers)[::every], np.asarray(time)[::every]
+  fig = Figure(figsize=(4.5, 4.5), layout="constrained")
+  FigureCanvasAgg(fig)
+  ax = fig.subplots()
+  lo = markers[..., :2].min(axis=(0, 1)) - 0.1
+  hi = markers[..., :2].max(axis=(0, 1)) + 0.1
+  ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), xlabel="x (m)", ylabel="y (m)")
+  ax.set_aspect("equal")
+  _draw_posts(ax, post_xy, robot)
+  body, = ax.plot([], [], color="C0", lw=1.5)
+  head, = ax.plot([], [], "o", color="C0", ms=4)
+  label = ax.set_title("")
+
+  def update(s):
+    body.set_data(*body_outline(markers[s], robot.module_radius).T)
+    head.set_data([markers[s, 0, 0]], [markers[s, 0, 1]])
+    label.set_text(f"t = {time[s]:.1f} s")
+  return _animation(fig, update, len(time), interval_ms)
+
+
+def animate_frames(frames: np.ndarray, interval_ms: float = 80) -> FuncAnimation:
+  """Animation of rendered images (F, H, W, 3) uint8, e.g. from `render_episode`."""
+  h, w = frames.shape[1:3]
+  fig = Figure(figsize=(w / 100, h / 100), dpi=100)
+  FigureCanvasAgg(fig)
+  ax = fig.add_axes((0, 0, 1, 1))
+  ax.axis("off")
+  image = ax.imshow(frames[0])
+  return _animation(fig, lambda f: image.set_data(frames[f]), len(frames), interval_ms)
+
+
+def qpos_from_trajectory(sim: Simulator, markers: np.ndarray, joint_angles: np.ndarray
+                         ) -> np.ndarray:
+  """Full MuJoCo qpos (S, nq) of one episode from its markers (S, n, 3) and joint angles (S, nj).
+
+  The hinge angles set the body's shape; the root pose is the rigid motion
+  (Kabsch fit) that carries the shape's markers onto the recorded ones.
+  """
+  m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
+  sites = [m.site(f"marker_{k}").id for k in range(markers.shape[1])]
+  out = np.zeros((len(markers), m.nq))
+  for s, (world, angles) in enumerate(zip(np.asarray(markers, float), joint_angles)):
+    d.qpos[:] = m.qpos0
+    d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]
+    d.qpos[7:] = angles
+    mujoco.mj_kinematics(m, d)
+    local = d.site_xpos[sites]
+    lc, wc = local.mean(axis=0), world.mean(axis=0)
+    u, _, vt = np.linalg.svd((local - lc).T @ (world - wc))
+    rot = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.reshape(-1))
+    out[s] = np.concatenate([wc - rot @ lc, quat, angles])
+  return out
+
+
+def gl_available() -> bool:
+  """Whether MuJoCo's renderer can open an OpenGL context here (MUJOCO_GL, read at import)."""
+  try:
+    with warnings.catch_warnings():  # GLFW warns before failing without a display
+      warnings.simplefilter("ignore")
+      with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 8, 8):
+        return True
+  except Exception:  # no display, no EGL/OSMesa library, ...
+    return False
+
+
+def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None = None,
+                   size: tuple[int, int] = (240, 320), every: int = 1, distance: float = 2.2,
+                   elevation_deg: float = -50.0) -> np.ndarray:
+  """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body.
+
+  Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts.
+  """
+  m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
+  if sim.n_posts:
+    d.mocap_pos[:] = np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
+  qpos = qpos_from_trajectory(sim, traj.markers[::every], traj.joint_angles[::every])
+  camera = mujoco.MjvCamera()
+  camera.distance, camera.elevation, camera.azimuth = distance, elevation_deg, 90.0
+  frames = []
+  with mujoco.Renderer(m, *size) as renderer:
+    for q, mk in zip(qpos, np.asarray(traj.markers[::every])):
+      d.qpos[:] = q
+      mujoco.mj_forward(m, d)
+      camera.lookat[:] = mk.mean(axis=0)
+      renderer.update_scene(d, camera)
+      frames.append(renderer.render())
+  return np.stack(frames)
+
+
+def backend_comparison(fig: Figure, a: Trajectory, b: Trajectory, labels=("MJX", "CPU MuJoCo"),
+                       episode_labels=None) -> None:
+  """The same batch of episodes from two backends: centre-of-geometry paths seen from above
+  (left; a solid, b dashed) and the mean marker distance between them over time (right, m)."""
+  paths, gap = fig.subplots(1, 2)
+  cog_a, cog_b = (np.asarray(t.markers)[..., :2].mean(axis=-2) for t in (a, b))
+  dist = np.linalg.norm(np.asarray(a.markers) - np.asarray(b.markers), axis=-1).mean(axis=-1)
+  names = episode_labels or [f"episode {e}" for e in range(len(cog_a))]
+  for e, name in enumerate(names):
+    colour = f"C{e}"
+    paths.plot(*cog_a[e].T, color=colour, label=f"{name}, {labels[0]}")
+    paths.plot(*cog_b[e].T, "--", color=colour, label=f"{name}, {labels[1]}")
+    gap.semilogy(np.asarray(a.time)[e], np.maximum(dist[e], 1e-9), color=colour, label=name)
+  paths.set_aspect("equal", adjustable="datalim")
+  paths.set(xlabel="x (m)", ylabel="y (m)", title="centre of geometry")
+  paths.legend(fontsize="small")
+  gap.set(xlabel="time (s)", ylabel="mean marker distance (m)",
+          title=f"{labels[0]} vs {labels[1]}, same episodes")
+  gap.legend(fontsize="small")
