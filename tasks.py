@@ -6,6 +6,7 @@ figures in runs/demo; rerunning resumes it), `test` the CPU test suite (extra
 arguments go to pytest).
 """
 
+import hashlib
 import pathlib
 import subprocess
 import sys
@@ -17,7 +18,9 @@ BIN = VENV / ("Scripts" if sys.platform == "win32" else "bin")
 
 
 def _ensure_env(extras: str) -> None:
-  stamp = VENV / f".installed-{extras or 'base'}"
+  # Keyed on pyproject.toml: a changed dependency list reinstalls into the existing .venv.
+  digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()[:12]
+  stamp = VENV / f".installed-{extras or 'base'}-{digest}"
   if stamp.exists():
     return
   if not (BIN / "python").exists():
