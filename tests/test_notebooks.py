@@ -1,0 +1,48 @@
+"""The notebooks in notebooks/: stored without outputs, and each executed from a clean kernel.
+
+Executed with nbclient (the engine under nbconvert and nbmake) inside pytest, so
+the suite's markers and --runslow apply per notebook; any cell error fails the
+test. Outputs are never committed (floating-point contact dynamics would make a
+stored output stale on another machine), so there is nothing to compare them with.
+"""
+
+import pathlib
+import time
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
+CELL_TIMEOUT_S = 600
+# Minutes on a 2-core CPU at the default size, mostly XLA compiling MJX's forward-mode gradient;
+# a cell may take longer than the others' limit.
+SLOW = {"03_tuning.ipynb"}
+SLOW_CELL_TIMEOUT_S = 1800
+ALL = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
+
+
+def test_notebooks_exist():
+  assert {"01_quickstart.ipynb", "02_compliance_landscape.ipynb", "03_tuning.ipynb",
+          "04_crosscheck.ipynb"} <= set(ALL)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_notebook_is_stored_without_outputs(name):
+  nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+  nbformat.validate(nb)
+  dirty = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"
+           and (c.outputs or c.execution_count is not None)]
+  assert not dirty, f"{name}: cells {dirty} hold outputs; clear them before committing"
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+                                  for n in ALL])
+def test_notebook_executes(name, tmp_path):
+  """Runs every cell in a fresh python3 kernel with tmp_path as the working directory."""
+  nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+  start = time.perf_counter()
+  timeout = SLOW_CELL_TIMEOUT_S if name in SLOW else CELL_TIMEOUT_S
+  NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                 resources={"metadata": {"path": str(tmp_path)}}).execute()
+  print(f"{name}: {time.perf_counter() - start:.0f} s")
