@@ -229,12 +229,13 @@ class Simulator:
 
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    control_spec = mujoco.mjtState.mjSTATE_CTRL | (
+        mujoco.mjtState.mjSTATE_MOCAP_POS if m.nmocap else 0)
     state0 = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
     d = datas[0]
     for b in range(batch):
       mujoco.mj_resetData(m, d)
       d.qpos[:] = qpos[b]
-      d.mocap_pos[:] = mocap[b]
       mujoco.mj_getState(m, d, state0[b], spec)
 
     lay, nj = self.layout, self.robot.n_joints
@@ -256,7 +257,12 @@ class Simulator:
                                   self.spool_sequence(g, n, s, first), stop - start)
       controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
                                         jnp.full(batch, start)), dtype=np.float64)
-      states, sens = mujoco.rollout.rollout(m, datas, state, controls)
+      # The initial state (FULLPHYSICS) leaves out mocap_pos, so the posts of each
+      # episode travel with its controls; a thread's MjData holds the model's defaults.
+      inputs = controls if not m.nmocap else np.concatenate(
+          [controls, np.broadcast_to(mocap.reshape(batch, 1, -1),
+                                     (batch, stop - start, 3 * m.nmocap))], axis=2)
+      states, sens = mujoco.rollout.rollout(m, datas, state, inputs, control_spec=control_spec)
       tension = -sens[:, :, lay.cable_forces]
       spools = np.concatenate([prev_spool[:, None], controls], axis=1)
       dspool = np.diff(spools, axis=1)

@@ -1,7 +1,7 @@
 """MJX against CPU MuJoCo on the same model, and compile-once batching.
 
 Tolerances. MJX runs in float32, C MuJoCo in float64, and both solve the
-contact problem iteratively with the same settings (Newton, 4 iterations, 8
+contact problem iteratively with the same settings (Newton, 4 iterations, 4
 line-search steps), so agreement is limited by float32 round-off amplified by
 stiff cables (228 kN/m) and contacts:
   * one step from the same state: velocities to 2e-3 (m/s or rad/s: constraint
@@ -125,6 +125,30 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
 
   posts_call(0.6, 0.0)
   assert count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
+
+
+def test_posts_act_on_both_backends_and_agree(posts_sim, reference):
+  """A post placed through the middle of the body pushes it on CPU MuJoCo as on MJX.
+
+  Regression: `mujoco.rollout`'s initial state (FULLPHYSICS) leaves out mocap_pos, so
+  the CPU path once ran every episode with the posts at the model's default place, 10 m
+  away. Over 50 steps (0.1 s) from a post through module 6 (a violent, chaotic start)
+  the post moves the markers by 21 cm on CPU MuJoCo; MJX follows within 3.9 cm (18 %
+  of that), and within 0.7 mm when the posts are far away (measured, 2 episodes).
+  """
+  gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
+  far = posts_initial_conditions([0.0, 1.0], [0.6, 0.6], posts_sim.n_posts, row_y=5.0)
+  start = posts_sim.run(gaits, far, 1, 1, backend="mujoco").markers[:, 0]
+  post_xy = np.array(far.post_xy)
+  post_xy[:, 0] = start[:, 6, :2]  # post 0 through the body's middle marker
+  near = far._replace(post_xy=jnp.asarray(post_xy))
+  mj_far, mj_near, mjx_far, mjx_near = (
+      posts_sim.run(gaits, ic, 1, 50, backend=b).markers
+      for ic, b in ((far, "mujoco"), (near, "mujoco"), (far, "mjx"), (near, "mjx")))
+  effect = np.max(np.abs(mj_near - mj_far))
+  assert effect > 5e-2, f"the post moved the CPU MuJoCo body by only {effect:.3g} m"
+  _assert_close("markers, posts far", mjx_far, mj_far, 2e-3)
+  _assert_close("markers, post through the body", mjx_near, mj_near, 0.3 * effect)
 
 
 def test_reference_gait_sidewinds_mjx(flat_sim, reference):
