@@ -226,7 +226,10 @@ class SimConfig:
   integrator: str = "implicitfast"
   solver: str = "newton"
   iterations: int = 4
-  ls_iterations: int = 8
+  # 4 line-search steps: on 4096 settled post-row states qacc equals a converged solve's
+  # (p95 relative error 0.0, as with 8) and the H200 step takes 8.4 instead of 9.8 ms
+  # (benchmarks/results/profile_NVIDIA_H200_posts.json).
+  ls_iterations: int = 4
   cone: str = "pyramidal"
   n_posts: int = 5  # posts per environment when the scene has posts
   matmul_precision: str = "highest"
