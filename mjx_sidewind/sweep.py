@@ -19,11 +19,23 @@ therefore keeps the recorded backend, batch size and device count.
 DIR holds:
   manifest.json        the sweep (file text, parsed settings), backend, batch size,
                        devices, software versions and travel-direction calibration;
-                       written first
+                       written first, once: the first writer wins (`_atomic_write`)
   batches/batch_K.npz  per-episode metrics of batch K, each written atomically
-  results.nc           the labeled dataset (`SweepRun.dataset`), written at the end
+  results.nc           the labeled dataset (`SweepRun.dataset`), written once every
+                       batch is on disk
 Rerunning the same command skips the batches on disk (an interrupted batch is
 lost, nothing else); a different sweep into the same DIR is refused.
+
+Shards (`--shard I/N`): shard I runs batches k with k % N == I. Batches are
+the same whatever the shard count, so any mix of shards, in any order or at
+once, on one host or several sharing DIR, fills DIR with the batch files of a
+single-process run. Shards that start together each calibrate and race to
+write the manifest; the losers adopt the winner's (refusing one whose sweep or
+explicitly asked settings differ). The shard that finds every batch on disk
+when it ends writes results.nc; so does the command without --shard, which
+also runs whatever batches are missing. Workers on MJX must all have the
+recorded devices (kind and count); CPU MuJoCo's float64 episodes do not
+depend on the thread count.
 """
 
 from __future__ import annotations
@@ -34,6 +46,7 @@ import math
 import os
 import pathlib
 import platform
+import socket
 import subprocess
 import sys
 import time
@@ -63,6 +76,7 @@ MANIFEST_FORMAT = 2  # 2: records the device count
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device (not tuned here); CPU MuJoCo gives each thread a few episodes.
 MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
+MAX_SHARDS = 100_000
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_batch_fn
 # variable: (long name, units); flags have units "1"
 VARIABLES = {
@@ -103,14 +117,29 @@ def _host_gait(cell: dict, omega: float) -> GaitParams:
                     G=cell["G"], G_v=cell["G_v"])
 
 
-def _atomic_write(path: pathlib.Path, write) -> None:
-  """write(file) into path.tmp, then os.replace: a reader sees the old file or the new one."""
-  tmp = path.with_name(path.name + ".tmp")
+def _atomic_write(path: pathlib.Path, write, first_wins: bool = False) -> bool:
+  """write(file) into a temporary file, then moves it to path; True if it did.
+
+  Readers see no file or a whole one, never a partial one. The temporary file is
+  named after this host and process, so concurrent writers (shards on several
+  hosts, a retried task beside a stale one) never share it. first_wins: link
+  instead of replace, so that an existing path is kept (and False returned).
+  """
+  tmp = path.with_name(f"{path.name}.{socket.gethostname()}-{os.getpid()}.tmp")
   with open(tmp, "wb") as f:
     write(f)
     f.flush()
     os.fsync(f.fileno())
-  os.replace(tmp, path)
+  if not first_wins:
+    os.replace(tmp, path)
+    return True
+  try:
+    os.link(tmp, path)
+    return True
+  except FileExistsError:
+    return False
+  finally:
+    tmp.unlink()
 
 
 def _git_revision() -> str:
@@ -138,6 +167,22 @@ def _software() -> dict:
   return dict(out, git_revision=_git_revision())
 
 
+def _device(backend: str) -> str:
+  """This process's devices for the backend, as the manifest and dataset record them."""
+  if backend == "mjx":
+    return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
+  return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
+
+
+def results_dir(out_dir) -> pathlib.Path:
+  """--out as an absolute path; object-store URLs are refused (the layout needs rename and link)."""
+  if "://" in str(out_dir):
+    raise ValueError(f"--out = {str(out_dir)!r} must be a filesystem path, local or shared by "
+                     "the hosts (object-store URLs are not supported: README \"Sweeps on a "
+                     "cluster\")")
+  return pathlib.Path(out_dir).absolute()
+
+
 def default_batch_size(backend: str, n_episodes: int) -> int:
   """Episodes per batch for this machine, no more than the sweep needs (whole devices)."""
   if backend == "mujoco":
@@ -161,16 +206,8 @@ class SweepRun:
   def __init__(self, sweep: Sweep, out_dir, backend: str = "auto",
                batch_size: int | None = None, quiet: bool = False):
     check_choice("--backend", backend, ("auto", *BACKENDS))
-    self.sweep, self.dir, self.quiet = sweep, pathlib.Path(out_dir), quiet
+    self.sweep, self.dir, self.quiet = sweep, results_dir(out_dir), quiet
     manifest = self._check_manifest(backend, batch_size)
-    if manifest:
-      backend, batch_size = manifest["backend"], manifest["batch_size"]
-    self.backend = default_backend() if backend == "auto" else backend
-    self.n_devices = jax.device_count() if self.backend == "mjx" else 1
-    if manifest and manifest["n_devices"] != self.n_devices:
-      raise ValueError(f"{self.dir} was started on {manifest['n_devices']} devices; resume on "
-                       f"as many (this process has {self.n_devices}): results differ in float32 "
-                       "rounding between device counts")
     self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain)
     self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(
         terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
@@ -182,20 +219,15 @@ class SweepRun:
     gaits = [_host_gait(cell, self.omega) for cell in cells]
     self.horizon = self.exp.horizon(gaits[0])
     self.n_episodes = len(cells) * sweep.n_ic
-    self.batch_size = batch_size or default_batch_size(self.backend, self.n_episodes)
-    check_int_range("--batch-size", self.batch_size, 1, 10**7)
-    if self.batch_size % self.n_devices:
-      raise ValueError(f"--batch-size = {self.batch_size} must be a multiple of the "
-                       f"{self.n_devices} devices it is sharded over")
+    if manifest is None:
+      manifest = self._publish_manifest(backend, batch_size, gaits)
+    self.manifest = manifest
+    self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
+        "backend", "batch_size", "n_devices", "travel_offset_rad"))
     self.n_batches = -(-self.n_episodes // self.batch_size)
-    if manifest:
-      self.travel = manifest["travel_offset_rad"]
-      if manifest["software"] != _software():
-        warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
-                      f"{_software()}")
-    else:
-      self.travel = self._calibrate(gaits)
-      self._write_manifest()
+    if manifest["software"] != _software():
+      warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
+                    f"{_software()}")
     self._inputs(cells, gaits)
     if self.backend == "mjx":
       self._mjx_fn = self._device_batch_fn()
@@ -245,21 +277,46 @@ class SweepRun:
                          f"(or leave {name} out), not {asked}")
     return manifest
 
-  def _write_manifest(self) -> None:
-    (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
+  def _publish_manifest(self, backend: str, batch_size: int | None,
+                        gaits: list[GaitParams]) -> dict:
+    """Calibrates and writes the manifest of a new sweep; returns the one on disk.
+
+    A shard started at the same time may have written it first: then its manifest
+    is checked (as on resume) and returned.
+    """
+    chosen = default_backend() if backend == "auto" else backend
+    n_devices = jax.device_count() if chosen == "mjx" else 1
+    size = batch_size or default_batch_size(chosen, self.n_episodes)
+    check_int_range("--batch-size", size, 1, 10**7)
+    if size % n_devices:
+      raise ValueError(f"--batch-size = {size} must be a multiple of the {n_devices} devices "
+                       "it is sharded over")
     s = self.sweep
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
-                "overrides": s.overrides, "config": s.config(), "backend": self.backend,
-                "batch_size": self.batch_size, "n_devices": self.n_devices,
-                "device": self._device(), "software": _software(),
-                "travel_offset_rad": self.travel}
-    _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()))
+                "overrides": s.overrides, "config": s.config(), "backend": chosen,
+                "batch_size": size, "n_devices": n_devices, "device": _device(chosen),
+                "software": _software(), "travel_offset_rad": self._calibrate(gaits)}
+    (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
+    if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
+                                                            .encode()), first_wins=True):
+      return manifest
+    return self._check_manifest(backend, batch_size)
+
+  def _check_device(self) -> None:
+    """Refuses to run MJX batches on devices other than the recorded ones."""
+    here = _device(self.backend)
+    if self.backend == "mjx" and self.manifest["device"] != here:
+      raise ValueError(f"{self.dir} was started on {self.manifest['device']}; run its batches "
+                       f"on the same (this process has {here}): float32 results differ "
+                       "between device kinds and counts")
 
   def _batch_path(self, k: int) -> pathlib.Path:
     return self.dir / BATCHES / f"batch_{k:06d}.npz"
 
-  def pending(self) -> list[int]:
-    return [k for k in range(self.n_batches) if not self._batch_path(k).exists()]
+  def pending(self, shard: tuple[int, int] | None = None) -> list[int]:
+    """Batches not on disk: all, or shard (I, N)'s, those k with k % N == I."""
+    i, n = shard or (0, 1)
+    return [k for k in range(i, self.n_batches, n) if not self._batch_path(k).exists()]
 
   # --- inputs ---------------------------------------------------------------
   def _calibrate(self, gaits: list[GaitParams]) -> list[float]:
@@ -312,25 +369,37 @@ class SweepRun:
     _atomic_write(self._batch_path(k), lambda f: np.savez(f, **{
         name: x[:self._count(k)] for name, x in m._asdict().items()}))
 
-  def run(self) -> xr.Dataset:
-    """Runs the pending batches with a progress bar, then writes and returns the dataset."""
-    todo, steps = self.pending(), self.horizon[0] * self.horizon[1]
-    done = self.n_episodes - sum(self._count(k) for k in todo)
+  def run(self, shard: tuple[int, int] | None = None) -> xr.Dataset | None:
+    """Runs the pending batches (all, or shard (I, N)'s) with a progress bar.
+
+    Then, if every batch of the sweep is on disk, writes and returns the dataset;
+    else (other shards' batches missing) returns None.
+    """
+    todo, steps = self.pending(shard), self.horizon[0] * self.horizon[1]
+    if todo:
+      self._check_device()
+    i, n = shard or (0, 1)
+    total = sum(self._count(k) for k in range(i, self.n_batches, n))
     start, new = time.perf_counter(), 0
-    with tqdm(total=self.n_episodes, initial=done, unit="ep", disable=self.quiet,
-              desc=self.sweep.source, dynamic_ncols=True) as bar:
+    with tqdm(total=total, initial=total - sum(self._count(k) for k in todo), unit="ep",
+              disable=self.quiet, dynamic_ncols=True,
+              desc=self.sweep.source + (f" shard {i}/{n}" if shard else "")) as bar:
       for k in todo:
         self.run_batch(k)
         new += self._count(k)
         bar.update(self._count(k))
         bar.set_postfix_str(f"{new * steps / (time.perf_counter() - start):.3g} steps/s")
-    wall = time.perf_counter() - start
-    ds = self.dataset()
-    _atomic_write(self.dir / RESULTS, lambda f: f.write(ds.to_netcdf(engine="h5netcdf")))
+    wall, missing = time.perf_counter() - start, self.pending()
+    ds = None if missing else self.dataset()
+    if ds is not None:
+      _atomic_write(self.dir / RESULTS, lambda f: f.write(ds.to_netcdf(engine="h5netcdf")))
     if not self.quiet:
       rate = f"{new / wall:.3g} episodes/s, {new * steps / wall:.3g} steps/s" if new else "none"
+      where = (f"{len(missing)} of {self.n_batches} batches still to come from other shards: "
+               "the last shard to end, or the command without --shard, writes results.nc"
+               if missing else f"{self.n_episodes} in {self.dir / RESULTS}")
       print(f"{new} new episodes in {wall:.1f} s ({rate}; batch {self.batch_size}, "
-            f"{self.backend}); {self.n_episodes} in {self.dir / RESULTS}", file=sys.stderr)
+            f"{self.backend}); {where}", file=sys.stderr)
     return ds
 
   # --- results ----------------------------------------------------------------
@@ -341,14 +410,9 @@ class SweepRun:
         parts.append(ex.EpisodeMetrics(*(z[f] for f in ex.EpisodeMetrics._fields)))
     return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
 
-  def _device(self) -> str:
-    if self.backend == "mjx":
-      return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
-    return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
-
   def _attrs(self) -> dict:
     """Dataset attributes; device and software as recorded when the sweep started."""
-    manifest, s = json.loads((self.dir / MANIFEST).read_text()), self.sweep
+    manifest, s = self.manifest, self.sweep
     attrs = {
         "title": s.description, "sweep_file": manifest["text"], "sweep_source": s.source,
         "overrides": json.dumps(s.overrides), "terrain": s.terrain, "n_cycles": s.n_cycles,
@@ -394,9 +458,35 @@ class SweepRun:
 
 
 def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
-              n_ic: int | None = None, quiet: bool = False) -> xr.Dataset:
-  """Runs (or resumes) the sweep file at `path` into `out_dir`; returns the dataset."""
-  return SweepRun(load_sweep(path, n_ic), out_dir, backend, batch_size, quiet).run()
+              n_ic: int | None = None, quiet: bool = False,
+              shard: tuple[int, int] | None = None) -> xr.Dataset | None:
+  """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
+
+  Returns the dataset, or None while other shards' batches are missing.
+  """
+  return SweepRun(load_sweep(path, n_ic), out_dir, backend, batch_size, quiet).run(shard)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+  """`--shard I/N` as (I, N), 0 <= I < N."""
+  try:
+    i, n = (int(x) for x in text.split("/"))
+  except ValueError:
+    raise ValueError(f"--shard must be I/N, two integers with 0 <= I < N, got {text!r}") from None
+  check_int_range("--shard N", n, 1, MAX_SHARDS)
+  check_int_range("--shard I", i, 0, n - 1)
+  return i, n
+
+
+def episodes_on_disk(out_dir, n_episodes: int) -> int:
+  """Episodes of a sweep of n_episodes whose batch files are in out_dir (from any process)."""
+  out_dir = pathlib.Path(out_dir)
+  try:
+    size = json.loads((out_dir / MANIFEST).read_text())["batch_size"]
+  except FileNotFoundError:
+    return 0
+  ks = (int(p.stem.removeprefix("batch_")) for p in (out_dir / BATCHES).glob("batch_*.npz"))
+  return sum(min(size, n_episodes - k * size) for k in ks)
 
 
 def add_parser(sub) -> None:
@@ -412,11 +502,30 @@ def add_parser(sub) -> None:
   p.add_argument("--n-ic", type=int, default=None,
                  help="initial conditions per cell, replacing the file's initial_conditions.n")
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+  p.add_argument("--shard", default=None, metavar="I/N",
+                 help="run only batches k with k %% N == I (0 <= I < N) into the shared DIR, "
+                 "e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
+  p.add_argument("--ray", default=None, metavar="ADDRESS",
+                 help="run the shards as tasks on this Ray cluster ('auto', 'HOST:PORT', or "
+                 "'local' for one on this host); needs the 'ray' extra")
+  p.add_argument("--shards", type=int, default=None,
+                 help="with --ray: number of shards [1, %d] (default: the cluster's GPUs, "
+                 "else its CPUs)" % MAX_SHARDS)
 
 
 def run_cli(args) -> int:
   try:
-    run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet)
+    if args.ray is not None:
+      if args.shard is not None:
+        raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
+      from mjx_sidewind import cluster
+      cluster.run_ray(args.file, args.out, args.ray, args.backend, args.batch_size, args.n_ic,
+                      args.shards, args.quiet)
+    elif args.shards is not None:
+      raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
+    else:
+      shard = None if args.shard is None else parse_shard(args.shard)
+      run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard)
   except KeyboardInterrupt:
     print("interrupted: rerun the same command to resume", file=sys.stderr)
     return 130

@@ -1,0 +1,94 @@
+"""`mjx-sidewind sweep FILE --out DIR --ray ADDRESS`: a sweep's shards as tasks on a Ray cluster.
+
+Why Ray: its tasks claim GPUs as a resource (`num_gpus=1`: one shard per GPU,
+CUDA_VISIBLE_DEVICES set by Ray, a fresh worker process per GPU task), it
+reruns a task whose worker process or node died (`max_retries`), and the
+same code runs on a laptop (`--ray local`), a cluster started by hand
+(`ray start`) or one that Ray's launchers or KubeRay start on SLURM, clouds
+or Kubernetes. Dask would need GPU resources declared per worker by hand,
+and job-array schedulers (SLURM) need no engine at all (`--shard I/N`).
+
+Each task runs one shard (`SweepRun.run(shard)`) in the worker process, so
+a killed worker takes its shard with it; the retried task skips the batches
+already on disk. This process (the driver) polls DIR/batches for one
+progress bar over the whole sweep, then writes results.nc from the batch
+files. DIR must be the same path on every node: a shared filesystem (README
+"Sweeps on a cluster").
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+
+from tqdm import tqdm
+
+from mjx_sidewind import sweep as sw
+from mjx_sidewind.sweep_file import load_sweep, parse_sweep
+from mjx_sidewind.validate import check_int_range
+
+MAX_RETRIES = 3  # reruns of a shard whose worker or node died
+POLL_S = 1.0  # progress-bar refresh, s
+
+
+def _import_ray():
+  try:
+    import ray
+  except ImportError:
+    raise ValueError("--ray needs Ray, an optional extra: pip install "
+                     "'mjx_sidewind[ray]'") from None
+  return ray
+
+
+def _run_shard(text: str, source: str, n_ic: int | None, out_dir: str, backend: str,
+               batch_size: int | None, shard: tuple[int, int]) -> None:
+  """A Ray task: shard (I, N) of the sweep file's text into out_dir."""
+  sweep = parse_sweep(text, source, n_ic)
+  sw.SweepRun(sweep, out_dir, backend, batch_size, quiet=True).run(shard)
+
+
+def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int | None = None,
+            n_ic: int | None = None, n_shards: int | None = None, quiet: bool = False):
+  """Runs the sweep file at `path` into `out_dir` as shards on the Ray cluster at `address`.
+
+  Each shard is a task claiming one GPU (one CPU where the cluster has no GPU);
+  n_shards defaults to the cluster's GPUs, else its CPUs. Returns the dataset.
+  """
+  if n_shards is not None:
+    check_int_range("--shards", n_shards, 1, sw.MAX_SHARDS)
+  ray = _import_ray()
+  sweep = load_sweep(path, n_ic)  # refuse a bad file before touching the cluster
+  out = sw.results_dir(out_dir)
+  n_episodes = len(sweep.cells()) * sweep.n_ic
+  ray.init(address=address, logging_level=logging.WARNING)
+  try:
+    gpus = int(ray.cluster_resources().get("GPU", 0))
+    n = n_shards or gpus or int(ray.cluster_resources().get("CPU", 0))
+    if not n:
+      raise ValueError(f"the Ray cluster at {address} has no GPU or CPU to run shards on")
+    task = ray.remote(_run_shard).options(num_gpus=1 if gpus else 0, max_retries=MAX_RETRIES)
+    refs = [task.remote(sweep.text, sweep.source, n_ic, str(out), backend, batch_size, (i, n))
+            for i in range(n)]
+    start, waiting = time.perf_counter(), refs
+    with tqdm(total=n_episodes, unit="ep", disable=quiet, dynamic_ncols=True,
+              desc=f"{sweep.source}, {n} shards on Ray") as bar:
+      while waiting:
+        ready, waiting = ray.wait(waiting, num_returns=len(waiting), timeout=POLL_S)
+        for ref in ready:
+          try:
+            ray.get(ref)
+          except ray.exceptions.RayTaskError as err:  # the shard raised: no retry helps
+            shard = refs.index(ref)
+            if isinstance(err.cause, ValueError):
+              raise ValueError(f"shard {shard}/{n}: {err.cause}") from None
+            raise
+        bar.set_postfix_str(f"{n - len(waiting)}/{n} shards done", refresh=False)
+        bar.update(sw.episodes_on_disk(out, n_episodes) - bar.n)
+  finally:
+    ray.shutdown()
+  ds = sw.SweepRun(sweep, out, backend, batch_size, quiet=True).run()
+  if not quiet:
+    print(f"{n} shards in {time.perf_counter() - start:.1f} s on Ray; {n_episodes} episodes "
+          f"in {out / sw.RESULTS}", file=sys.stderr)
+  return ds
