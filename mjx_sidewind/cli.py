@@ -1,6 +1,6 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
-`sweep` (a sweep file into a results directory), `plot` (figures from one) and `tune`
-(gradient-based tuning of the gait)."""
+`sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
+(a sample of one re-run on the other backend) and `tune` (gradient-based tuning of the gait)."""
 
 from __future__ import annotations
 
@@ -200,16 +200,18 @@ def _tune(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-  from mjx_sidewind import plots, sweep
+  from mjx_sidewind import crosscheck, plots, sweep
 
   parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
   _add_run_parser(sub)
   sweep.add_parser(sub)
   plots.add_parser(sub)
+  crosscheck.add_parser(sub)
   _add_tune_parser(sub)
   args = parser.parse_args(argv)
-  handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli, "tune": _tune}
+  handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
+              "crosscheck": crosscheck.run_cli, "tune": _tune}
   try:
     return handlers[args.command](args)
   except ValueError as err:

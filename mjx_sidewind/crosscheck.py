@@ -1,0 +1,409 @@
+"""`mjx-sidewind crosscheck DIR`: a seeded sample of a saved sweep's episodes re-run on the other backend.
+
+A sweep run in MJX (float32, XLA) is checked against C MuJoCo (float64), or
+one run on CPU MuJoCo against MJX; the report says which. Both sides get the
+same episode inputs (`SweepRun` rebuilds them from the manifest: they depend
+only on seed, cell and IC), model, controller and metrics. Over a 10-cycle
+episode with post contacts the two paths diverge chaotically from last-bit
+differences at the first step, so single episodes need not agree exactly and
+the comparison is of outcomes and statistics:
+
+  * per episode: success, jammed and unstable on both sides; an episode agrees
+    when all three do;
+  * paired success discordance (McNemar's exact test): is one backend more
+    successful than the other on the same episodes?
+  * per cell: traverse probability of each side, two-sided Fisher exact test
+    (exact for the few episodes a cell gets in a sample);
+  * paired differences of speed (relative to the pair's mean), and, where both
+    sides succeeded, of cycles to traverse and reorientation: their spread is
+    reported, a sign test asks whether one side is systematically higher.
+
+Thresholds are `Thresholds` (each field says why its value). The report
+(markdown) and the full result (JSON, with every sampled episode) are written
+beside the dataset as DIR/crosscheck.md and DIR/crosscheck.json
+(`crosscheck_<overrides>.*` when `--override` changes the re-run's robot).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import platform
+import sys
+import time
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import xarray as xr
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind.params import RobotParams
+from mjx_sidewind.rollout import Simulator
+from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
+                                default_batch_size)
+from mjx_sidewind.sweep_file import parse_sweep
+from mjx_sidewind.validate import check_int_range
+
+OUTCOMES = ("success", "jammed", "unstable")
+OTHER = {"mjx": "mujoco", "mujoco": "mjx"}
+DEFAULT_SAMPLES = 64
+EXIT_PASS, EXIT_DISAGREE = 0, 1  # bad input: 2, from cli.main
+# RobotParams fields `--override` may change: the real-valued ones (the rest are structure).
+OVERRIDABLE = tuple(f.name for f in dataclasses.fields(RobotParams) if f.type == "float")
+
+
+@dataclasses.dataclass(frozen=True)
+class Thresholds:
+  """What "the backends agree" means; a cross-check passes when every check holds."""
+
+  # Fraction of sampled episodes whose success, jammed and unstable all agree.
+  # Chaotic divergence flips episodes that start close to an outcome boundary
+  # (grazing a post, crossing in the last cycle); a biased backend flips many.
+  # 0.8 leaves one flip in five to chaos, and is still far above the 0.5 that two
+  # unrelated coin flips at a traverse probability of 0.5 would agree on.
+  min_outcome_agreement: float = 0.8
+  # Family-wise false-alarm rate of the statistical tests together: McNemar on the
+  # success pairs, a sign test on each of speed, cycles to traverse and
+  # reorientation (N_TESTS), each at alpha / N_TESTS; Fisher per cell also
+  # divides by the number of cells. 1 %: a check that fails a correct simulator
+  # one run in twenty would teach users to ignore it; power comes from the sample.
+  alpha: float = 0.01
+
+
+# Tests sharing `alpha`: McNemar, per-cell Fisher, sign tests of speed, cycles, reorientation.
+N_TESTS = 5
+# Paired continuous quantities: the sign test asks whether the re-run is systematically
+# above or below the reference. Their magnitudes are reported, not thresholded: the
+# post-row speed is measured from the end of cycle 1 to the first post contact, a
+# window that chaotic divergence moves by whole samples, so |differences| of tens of
+# per cent are the metric's own spread, not a disagreement of the backends.
+PAIRED = ("speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")
+
+
+# --- statistics ---------------------------------------------------------------
+def fisher_exact(a: int, b: int, c: int, d: int) -> float:
+  """Two-sided Fisher exact p of the 2x2 table [[a, b], [c, d]] (tables at most as likely).
+
+  Exact integer arithmetic: each table's probability is comb(col1, x) comb(n - col1, row1 - x)
+  over comb(n, row1), so the numerators compare without rounding.
+  """
+  row1, col1, n = a + b, a + c, a + b + c + d
+  if n == 0:
+    return 1.0
+  weight = lambda x: math.comb(col1, x) * math.comb(n - col1, row1 - x)  # noqa: E731
+  observed = weight(a)
+  tail = sum(w for w in map(weight, range(max(0, row1 + col1 - n), min(row1, col1) + 1))
+             if w <= observed)
+  return min(1.0, tail / math.comb(n, row1))
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+  """Two-sided exact McNemar p for b and c discordant pairs (binomial test of b vs c at 1/2)."""
+  n = b + c
+  if n == 0:
+    return 1.0
+  return min(1.0, 2 * sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2**n)
+
+
+def _distribution(x: np.ndarray) -> dict:
+  """Paired differences x (nan: no pair): quantiles, |x| quantiles and a sign test."""
+  x = x[np.isfinite(x)]
+  if not x.size:
+    return {"n": 0, "sign_test_p": 1.0}
+  q = lambda v, p: float(np.quantile(v, p))  # noqa: E731
+  return {"n": int(x.size), "mean": float(x.mean()), "median": q(x, 0.5), "p10": q(x, 0.1),
+          "p90": q(x, 0.9), "median_abs": q(np.abs(x), 0.5), "p90_abs": q(np.abs(x), 0.9),
+          "max_abs": float(np.abs(x).max()), "n_higher": int(np.sum(x > 0)),
+          "n_lower": int(np.sum(x < 0)),
+          "sign_test_p": mcnemar_exact(int(np.sum(x > 0)), int(np.sum(x < 0)))}
+
+
+def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
+            cell_labels: list[str], thresholds: Thresholds = Thresholds()) -> dict:
+  """Agreement of paired per-episode metrics (numpy, leading sample axis) and the verdict.
+
+  `cells` is each sample's cell index into `cell_labels`.
+  """
+  n = int(ref.success.size)
+  agree = {k: getattr(ref, k) == getattr(check, k) for k in OUTCOMES}
+  all_agree = np.logical_and.reduce(list(agree.values()))
+  ref_only = int(np.sum(ref.success & ~check.success))
+  check_only = int(np.sum(~ref.success & check.success))
+  outcomes = {"agreement": float(all_agree.mean()),
+              **{f"{k}_agreement": float(v.mean()) for k, v in agree.items()},
+              **{f"{k}_ref": int(getattr(ref, k).sum()) for k in OUTCOMES},
+              **{f"{k}_check": int(getattr(check, k).sum()) for k in OUTCOMES},
+              "success_ref_only": ref_only, "success_check_only": check_only,
+              "mcnemar_p": mcnemar_exact(ref_only, check_only)}
+
+  # Speed: relative to the pair's mean, over stable pairs; the others where both succeeded.
+  stable = ~ref.unstable & ~check.unstable
+  v_ref, v_check = ref.speed_m_per_cycle, check.speed_m_per_cycle
+  scale = (np.abs(v_ref) + np.abs(v_check)) / 2
+  with np.errstate(divide="ignore", invalid="ignore"):
+    diffs = {"speed_m_per_cycle": np.where(stable & (scale > 0), (v_check - v_ref) / scale,
+                                           np.nan)}
+    both = ref.success & check.success
+    for k in PAIRED[1:]:  # inf and nan where a side did not cross
+      diffs[k] = np.where(both, getattr(check, k) - getattr(ref, k), np.nan)
+  differences = {k: _distribution(v) for k, v in diffs.items()}
+
+  per_cell = []
+  for c in np.unique(cells):
+    m = cells == c
+    k_ref, k_check, size = int(ref.success[m].sum()), int(check.success[m].sum()), int(m.sum())
+    per_cell.append({"cell": int(c), "label": cell_labels[c], "n": size,
+                     "traverse_ref": k_ref / size, "traverse_check": k_check / size,
+                     "success_ref": k_ref, "success_check": k_check,
+                     "fisher_p": fisher_exact(k_ref, size - k_ref, k_check, size - k_check)})
+  t = thresholds
+  a = t.alpha / N_TESTS
+  checks = [("outcome agreement", outcomes["agreement"], t.min_outcome_agreement),
+            ("McNemar p, success (paired)", outcomes["mcnemar_p"], a),
+            ("smallest per-cell Fisher p", min(r["fisher_p"] for r in per_cell),
+             a / len(per_cell))]
+  checks += [(f"sign test p, {k.replace('_', ' ')}", d["sign_test_p"], a)
+             for k, d in differences.items()]
+  rows = [{"name": name, "value": value, "op": ">=", "threshold": bound,
+           "passed": bool(value >= bound)} for name, value, bound in checks]
+  return {"n_samples": n, "outcomes": outcomes, "differences": differences, "cells": per_cell,
+          "checks": rows, "passed": all(r["passed"] for r in rows),
+          "thresholds": dict(dataclasses.asdict(t), per_test_alpha=a,
+                             per_cell_alpha=a / len(per_cell))}
+
+
+# --- the sweep and the re-run ---------------------------------------------------
+def parse_overrides(items: list[str] | None) -> dict:
+  """`NAME=VALUE` strings -> RobotParams field values, each name and range checked."""
+  out = {}
+  for item in items or ():
+    name, sep, value = item.partition("=")
+    name = name.strip()
+    if not sep or name not in OVERRIDABLE:
+      raise ValueError(f"--override {item!r}: expected NAME=VALUE with NAME one of "
+                       f"{', '.join(OVERRIDABLE)}")
+    try:
+      out[name] = float(value)
+    except ValueError:
+      raise ValueError(f"--override {name} must be a number, got {value!r}") from None
+  try:
+    dataclasses.replace(RobotParams(), **out)
+  except ValueError as err:
+    raise ValueError(f"--override {err}") from None
+  return out
+
+
+def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
+  """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset."""
+  out_dir = pathlib.Path(out_dir)
+  if not (out_dir / MANIFEST).is_file():
+    raise ValueError(f"{out_dir}: no {MANIFEST}: not a sweep directory (made by "
+                     "`mjx-sidewind sweep FILE --out DIR`)")
+  if not (out_dir / RESULTS).is_file():
+    raise ValueError(f"{out_dir}: no {RESULTS}: the sweep has not finished; rerun its "
+                     "`mjx-sidewind sweep` command to complete it")
+  try:
+    manifest = json.loads((out_dir / MANIFEST).read_text())
+    sweep = parse_sweep(manifest["text"], manifest["source"],
+                        manifest["overrides"].get("initial_conditions.n"))
+  except (json.JSONDecodeError, KeyError, AttributeError) as err:
+    raise ValueError(f"{out_dir / MANIFEST} is not a sweep manifest ({err!r})") from None
+  with warnings.catch_warnings():  # the reference's software is reported instead
+    warnings.filterwarnings("ignore", "(?s).*was started under", UserWarning)
+    run = SweepRun(sweep, out_dir, quiet=True)
+  return run, xr.load_dataset(out_dir / RESULTS, engine="h5netcdf")
+
+
+def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> ex.EpisodeMetrics:
+  """The dataset's per-episode metrics of the given episode indices (cell-major, then IC)."""
+  order = (*run.sweep.dim_names, "ic")
+  out = []
+  for name in ex.EpisodeMetrics._fields:
+    x = ds[name].transpose(*order, ...).values
+    out.append(x.reshape(run.n_episodes, *x.shape[len(order):])[episodes])
+  return ex.EpisodeMetrics(*out)
+
+
+def rerun(run: SweepRun, episodes: np.ndarray, backend: str, robot: RobotParams,
+          batch_size: int, quiet: bool = False) -> ex.EpisodeMetrics:
+  """The given episodes of `run` on `backend` with `robot`, in batches (the last one padded)."""
+  sim = run.sim if robot == run.sim.robot else Simulator(robot, run.sim.sim, run.sweep.terrain)
+  exp = ex.Experiment(sim, run.exp.cfg)
+  parts = []
+  for first in range(0, len(episodes), batch_size):
+    chunk = episodes[first:first + batch_size]
+    idx = np.pad(chunk, (0, batch_size - len(chunk)), mode="edge")
+    take = lambda a: jnp.asarray(a[idx])  # noqa: E731
+    m = exp.run(jax.tree.map(take, run.gait), jax.tree.map(take, run.ic), backend, run.horizon)
+    parts.append([x[:len(chunk)] for x in m])
+    if not quiet:
+      print(f"  {first + len(chunk)}/{len(episodes)} episodes on {backend}", file=sys.stderr)
+  return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
+
+
+def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
+               batch_size: int | None = None, thresholds: Thresholds = Thresholds(),
+               quiet: bool = False) -> dict:
+  """Re-runs a seeded sample of a finished sweep on the other backend; writes and returns the result.
+
+  Args:
+    out_dir: the sweep's results directory.
+    samples: episodes to re-run (default min(64, all)), drawn without replacement.
+    seed: seed of the sample.
+    overrides: RobotParams fields changed on the re-run side only (a negative control:
+      the check should then fail); recorded in the report.
+    batch_size: episodes per re-run batch (default: `sweep.default_batch_size`).
+  """
+  run, ds = open_sweep(out_dir)
+  n_total = run.n_episodes
+  samples = min(DEFAULT_SAMPLES, n_total) if samples is None else samples
+  check_int_range("--samples", samples, 1, n_total)
+  check_int_range("--seed", seed, 0, 2**32 - 1)
+  overrides = dict(overrides or {})
+  robot = dataclasses.replace(run.sim.robot, **overrides)
+  backend = OTHER[run.backend]
+  batch_size = batch_size or default_batch_size(backend, samples)
+  check_int_range("--batch-size", batch_size, 1, 10**5)
+  episodes = np.sort(np.random.default_rng(seed).choice(n_total, samples, replace=False))
+  cells = episodes // run.sweep.n_ic
+  labels = [", ".join(f"{p}={cell[p]:g}" for d in run.sweep.dims for p in d.values)
+            for cell in run.sweep.cells()]
+  if not quiet:
+    print(f"re-running {samples} of {n_total} episodes of {run.dir} ({run.backend}) on "
+          f"{backend}", file=sys.stderr)
+  start = time.perf_counter()
+  check = rerun(run, episodes, backend, robot, batch_size, quiet)
+  wall = time.perf_counter() - start
+  ref = saved_metrics(run, ds, episodes)
+  steps = samples * run.horizon[0] * run.horizon[1]
+  result = {
+      "dataset": str(run.dir / RESULTS), "sweep_source": run.sweep.source,
+      "reference_backend": run.backend, "reference_device": ds.attrs["device"],
+      "check_backend": backend, "check_device": _check_device(backend),
+      "direction": ("The sweep ran on MJX; its episodes are re-run on C MuJoCo"
+                    if backend == "mujoco" else "The sweep ran on CPU MuJoCo; its episodes are "
+                    "re-run on MJX (the reverse of the usual direction)"),
+      "overrides": overrides, "seed": seed, "n_episodes_in_sweep": n_total,
+      "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,
+      "wall_s": wall, "check_env_steps_per_s": steps / wall,
+      "reference_software": json.loads((run.dir / MANIFEST).read_text())["software"],
+      "check_software": _software(),
+      **compare(ref, check, cells, labels, thresholds)}
+  result["episodes"] = [
+      {"episode": int(e), "cell": int(e // run.sweep.n_ic), "ic": int(e % run.sweep.n_ic),
+       **{f"{k}_{side}": _scalar(getattr(m, k)[i])
+          for side, m in (("ref", ref), ("check", check))
+          for k in (*OUTCOMES, "speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")}}
+      for i, e in enumerate(episodes)]
+  stem = "crosscheck" + "".join(f"_{k}={v:g}" for k, v in sorted(overrides.items()))
+  result["report"] = str(run.dir / f"{stem}.md")
+  _atomic_write(run.dir / f"{stem}.json",
+                lambda f: f.write(json.dumps(result, indent=1, allow_nan=False,
+                                             default=str).encode()))
+  _atomic_write(run.dir / f"{stem}.md", lambda f: f.write(report(result).encode()))
+  return result
+
+
+def _scalar(x):
+  """A JSON-safe Python scalar: bools and finite floats as they are, inf and nan as None."""
+  x = x.item()
+  return x if isinstance(x, bool) or math.isfinite(x) else None
+
+
+def _check_device(backend: str) -> str:
+  if backend == "mjx":
+    return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
+  return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
+
+
+def summary(result: dict) -> dict:
+  """The result without its per-episode rows (what `--json` prints)."""
+  return {k: v for k, v in result.items() if k != "episodes"}
+
+
+def _fmt(x, digits: int = 3) -> str:
+  return "-" if x is None else f"{x:.{digits}g}" if isinstance(x, float) else str(x)
+
+
+def report(result: dict) -> str:
+  """The markdown report of a cross-check result."""
+  r, o = result, result["outcomes"]
+  verdict = "PASS" if r["passed"] else "FAIL: the backends disagree"
+  lines = [f"# Cross-check of {r['dataset']}: {verdict}", "",
+           f"{r['direction']}: {r['n_samples']} of {r['n_episodes_in_sweep']} "
+           f"episodes (sample seed {r['seed']}), {r['n_cycles']} cycles, dt {r['dt_s'] * 1e3:g} ms.",
+           f"Reference: {r['reference_backend']} ({r['reference_device']}); re-run: "
+           f"{r['check_backend']} ({r['check_device']}), batch {r['batch_size']}, "
+           f"{r['wall_s']:.1f} s ({r['check_env_steps_per_s']:.3g} env-steps/s).", ""]
+  if r["overrides"]:
+    lines += ["**The re-run side's robot was changed** (`--override`): "
+              + ", ".join(f"{k} = {v:g}" for k, v in r["overrides"].items())
+              + ". Disagreement is the expected result.", ""]
+  lines += ["| check | value | threshold | result |", "| --- | --- | --- | --- |"]
+  for c in r["checks"]:
+    result_word = "pass" if c["passed"] else "**fail**"
+    lines.append(f"| {c['name']} | {_fmt(c['value'])} | {c['op']} {_fmt(c['threshold'])} "
+                 f"| {result_word} |")
+  lines += ["", "## Outcomes", "", "| outcome | reference | re-run | agreement |",
+            "| --- | --- | --- | --- |"]
+  for k in OUTCOMES:
+    lines.append(f"| {k} | {o[k + '_ref']} | {o[k + '_check']} | {o[k + '_agreement']:.3f} |")
+  lines += ["", f"Success on the reference only: {o['success_ref_only']}; on the re-run only: "
+            f"{o['success_check_only']} (McNemar exact p = {o['mcnemar_p']:.3g}).", "",
+            "## Paired differences (re-run minus reference)", "",
+            "| quantity | pairs | higher / lower | median | 10 % | 90 % | median abs | 90 % abs "
+            "| max abs | sign test p |", "| --- " * 10 + "|"]
+  names = {"speed_m_per_cycle": "speed, relative to the pair's mean", "cycles_to_traverse":
+           "cycles to traverse (both succeeded)", "reorientation_deg":
+           "reorientation, deg (both succeeded)"}
+  for key, d in r["differences"].items():
+    lines.append(f"| {names[key]} | {d['n']} | {d.get('n_higher', 0)} / {d.get('n_lower', 0)} | "
+                 + " | ".join(_fmt(d.get(k)) for k in ("median", "p10", "p90", "median_abs",
+                                                       "p90_abs", "max_abs", "sign_test_p"))
+                 + " |")
+  lines += ["", "## Traverse probability per cell", "",
+            "| cell | sampled | reference | re-run | Fisher exact p |", "| --- | --- | --- | --- | --- |"]
+  for c in r["cells"]:
+    lines.append(f"| {c['label']} | {c['n']} | {c['traverse_ref']:.2f} | "
+                 f"{c['traverse_check']:.2f} | {c['fisher_p']:.3g} |")
+  lines += ["", "Thresholds and their reasons: `mjx_sidewind.crosscheck.Thresholds`; the per-cell "
+            f"tests share a family-wise alpha of {r['thresholds']['alpha']:g} "
+            f"({r['thresholds']['per_test_alpha']:.3g} each; per cell "
+            f"{r['thresholds']['per_cell_alpha']:.3g}). An exact test on k pairs cannot go below "
+            "p = 2^(1-k): small samples can only fail on outcome agreement. Every sampled "
+            "episode: the JSON beside this file.", ""]
+  return "\n".join(lines)
+
+
+def add_parser(sub) -> None:
+  p = sub.add_parser("crosscheck", help="re-run a sample of a sweep on the other backend and "
+                     "compare outcomes", description="Re-runs a seeded random sample of a "
+                     "finished sweep's episodes on the other backend (MJX <-> C MuJoCo), compares "
+                     "outcomes and statistics, writes DIR/crosscheck.md and .json. Exit status: "
+                     "0 agreement, 1 disagreement, 2 bad input.")
+  p.add_argument("dir", help="results directory of a finished sweep")
+  p.add_argument("--samples", type=int, default=None,
+                 help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")
+  p.add_argument("--seed", type=int, default=0, help="seed of the sample")
+  p.add_argument("--override", action="append", default=None, metavar="NAME=VALUE",
+                 help="change a RobotParams field on the re-run side only, e.g. "
+                 "ground_friction=0.3 (a negative control: the check should fail); repeatable")
+  p.add_argument("--batch-size", type=int, default=None,
+                 help="episodes per re-run batch (default: from the backend)")
+  p.add_argument("--json", action="store_true", help="print the summary as JSON")
+  p.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def run_cli(args) -> int:
+  result = crosscheck(args.dir, args.samples, args.seed, parse_overrides(args.override),
+                      args.batch_size, quiet=args.quiet)
+  if args.json:
+    print(json.dumps(summary(result), indent=2, allow_nan=False, default=str))
+  else:
+    print(report(result))
+  return EXIT_PASS if result["passed"] else EXIT_DISAGREE

@@ -1,0 +1,159 @@
+"""`mjx-sidewind crosscheck`: statistics against known values, pass on a tiny MJX sweep, fail when
+the C MuJoCo side is perturbed, refusals of bad input.
+
+The sweep is as small as a post-row outcome allows: 4 cells x 1 IC starting 0.30-0.35 m from
+the row, 4 cycles (30,240 steps an episode), one MJX batch of 4; its cost is the compile and the
+MJX run. No episode crosses the row in either backend; before CPU MuJoCo's posts were placed
+per episode (they sat at the model's defaults) two G = 0 episodes crossed on CPU only, and
+this cross-check failed on it.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from mjx_sidewind import cli, crosscheck, sweep
+from mjx_sidewind.experiments import EpisodeMetrics
+from mjx_sidewind.sweep_file import parse_sweep
+
+TINY = """
+description = "post row, 4 cells x 1 IC, 3 cycles: a cross-check test"
+terrain = "posts"
+n_cycles = 4
+[initial_conditions]
+n = 1
+seed = 0
+distance = [0.3, 0.35]
+[grid]
+G = [0.0, 1.0]
+spacing = [0.60, 0.80]
+"""
+# Ground friction 0.3 instead of 0.7 on the C MuJoCo side: both G = 1 episodes jam between
+# posts (measured: outcome agreement 0.5).
+PERTURBATION = "ground_friction=0.3"
+
+
+@pytest.fixture(scope="module")
+def mjx_sweep(tmp_path_factory):
+  out = tmp_path_factory.mktemp("cc") / "tiny"
+  sweep.SweepRun(parse_sweep(TINY, "tiny.toml"), out, backend="mjx", batch_size=4,
+                 quiet=True).run()
+  return out
+
+
+def _metrics(success, speed, unstable=None, cycles=None):
+  n = len(success)
+  success = np.asarray(success, bool)
+  cycles = np.where(success, 3.0, np.inf) if cycles is None else np.asarray(cycles, float)
+  return EpisodeMetrics(
+      speed_m_per_cycle=np.asarray(speed, float), speed_bl_per_cycle=np.asarray(speed) / 1.31,
+      cost_of_transport=np.ones(n), wavelength_m=np.ones(n), crossed=success,
+      jammed=np.zeros(n, bool), success=success, cycles_to_traverse=cycles,
+      reorientation_deg=np.where(success, 40.0, np.nan),
+      unstable=np.zeros(n, bool) if unstable is None else np.asarray(unstable, bool),
+      per_cycle_displacement_m=np.zeros((n, 2)))
+
+
+@pytest.mark.parametrize("table, p", [
+    ((3, 1, 1, 3), 0.4857142857142857),  # Fisher's tea tasting: 34/70
+    ((1, 9, 11, 3), 0.0027594561852200836),  # scipy.stats.fisher_exact and R agree
+    ((6, 2, 1, 4), 0.10256410256410256),
+    ((0, 5, 5, 0), 2 / 252),
+    ((2, 0, 0, 2), 1 / 3),
+])
+def test_fisher_exact_known_values(table, p):
+  assert crosscheck.fisher_exact(*table) == pytest.approx(p, rel=1e-12)
+
+
+@pytest.mark.parametrize("b, c, p", [(1, 8, 20 / 512), (0, 10, 2 / 1024), (5, 5, 1.0),
+                                     (2, 7, 92 / 512), (0, 0, 1.0)])
+def test_mcnemar_exact_known_values(b, c, p):
+  assert crosscheck.mcnemar_exact(b, c) == pytest.approx(p, rel=1e-12)
+
+
+def test_compare_on_hand_made_metrics():
+  rng = np.random.default_rng(0)
+  success = rng.random(40) < 0.5
+  speed = rng.uniform(0.1, 0.3, 40)
+  cells = np.repeat(np.arange(4), 10)
+  labels = [f"cell {c}" for c in range(4)]
+  same = crosscheck.compare(_metrics(success, speed), _metrics(success, speed), cells, labels)
+  assert same["passed"] and same["outcomes"]["agreement"] == 1.0
+  # Noise on speed in both directions passes; 20 % faster everywhere fails the sign test.
+  noisy = _metrics(success, speed * rng.uniform(0.7, 1.3, 40))
+  assert crosscheck.compare(_metrics(success, speed), noisy, cells, labels)["passed"]
+  faster = crosscheck.compare(_metrics(success, speed), _metrics(success, speed * 1.2), cells,
+                              labels)
+  assert not faster["passed"]
+  assert [c["name"] for c in faster["checks"] if not c["passed"]] == [
+      "sign test p, speed m per cycle"]
+  # One flip in ten passes; every success lost fails agreement, McNemar and Fisher.
+  flipped = success.copy()
+  flipped[::10] = ~flipped[::10]
+  assert crosscheck.compare(_metrics(success, speed), _metrics(flipped, speed), cells,
+                            labels)["passed"]
+  lost = crosscheck.compare(_metrics(success, speed), _metrics(np.zeros(40, bool), speed), cells,
+                            labels)
+  failed = {c["name"] for c in lost["checks"] if not c["passed"]}
+  assert {"outcome agreement", "McNemar p, success (paired)"} <= failed
+  unstable = crosscheck.compare(_metrics(success, speed),
+                                _metrics(success, speed, unstable=np.arange(40) < 10), cells, labels)
+  assert unstable["outcomes"]["unstable_agreement"] == 0.75 and not unstable["passed"]
+
+
+def test_crosscheck_passes_on_tiny_mjx_sweep(mjx_sweep, capsys):
+  assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--json", "--quiet"]) == 0
+  out = json.loads(capsys.readouterr().out)
+  assert out["reference_backend"] == "mjx" and out["check_backend"] == "mujoco"
+  assert out["passed"] and out["n_samples"] == 4 and out["overrides"] == {}
+  assert len(out["cells"]) == 4 and "episodes" not in out
+  assert out["outcomes"]["agreement"] >= crosscheck.Thresholds().min_outcome_agreement
+  saved = json.loads((mjx_sweep / "crosscheck.json").read_text())
+  assert len(saved["episodes"]) == 4 and saved["checks"] == out["checks"]
+  report = (mjx_sweep / "crosscheck.md").read_text()
+  assert report.startswith("# Cross-check of") and "PASS" in report and "Fisher" in report
+
+
+def test_crosscheck_fails_when_cpu_side_is_perturbed(mjx_sweep, capsys):
+  assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--override", PERTURBATION,
+                   "--quiet"]) == 1
+  report = capsys.readouterr().out
+  assert "FAIL" in report and "ground_friction = 0.3" in report
+  saved = json.loads((mjx_sweep / f"crosscheck_{PERTURBATION}.json").read_text())
+  assert saved["overrides"] == {"ground_friction": 0.3} and not saved["passed"]
+  assert saved["outcomes"]["agreement"] < crosscheck.Thresholds().min_outcome_agreement
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--samples", "0"], "--samples = 0 is outside the allowed range [1, 4]"),
+    (["--samples", "5"], "--samples = 5 is outside the allowed range [1, 4]"),
+    (["--override", "friction=0.3"], "NAME one of"),
+    (["--override", "ground_friction"], "expected NAME=VALUE"),
+    (["--override", "ground_friction=slippery"], "ground_friction must be a number"),
+    (["--override", "ground_friction=20"], "ground_friction = 20.0 is outside the allowed range"),
+    (["--seed", "-1"], "--seed = -1 is outside"),
+])
+def test_bad_input_exits_2_naming_the_field(mjx_sweep, args, message, capsys):
+  assert cli.main(["crosscheck", str(mjx_sweep), "--quiet", *args]) == 2
+  assert message in capsys.readouterr().err
+
+
+def test_not_a_finished_sweep_exits_2(mjx_sweep, tmp_path, capsys):
+  assert cli.main(["crosscheck", str(tmp_path)]) == 2
+  assert "not a sweep directory" in capsys.readouterr().err
+  (tmp_path / sweep.MANIFEST).write_text((mjx_sweep / sweep.MANIFEST).read_text())
+  assert cli.main(["crosscheck", str(tmp_path)]) == 2
+  assert "has not finished" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cpu_sweep_is_checked_against_mjx(tmp_path):
+  """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
+  flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
+                     '[fixed]\nomega = 2.0\n[grid]\nG = [0.0, 1.0]\n', "flat.toml")
+  sweep.SweepRun(flat, tmp_path, backend="mujoco", quiet=True).run()
+  result = crosscheck.crosscheck(tmp_path, quiet=True)
+  assert result["reference_backend"] == "mujoco" and result["check_backend"] == "mjx"
+  assert "reverse" in result["direction"] and result["n_samples"] == 4
+  assert result["passed"], result["checks"]
