@@ -1,4 +1,4 @@
-"""`mjx-sidewind crosscheck DIR`: a seeded sample of a saved sweep's episodes re-run on the other backend.
+"""`mjx-sidewind crosscheck DIR`: a seeded sample of a sweep's episodes re-run on the other backend.
 
 A sweep run in MJX (float32, XLA) is checked against C MuJoCo (float64), or
 one run on CPU MuJoCo against MJX; the report says which. Both sides get the
@@ -249,7 +249,7 @@ def rerun(run: SweepRun, episodes: np.ndarray, backend: str, robot: RobotParams,
 def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
                batch_size: int | None = None, thresholds: Thresholds = Thresholds(),
                quiet: bool = False) -> dict:
-  """Re-runs a seeded sample of a finished sweep on the other backend; writes and returns the result.
+  """Re-runs a seeded sample of a finished sweep on the other backend; writes, returns the result.
 
   Args:
     out_dir: the sweep's results directory.
@@ -336,7 +336,8 @@ def report(result: dict) -> str:
   verdict = "PASS" if r["passed"] else "FAIL: the backends disagree"
   lines = [f"# Cross-check of {r['dataset']}: {verdict}", "",
            f"{r['direction']}: {r['n_samples']} of {r['n_episodes_in_sweep']} "
-           f"episodes (sample seed {r['seed']}), {r['n_cycles']} cycles, dt {r['dt_s'] * 1e3:g} ms.",
+           f"episodes (sample seed {r['seed']}), {r['n_cycles']} cycles, "
+           f"dt {r['dt_s'] * 1e3:g} ms.",
            f"Reference: {r['reference_backend']} ({r['reference_device']}); re-run: "
            f"{r['check_backend']} ({r['check_device']}), batch {r['batch_size']}, "
            f"{r['wall_s']:.1f} s ({r['check_env_steps_per_s']:.3g} env-steps/s).", ""]
@@ -367,7 +368,7 @@ def report(result: dict) -> str:
                                                        "p90_abs", "max_abs", "sign_test_p"))
                  + " |")
   lines += ["", "## Traverse probability per cell", "",
-            "| cell | sampled | reference | re-run | Fisher exact p |", "| --- | --- | --- | --- | --- |"]
+            "| cell | sampled | reference | re-run | Fisher exact p |", "| --- " * 5 + "|"]
   for c in r["cells"]:
     lines.append(f"| {c['label']} | {c['n']} | {c['traverse_ref']:.2f} | "
                  f"{c['traverse_check']:.2f} | {c['fisher_p']:.3g} |")

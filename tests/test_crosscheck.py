@@ -97,8 +97,8 @@ def test_compare_on_hand_made_metrics():
                             labels)
   failed = {c["name"] for c in lost["checks"] if not c["passed"]}
   assert {"outcome agreement", "McNemar p, success (paired)"} <= failed
-  unstable = crosscheck.compare(_metrics(success, speed),
-                                _metrics(success, speed, unstable=np.arange(40) < 10), cells, labels)
+  blown_up = _metrics(success, speed, unstable=np.arange(40) < 10)
+  unstable = crosscheck.compare(_metrics(success, speed), blown_up, cells, labels)
   assert unstable["outcomes"]["unstable_agreement"] == 0.75 and not unstable["passed"]
 
 
