@@ -131,7 +131,7 @@ def _run(args) -> int:
 
 
 def _add_tune_parser(sub) -> None:
-  from mjx_sidewind.tune import BOUNDS, OBJECTIVES
+  from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
                      description="Optimizes gait parameters and compliance with optax, forward-mode "
                      "gradients through MJX; reports the true metric on held-out initial conditions.")
@@ -145,8 +145,16 @@ def _add_tune_parser(sub) -> None:
   p.add_argument("--start-amp-h", type=float, default=None, help="starting A_H, deg")
   p.add_argument("--start-G", type=float, default=None, help="starting G")
   p.add_argument("--heldout-n", type=int, default=8)
+  p.add_argument("--estimator", default="forward", choices=tune_estimators,
+                 help="forward: forward-mode gradients through MJX; smoothing: randomized "
+                 "smoothing from batched rollouts on --backend")
+  p.add_argument("--smoothing-sigma", type=float, default=0.2,
+                 help="std of the smoothing perturbations (logit space)")
+  p.add_argument("--smoothing-pairs", type=int, default=6,
+                 help="antithetic pairs per smoothed gradient")
   p.add_argument("--backend", default="auto", choices=("auto", "mjx", "mujoco"),
-                 help="backend of the held-out evaluation (tuning itself always uses MJX)")
+                 help="backend of the held-out evaluation and of the smoothing rollouts "
+                 "(forward-mode gradients always run MJX)")
   p.add_argument("--baseline", action="store_true",
                  help="also run random search with the same simulated-step budget")
   p.add_argument("--figure", default=None, help="write the objective/parameter figure here")
@@ -159,14 +167,17 @@ def _tune(args) -> int:
   from mjx_sidewind.params import RobotParams
   from mjx_sidewind.rollout import default_backend
 
+  backend = default_backend() if args.backend == "auto" else args.backend
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
                         iterations=args.iterations, learning_rate=args.learning_rate,
                         n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
                         settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
-                        seed=args.seed)
+                        seed=args.seed, estimator=args.estimator,
+                        backend="mjx" if args.estimator == "forward" else backend,
+                        smoothing_sigma=args.smoothing_sigma,
+                        smoothing_pairs=args.smoothing_pairs)
   start = tune.start_gait(RobotParams(), args.start_amp_h, args.start_G)
   tuner = tune.Tuner(cfg, start=start)
-  backend = default_backend() if args.backend == "auto" else args.backend
 
   def log(r):
     if not args.json:
@@ -181,8 +192,8 @@ def _tune(args) -> int:
                  "heldout_metric_final": final, "heldout_backend": backend,
                  "heldout_n": cfg.heldout_n})
   if args.baseline:
-    budget = result["steps_per_iteration"] * cfg.iterations
-    search = tune.random_search(tuner, max(1, budget // tuner.steps_per_evaluation))
+    budget = result["steps_per_iteration"] * len(result["history"])
+    search = tune.random_search(tuner, max(1, budget // tuner.steps_per_evaluation), args.seed + 1)
     search["heldout_metric"], _ = tuner.heldout_metric(search["params"], backend)
     result["random_search"] = search
   if args.figure:

@@ -1,10 +1,19 @@
 """Gradient-based tuning of gait parameters and compliance through the differentiable simulation.
 
-Gradients are forward mode (`jax.jacfwd`): for the handful of tuned
-parameters it costs about one extra rollout per parameter, stores no
-trajectory, and passes through MJX's constraint solver, whose `while_loop`
-reverse mode cannot differentiate when it runs more than one iteration (one
-iteration is unstable at the default 2 ms step: benchmarks/stability.py).
+Two gradient estimators (`TuneConfig.estimator`):
+  forward    first-order, forward mode (`jax.jacfwd`) through MJX: for the
+             handful of tuned parameters it costs about one extra rollout per
+             parameter, stores no trajectory, and passes through MJX's
+             constraint solver, whose `while_loop` reverse mode cannot
+             differentiate when it runs more than one iteration (one iteration
+             is unstable at the default 2 ms step: benchmarks/stability.py).
+             Usable over short horizons; over a gait cycle of contact the
+             float32 tangents blow up (README "Tuning").
+  smoothing  zeroth-order randomized smoothing: the gradient of the objective
+             averaged over Gaussian perturbations of the (logit) parameters,
+             from antithetic pairs of rollouts (Suh et al., ICML 2022). It needs
+             rollouts only, so it runs on either backend, in one batch per
+             iteration, over horizons long enough for the true metrics.
 
 Parameters live in box constraints through a sigmoid reparameterization
 p = lo + (hi - lo) * sigmoid(z), so every optimizer step is valid. The
@@ -39,7 +48,7 @@ import optax
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics
 from mjx_sidewind.params import GaitParams, reference_gait
-from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 BOUNDS = {  # allowed ranges of tunable parameters (rad, waves per body, Hz, -)
@@ -50,6 +59,7 @@ BOUNDS = {  # allowed ranges of tunable parameters (rad, waves per body, Hz, -)
     "omega": (0.02, 0.1),
     "G_v": (0.0, 1.0),
 }
+ESTIMATORS = ("forward", "smoothing")
 OBJECTIVES = {
     "flat_speed": "body lengths per reference cycle (maximize)",
     "flat_cot": "minus cost of transport (maximize, i.e. minimize c_mt)",
@@ -77,6 +87,10 @@ class TuneConfig:
   heldout_n: int = 8
   heldout_seed: int = 10_000
   heldout_cycles: int = 3  # flat: cycles of the held-out evaluation (posts: 10)
+  estimator: str = "forward"
+  backend: str = "mjx"  # rollouts of the objective; "forward" differentiates MJX only
+  smoothing_sigma: float = 0.2  # std of the logit-space perturbations
+  smoothing_pairs: int = 6  # antithetic pairs per smoothed gradient
 
   def __post_init__(self):
     check_choice("objective", self.objective, tuple(OBJECTIVES))
@@ -98,6 +112,13 @@ class TuneConfig:
     check_range("margin_scale", self.margin_scale, 1e-4, 10.0)
     check_int_range("heldout_n", self.heldout_n, 1, 100_000)
     check_int_range("heldout_cycles", self.heldout_cycles, 2, 1000)
+    check_choice("estimator", self.estimator, ESTIMATORS)
+    check_choice("backend", self.backend, BACKENDS)
+    if self.estimator == "forward" and self.backend != "mjx":
+      raise ValueError(f"backend = {self.backend!r}: estimator 'forward' differentiates "
+                       "through MJX, so backend must be 'mjx' (or use estimator 'smoothing')")
+    check_range("smoothing_sigma", self.smoothing_sigma, 1e-4, 10.0)
+    check_int_range("smoothing_pairs", self.smoothing_pairs, 1, 10_000)
 
   @property
   def terrain(self) -> str:
@@ -152,27 +173,59 @@ class Tuner:
     """Environment-steps of one objective evaluation (all initial conditions)."""
     return self.cfg.n_ic * self.n_samples * self.cfg.sample_every
 
+  @property
+  def steps_per_iteration(self) -> int:
+    """Environment-steps of one gradient estimate (objective value included)."""
+    if self.cfg.estimator == "forward":
+      return self.steps_per_evaluation * (1 + len(self.cfg.params))
+    return self.steps_per_evaluation * (1 + 2 * self.cfg.smoothing_pairs)
+
   def gait(self, params: dict) -> GaitParams:
     return self.start._replace(**params)
 
-  def objective_of_params(self, params: dict) -> jax.Array:
-    """Mean objective over the tuning initial conditions (pure, differentiable)."""
+  def episode_objective(self, traj) -> jax.Array:
+    """The objective of each episode of a trajectory (leading batch axes kept); pure jnp."""
     cfg, robot = self.cfg, self.sim.robot
+    disp, elapsed = metrics.window_displacement(traj.time, traj.markers, self.first)
+    distance = jnp.sqrt(jnp.sum(disp**2, axis=-1) + 1e-12)
+    if cfg.objective == "posts_traverse":
+      margin = jnp.min(traj.markers[..., -1, :, 1], axis=-1)  # rearmost marker past y = 0
+      return jax.nn.sigmoid(margin / cfg.margin_scale)
+    speed_bl = distance / elapsed * self.reference_period / robot.body_length
+    work = traj.cable_work_abs[..., -1] - traj.cable_work_abs[..., self.first]
+    cot = metrics.cost_of_transport(work, robot.total_mass, distance)
+    return {"flat_speed": speed_bl, "flat_cot": -cot,
+            "flat_speed_cot": speed_bl - cfg.cot_weight * cot}[cfg.objective]
+
+  def objective_of_params(self, params: dict) -> jax.Array:
+    """Mean objective over the tuning initial conditions on MJX (pure, differentiable)."""
     gaits = ex.gait_batch(self.gait(params), self.phase0)
+    traj = jax.vmap(lambda g, c: self.sim.rollout(g, c, self.n_samples, self.cfg.sample_every)
+                    )(gaits, self.ic)
+    return jnp.mean(self.episode_objective(traj))
 
-    def one(g, c):
-      traj = self.sim.rollout(g, c, self.n_samples, cfg.sample_every)
-      disp, elapsed = metrics.window_displacement(traj.time, traj.markers, self.first)
-      distance = jnp.sqrt(jnp.sum(disp**2) + 1e-12)
-      speed_bl = distance / elapsed * self.reference_period / robot.body_length
-      work = traj.cable_work_abs[-1] - traj.cable_work_abs[self.first]
-      cot = metrics.cost_of_transport(work, robot.total_mass, distance)
-      margin = jnp.min(traj.markers[-1, :, 1])  # rearmost marker past y = 0
-      return {"flat_speed": speed_bl, "flat_cot": -cot,
-              "flat_speed_cot": speed_bl - cfg.cot_weight * cot,
-              "posts_traverse": jax.nn.sigmoid(margin / cfg.margin_scale)}[cfg.objective]
+  def evaluate(self, zs: np.ndarray) -> np.ndarray:
+    """Mean objective over the tuning initial conditions of each row of zs (K, n_params).
 
-    return jnp.mean(jax.vmap(one)(gaits, self.ic))
+    One batch of K x n_ic episodes on `cfg.backend`; an unstable episode makes its
+    row NaN (such a gradient step is skipped).
+    """
+    names, n = self.cfg.params, self.cfg.n_ic
+    zs = jnp.asarray(zs, real_dtype())
+    params = to_params(zs.T, names)
+    gait = self.start._replace(**{k: v for k, v in params.items()})
+    gaits = GaitParams(*(jnp.repeat(jnp.broadcast_to(jnp.asarray(x, real_dtype()), (len(zs),)),
+                                    n) for x in gait))
+    gaits = gaits._replace(phase0=jnp.tile(jnp.asarray(self.phase0, real_dtype()), len(zs)))
+    ic = jax.tree.map(lambda x: jnp.tile(x, (len(zs),) + (1,) * (x.ndim - 1)), self.ic)
+    traj = self.sim.run(gaits, ic, self.n_samples, self.cfg.sample_every, self.cfg.backend)
+    values = np.asarray(self._episode_objective_jit(traj), np.float64)
+    values = np.where(np.asarray(traj.unstable), np.nan, values)
+    return values.reshape(len(zs), n).mean(axis=1)
+
+  @functools.cached_property
+  def _episode_objective_jit(self):
+    return jax.jit(self.episode_objective)
 
   @functools.cached_property
   def value_and_grad(self) -> Callable:
@@ -187,13 +240,30 @@ class Tuner:
 
     return jax.jit(vg)
 
+  def smoothed_value_and_grad(self, z: jax.Array, rng: np.random.Generator):
+    """(objective at z, antithetic randomized-smoothing gradient in logit space).
+
+    g = sum_k (f(z + s e_k) - f(z - s e_k)) e_k / (2 s P), e_k ~ N(0, I), P pairs:
+    an unbiased estimate of the gradient of E f(z + s e), one batch of 2P + 1 points.
+    """
+    cfg = self.cfg
+    eps = rng.standard_normal((cfg.smoothing_pairs, len(cfg.params)))
+    z = np.asarray(z, np.float64)
+    f = self.evaluate(np.concatenate([z[None], z + cfg.smoothing_sigma * eps,
+                                      z - cfg.smoothing_sigma * eps]))
+    diff = f[1:1 + cfg.smoothing_pairs] - f[1 + cfg.smoothing_pairs:]
+    grad = (diff[:, None] * eps).sum(axis=0) / (2 * cfg.smoothing_sigma * cfg.smoothing_pairs)
+    return f[0], grad
+
   def run(self, log: Callable[[dict], None] | None = None) -> dict:
     """Optimizes; returns the history and the initial and final parameters."""
     cfg, names = self.cfg, self.cfg.params
     z = to_unconstrained({n: float(getattr(self.start, n)) for n in names}, names)
     opt = optax.chain(optax.clip_by_global_norm(cfg.clip_norm), optax.adam(cfg.learning_rate))
     state = opt.init(z)
-    vg = self.value_and_grad
+    rng = np.random.default_rng(cfg.seed)
+    vg = self.value_and_grad if cfg.estimator == "forward" else (
+        lambda z: self.smoothed_value_and_grad(z, rng))
     history = []
     with jax.default_matmul_precision(self.sim.sim.matmul_precision):
       for it in range(cfg.iterations + 1):
@@ -214,8 +284,9 @@ class Tuner:
           z = optax.apply_updates(z, updates)
     return {"objective": cfg.objective, "objective_units": OBJECTIVES[cfg.objective],
             "params_initial": history[0]["params"], "params_final": history[-1]["params"],
-            "history": history, "steps_per_evaluation": self.steps_per_evaluation,
-            "steps_per_iteration": self.steps_per_evaluation * (1 + len(names))}
+            "estimator": cfg.estimator, "backend": cfg.backend, "history": history,
+            "steps_per_evaluation": self.steps_per_evaluation,
+            "steps_per_iteration": self.steps_per_iteration}
 
   def heldout_metric(self, params: dict, backend: str) -> tuple[float, str]:
     """The true metric on fresh initial conditions, and its name (larger is better)."""
@@ -240,20 +311,19 @@ class Tuner:
 
 
 def random_search(tuner: Tuner, n_candidates: int, seed: int = 1) -> dict:
-  """Gradient-free baseline: the best of n uniform draws inside BOUNDS, same objective."""
+  """Gradient-free baseline: the best of n uniform draws inside BOUNDS, same objective.
+
+  The draws are uniform in each parameter's range (2 %-98 %), evaluated in one batch.
+  """
   names = tuner.cfg.params
-  f = jax.jit(lambda z: tuner.objective_of_params(to_params(z, names)))
-  rng = np.random.default_rng(seed)
-  best, best_params, values = -np.inf, None, []
+  u = np.random.default_rng(seed).uniform(0.02, 0.98, (n_candidates, len(names)))
   with jax.default_matmul_precision(tuner.sim.sim.matmul_precision):
-    for _ in range(n_candidates):
-      u = rng.uniform(0.02, 0.98, len(names))
-      z = jnp.asarray(np.log(u / (1 - u)), real_dtype())
-      value = float(f(z))
-      values.append(value)
-      if np.isfinite(value) and value > best:
-        best, best_params = value, {n: float(v) for n, v in to_params(z, names).items()}
-  return {"best_objective": best, "params": best_params, "objectives": values,
+    values = tuner.evaluate(np.log(u / (1 - u)))
+  best = int(np.nanargmax(values)) if np.any(np.isfinite(values)) else None
+  params = None if best is None else {n: float(v) for n, v in to_params(
+      jnp.asarray(np.log(u[best] / (1 - u[best])), real_dtype()), names).items()}
+  return {"best_objective": float(values[best]) if best is not None else float("nan"),
+          "params": params, "objectives": values.tolist(),
           "steps": n_candidates * tuner.steps_per_evaluation}
 
 

@@ -33,9 +33,18 @@ for eps in (1e-4, 1e-5):
                / (2 * eps))
   fd.append(row)
 run = tuner.run()
+# Reverse mode (jax.grad) needs MJX's solver without its while_loop: one Newton iteration,
+# stable over this 0.2 s horizon (not over whole episodes at 2 ms: benchmarks/stability.py).
+import mjx_sidewind as ms
+one = tune.Tuner(cfg, sim=ms.Simulator(sim=ms.SimConfig(iterations=1), terrain="flat"))
+f = jax.jit(lambda z: one.objective_of_params(tune.to_params(z, cfg.params)))
+reverse = jax.grad(f)(z)
+fd_reverse = [(float(f(z + e)) - float(f(z - e))) / 2e-5
+              for e in (jnp.zeros(2, jnp.float64).at[i].set(1e-5) for i in range(2))]
 print(json.dumps({"value": float(value), "grad": np.asarray(grad).tolist(), "fd": fd,
                   "dtype": str(grad.dtype), "history": run["history"],
-                  "params_final": run["params_final"]}))
+                  "params_final": run["params_final"], "reverse": np.asarray(reverse).tolist(),
+                  "fd_reverse": fd_reverse}))
 """
 
 
@@ -57,6 +66,15 @@ def test_forward_gradient_matches_central_differences(gradient_check):
   assert gradient_check["dtype"] == "float64"
   assert np.all(np.abs(grad) > 1e-6)  # both parameters move the objective
   np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_reverse_mode_gradient_matches_central_differences(gradient_check):
+  """jax.grad of the same 100-step objective (float64) with one Newton iteration: within
+  1e-3 relative of central differences at eps = 1e-5."""
+  reverse, fd = np.asarray(gradient_check["reverse"]), np.asarray(gradient_check["fd_reverse"])
+  assert np.all(np.isfinite(reverse)) and np.all(np.abs(reverse) > 1e-6)
+  np.testing.assert_allclose(reverse, fd, rtol=1e-3, atol=1e-9)
 
 
 @pytest.mark.slow
@@ -103,3 +121,40 @@ def test_start_outside_bounds_is_rejected_and_on_bound_moved_inside():
 def test_cli_tune_bad_input_exits_nonzero(capsys):
   assert cli.main(["tune", "--iterations", "0"]) == 2
   assert "iterations" in capsys.readouterr().err
+
+
+def test_smoothing_estimator_recovers_a_known_gradient():
+  """The antithetic estimator on a quadratic stand-in for the rollouts: unbiased, with a
+  per-component standard deviation of sqrt((g_i^2 + |g|^2) / pairs) = 0.024 at 10000
+  pairs, so within 0.08 (3.3 sigma) of the exact gradient (1, -2)."""
+  cfg = tune.TuneConfig(estimator="smoothing", backend="mujoco", smoothing_pairs=10000,
+                        smoothing_sigma=0.3, n_ic=1)
+  tuner = tune.Tuner(cfg)
+  centre = np.array([0.5, -1.0])
+  tuner.evaluate = lambda zs: -np.sum((np.asarray(zs) - centre) ** 2, axis=1)
+  z = np.array([0.0, 0.0])
+  value, grad = tuner.smoothed_value_and_grad(z, np.random.default_rng(0))
+  assert value == pytest.approx(-1.25)
+  np.testing.assert_allclose(grad, -2 * (z - centre), atol=0.08)
+
+
+def test_smoothing_tunes_on_cpu_mujoco():
+  """One smoothed step on CPU MuJoCo (2 initial conditions, 0.05 cycles): finite, in bounds,
+  the logged objective equals a direct evaluation at the start."""
+  cfg = tune.TuneConfig(estimator="smoothing", backend="mujoco", n_ic=2, iterations=1,
+                        horizon_cycles=0.05, settle_cycles=0.0, sample_every=25,
+                        smoothing_pairs=2)
+  tuner = tune.Tuner(cfg)
+  result = tuner.run()
+  assert [h["finite"] for h in result["history"]] == [True, True]
+  z0 = tune.to_unconstrained(result["params_initial"], cfg.params)
+  assert result["history"][0]["objective"] == pytest.approx(float(tuner.evaluate(z0[None])[0]),
+                                                            rel=1e-6)
+  assert result["steps_per_iteration"] == tuner.steps_per_evaluation * 5
+  for name, v in result["params_final"].items():
+    assert tune.BOUNDS[name][0] < v < tune.BOUNDS[name][1]
+
+
+def test_forward_estimator_refuses_the_cpu_backend():
+  with pytest.raises(ValueError, match="backend"):
+    tune.TuneConfig(estimator="forward", backend="mujoco")
