@@ -5,7 +5,9 @@ steps per episode: MJX environment-steps/s for batch sizes 1, 2, 4, ... up to
 `--max-batch` (compile timed apart, one warm-up dropped, median of
 `--repeats`), the device memory in use at each batch (where the device
 reports it), and CPU MuJoCo's `mujoco.rollout` thread pool on every core for
-`--cpu-batches`. Prints a table and writes benchmarks/results/throughput_<device>.json.
+`--cpu-batches` (with `--raw-pool`, also `mujoco.rollout` alone on
+precomputed states and controls: the ceiling of the CPU backend, whose own
+controller and bookkeeping run around it). Prints a table and writes benchmarks/results/throughput_<device>.json.
 """
 
 import argparse
@@ -62,15 +64,45 @@ def time_mujoco(sim, batch, n_samples, sample_every):
   return time.perf_counter() - t0
 
 
+def time_raw_pool(sim, batch, n_samples, sample_every):
+  """`mujoco.rollout` alone on precomputed states and controls: the CPU backend's ceiling."""
+  import mujoco
+  from mujoco import rollout
+  gaits, ic = episodes(sim, batch)
+  n_steps = n_samples * sample_every
+  m = sim.mj_model
+  qpos = np.asarray(jax.vmap(sim.initial_qpos)(gaits, ic), np.float64)
+  controls = np.asarray(jax.vmap(lambda g: sim.spool_sequence(g, n_steps))(gaits), np.float64)
+  spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+  control_spec = mujoco.mjtState.mjSTATE_CTRL
+  if m.nmocap:
+    mocap = np.asarray(jax.vmap(sim.mocap_pos)(ic), np.float64).reshape(batch, 1, -1)
+    controls = np.concatenate([controls, np.broadcast_to(mocap, (batch, n_steps, mocap.shape[-1]))],
+                              axis=2)
+    control_spec |= mujoco.mjtState.mjSTATE_MOCAP_POS
+  datas = [mujoco.MjData(m) for _ in range(os.cpu_count() or 1)]
+  state0 = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
+  for b in range(batch):
+    mujoco.mj_resetData(m, datas[0])
+    datas[0].qpos[:] = qpos[b]
+    mujoco.mj_getState(m, datas[0], state0[b], spec)
+  t0 = time.perf_counter()
+  rollout.rollout(m, datas, state0, controls, control_spec=control_spec)
+  return time.perf_counter() - t0
+
+
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--max-batch", type=int, default=64)
-  parser.add_argument("--batches", type=int, nargs="+", default=None,
-                      help="explicit MJX batch sizes (default: 1, 2, 4, ... up to --max-batch)")
+  parser.add_argument("--batches", type=int, nargs="*", default=None,
+                      help="explicit MJX batch sizes (default: 1, 2, 4, ... up to --max-batch; "
+                      "none given: CPU MuJoCo only)")
   parser.add_argument("--steps", type=int, default=1000)
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--cpu-batches", type=int, nargs="+", default=[16, 64])
   parser.add_argument("--scenes", nargs="+", default=["flat", "posts"])
+  parser.add_argument("--raw-pool", action="store_true",
+                      help="also time mujoco.rollout alone (precomputed controls) per CPU batch")
   parser.add_argument("--out", default=None)
   args = parser.parse_args()
   device = jax.devices()[0]
@@ -83,7 +115,7 @@ def main():
   name = f"throughput_{result['device'].replace(' ', '_')}.json"
   out = pathlib.Path(args.out) if args.out else pathlib.Path(__file__).parent / "results" / name
   out.parent.mkdir(parents=True, exist_ok=True)
-  batches = args.batches or [2**k for k in range(args.max_batch.bit_length())
+  batches = args.batches if args.batches is not None else [2**k for k in range(args.max_batch.bit_length())
                              if 2**k <= args.max_batch]
   sample_every = 100
   n_samples = max(1, args.steps // sample_every)
@@ -104,6 +136,13 @@ def main():
              "run_s": run_s, "steps_per_s": batch * steps / run_s, "episodes_per_s": batch / run_s}
       result["rows"].append(row)
       print(json.dumps(row), flush=True)
+      if args.raw_pool:
+        raw_s = time_raw_pool(sim, batch, n_samples, sample_every)
+        row = {"scene": scene, "backend": "mujoco.rollout alone", "threads": os.cpu_count(),
+               "batch": batch, "run_s": raw_s, "steps_per_s": batch * steps / raw_s,
+               "episodes_per_s": batch / raw_s, "backend_over_raw_pool": raw_s / run_s}
+        result["rows"].append(row)
+        print(json.dumps(row), flush=True)
       out.write_text(json.dumps(result, indent=2))
 
   print(f"\n{result['device']} ({result['platform']}), jax {result['jax']}, mujoco "
