@@ -145,16 +145,20 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     touching = jnp.zeros(n_samples, bool)
   first_touch = jnp.where(jnp.any(touching), jnp.argmax(touching), n_samples)
 
-  # Steady window: end of cycle 1 .. first contact (or the end).
+  # Steady window: end of cycle 1 .. first contact (or the end). Shorter than one cycle
+  # (a post touched during cycle 2), speed and c_mt would measure a fraction of the
+  # gait's within-cycle wobble, so they are NaN (left out of the cell means).
   start = spc - 1
   stop = jnp.maximum(jnp.minimum(first_touch, n_samples) - 1, start + 1)
   cog = metrics.centre_of_geometry(markers)[:, :2]
   disp = cog[stop] - cog[start]
   distance = jnp.linalg.norm(disp)
   elapsed = time[stop] - time[start]
-  speed = distance / elapsed * period
+  whole_cycle = stop - start >= spc
+  speed = jnp.where(whole_cycle, distance / elapsed * period, jnp.nan)
   work = traj.cable_work_abs if cfg.work == "absolute" else traj.cable_work_signed
-  cot = metrics.cost_of_transport(work[stop] - work[start], robot.total_mass, distance)
+  cot = jnp.where(whole_cycle, metrics.cost_of_transport(work[stop] - work[start],
+                                                         robot.total_mass, distance), jnp.nan)
   in_window = (idx >= start) & (idx <= stop)
   per_sample_wl = metrics.wavelength(markers[:, None], 0)  # (S,)
   wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)

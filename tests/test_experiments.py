@@ -99,6 +99,21 @@ def test_body_stalled_against_a_post_is_jammed(posts_sim):
   assert bool(m.jammed) and not bool(m.crossed) and not bool(m.success)
 
 
+def test_speed_window_shorter_than_a_cycle_is_nan(posts_sim):
+  """A post touched half way through cycle 2 leaves half a cycle of steady window: speed and
+  c_mt are NaN, not a fraction of the gait's wobble; with the post far away, they are not."""
+  v, n = 0.01, 10 * SPC
+  t = (np.arange(n) + 1) * PERIOD / SPC
+  markers = np.stack([straight_body((0.0, -0.6 + v * ti), 0.0) for ti in t])
+  y_touch = -0.6 + v * t[SPC + SPC // 2]  # centre line at 1.5 cycles
+  near = posts_ic([[0.0, y_touch + posts_sim.robot.module_radius], [5.0, 0.0]])
+  cfg = ex.ExperimentConfig(terrain="posts")
+  m = ex.episode_metrics(trajectory(markers), near, gait(), posts_sim, cfg)
+  assert math.isnan(float(m.speed_m_per_cycle)) and math.isnan(float(m.cost_of_transport))
+  far = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
+  assert float(far.speed_m_per_cycle) == pytest.approx(v * PERIOD, rel=1e-4)
+
+
 def test_rotated_body_gives_its_reorientation(posts_sim):
   v = 0.01
   n = 10 * SPC
