@@ -219,15 +219,16 @@ class SweepRun:
     gaits = [_host_gait(cell, self.omega) for cell in cells]
     self.horizon = self.exp.horizon(gaits[0])
     self.n_episodes = len(cells) * sweep.n_ic
+    software = _software()
     if manifest is None:
-      manifest = self._publish_manifest(backend, batch_size, gaits)
+      manifest = self._publish_manifest(backend, batch_size, gaits, software)
     self.manifest = manifest
     self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
         "backend", "batch_size", "n_devices", "travel_offset_rad"))
     self.n_batches = -(-self.n_episodes // self.batch_size)
-    if manifest["software"] != _software():
+    if manifest["software"] != software:
       warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
-                    f"{_software()}")
+                    f"{software}")
     self._inputs(cells, gaits)
     if self.backend == "mjx":
       self._mjx_fn = self._device_batch_fn()
@@ -277,8 +278,8 @@ class SweepRun:
                          f"(or leave {name} out), not {asked}")
     return manifest
 
-  def _publish_manifest(self, backend: str, batch_size: int | None,
-                        gaits: list[GaitParams]) -> dict:
+  def _publish_manifest(self, backend: str, batch_size: int | None, gaits: list[GaitParams],
+                        software: dict) -> dict:
     """Calibrates and writes the manifest of a new sweep; returns the one on disk.
 
     A shard started at the same time may have written it first: then its manifest
@@ -295,7 +296,7 @@ class SweepRun:
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": chosen,
                 "batch_size": size, "n_devices": n_devices, "device": _device(chosen),
-                "software": _software(), "travel_offset_rad": self._calibrate(gaits)}
+                "software": software, "travel_offset_rad": self._calibrate(gaits)}
     (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                             .encode()), first_wins=True):

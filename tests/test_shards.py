@@ -41,6 +41,15 @@ def _batches(out) -> set[int]:
   return {int(p.stem.removeprefix("batch_")) for p in (out / sweep.BATCHES).glob("*.npz")}
 
 
+def _assert_same_dataset(path, single: xr.Dataset) -> None:
+  """Identical to the single-process dataset, attributes included but git_revision: other
+  engineers' commits may move a working checkout's HEAD between the two runs."""
+  ds, ref = xr.load_dataset(path), single.copy()
+  for d in (ds, ref):
+    d.attrs = {k: v for k, v in d.attrs.items() if k != "git_revision"}
+  xr.testing.assert_identical(ds, ref)
+
+
 def _wait_for_batch(out, proc, k: int | None = None, timeout: float = 600) -> None:
   """Until batch k (any batch if None) is on disk; fails if proc ends first."""
   end = time.monotonic() + timeout
@@ -97,7 +106,7 @@ def test_three_concurrent_shards_one_killed_match_single_process(tiny, single, t
     for proc in procs:
       proc.kill()
   assert _batches(out) == set(range(N_BATCHES))
-  xr.testing.assert_identical(xr.load_dataset(out / sweep.RESULTS), single)
+  _assert_same_dataset(out / sweep.RESULTS, single)
 
 
 def test_other_settings_into_a_shard_dir_are_refused(tiny, single, capsys):
@@ -133,4 +142,4 @@ def test_ray_cluster_with_a_killed_worker_matches_single_process(tiny, single, t
     if proc is not None:
       proc.kill()
     cluster.shutdown()
-  xr.testing.assert_identical(xr.load_dataset(out / sweep.RESULTS), single)
+  _assert_same_dataset(out / sweep.RESULTS, single)
