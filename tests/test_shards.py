@@ -5,6 +5,7 @@ on CPU MuJoCo in batches of 1, so that every shard owns several batches and
 can be killed between two of them.
 """
 
+import json
 import signal
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import pytest
 import xarray as xr
 
 from mjx_sidewind import cli, sweep
+from mjx_sidewind.sweep_file import parse_sweep
 
 TINY = """
 description = "post row, a 0.25 Hz gait: shard tests"
@@ -114,6 +116,19 @@ def test_other_settings_into_a_shard_dir_are_refused(tiny, single, capsys):
   assert cli.main(["sweep", str(tiny), "--out", str(out), "--batch-size", "2",
                    "--shard", "1/2"]) == 2
   assert "--batch-size 1" in capsys.readouterr().err
+
+
+def test_mjx_batches_on_other_devices_are_refused(tmp_path):
+  """A shard on another GPU kind (here: a manifest edited to claim one) must not add batches."""
+  flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 1\n'
+                     '[grid]\nG = [0.0]\n')
+  sweep.SweepRun(flat, tmp_path, backend="mjx", batch_size=1, quiet=True)
+  path = tmp_path / sweep.MANIFEST
+  manifest = json.loads(path.read_text())
+  path.write_text(json.dumps(dict(manifest, device="1 x Other GPU")))
+  with pytest.raises(ValueError, match=f"started on 1 x Other GPU.*has {manifest['device']}"):
+    sweep.SweepRun(flat, tmp_path, quiet=True).run((0, 2))
+  assert not _batches(tmp_path)
 
 
 def test_ray_cluster_with_a_killed_worker_matches_single_process(tiny, single, tmp_path,
