@@ -348,7 +348,8 @@ def plot_history(result: dict, path) -> None:
   names = list(hist[0]["params"])
   fig, axes = plt.subplots(1, 2 + len(names), figsize=(4 * (2 + len(names)), 3.2))
   axes[0].plot(its, [h["objective"] for h in hist], "o-")
-  axes[0].set(xlabel="iteration", ylabel=result["objective_units"], title=result["objective"])
+  axes[0].set(xlabel="iteration", ylabel="objective")
+  axes[0].set_title(f"{result['objective']}: {result['objective_units']}", fontsize=8)
   axes[1].semilogy(its, [max(h["grad_norm"], 1e-12) for h in hist], "o-")
   axes[1].set(xlabel="iteration", ylabel="gradient norm (logit space)")
   for ax, n in zip(axes[2:], names):
