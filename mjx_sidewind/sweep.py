@@ -40,6 +40,7 @@ depend on the thread count.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import json
 import math
@@ -71,7 +72,7 @@ from mjx_sidewind.validate import check_choice, check_int_range
 
 IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
-MANIFEST_FORMAT = 2  # 2: records the device count
+MANIFEST_FORMAT = 3  # 2: records the device count; 3: the model and solver settings
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device (not tuned here); CPU MuJoCo gives each thread a few episodes.
@@ -167,6 +168,12 @@ def _software() -> dict:
   return dict(out, git_revision=_git_revision())
 
 
+def _physics() -> dict:
+  """The model and solver settings sweeps run with (this version's defaults), JSON-ready."""
+  return json.loads(json.dumps({"robot": dataclasses.asdict(RobotParams()),
+                                "sim": dataclasses.asdict(SimConfig())}))
+
+
 def _device(backend: str) -> str:
   """This process's devices for the backend, as the manifest and dataset record them."""
   if backend == "mjx":
@@ -229,6 +236,7 @@ class SweepRun:
     if manifest["software"] != software:
       warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
                     f"{software}")
+    self._check_physics()
     self._inputs(cells, gaits)
     if self.backend == "mjx":
       self._mjx_fn = self._device_batch_fn()
@@ -257,6 +265,20 @@ class SweepRun:
     # type check rejects; every value here is per episode anyway.
     return jax.jit(jax.shard_map(jax.vmap(one), mesh=mesh, in_specs=(spec, spec),
                                  out_specs=spec, check_vma=False))
+
+  def _check_physics(self) -> None:
+    """Refuses to add batches under other model/solver settings; warns for a finished sweep."""
+    recorded, here = self.manifest["physics"], _physics()
+    diff = sorted(f"{part}.{k}" for part in here for k in here[part]
+                  if recorded[part].get(k) != here[part][k])
+    if not diff:
+      return
+    msg = (f"{self.dir} was run with other model or solver settings than this version's "
+           f"defaults ({', '.join(diff)})")
+    if self.pending():
+      raise ValueError(msg + ": new batches would not match its others; use another --out "
+                       "directory")
+    warnings.warn(msg + "; episodes re-run from it (crosscheck) use the current settings")
 
   # --- directory ------------------------------------------------------------
   def _check_manifest(self, backend: str, batch_size: int | None) -> dict | None:
@@ -296,7 +318,8 @@ class SweepRun:
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": chosen,
                 "batch_size": size, "n_devices": n_devices, "device": _device(chosen),
-                "software": software, "travel_offset_rad": self._calibrate(gaits)}
+                "software": software, "physics": _physics(),
+                "travel_offset_rad": self._calibrate(gaits)}
     (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                             .encode()), first_wins=True):
@@ -422,7 +445,8 @@ class SweepRun:
                        f"frequency over the sweep's gaits (margin {REEL_SPEED_MARGIN})"),
         "n_samples": self.horizon[0], "sample_every": self.horizon[1], "dt_s": self.sim.sim.dt,
         "backend": self.backend, "batch_size": self.batch_size, "device": manifest["device"],
-        "n_devices": self.n_devices, **manifest["software"]}
+        "n_devices": self.n_devices, "robot_params": json.dumps(manifest["physics"]["robot"]),
+        "sim_config": json.dumps(manifest["physics"]["sim"]), **manifest["software"]}
     return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items()})
 
   def dataset(self) -> xr.Dataset:

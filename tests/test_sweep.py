@@ -7,6 +7,7 @@ cost is the compile.
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -214,6 +215,24 @@ def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
     err = capsys.readouterr().err
     assert str(posts_run) in err and ("different sweep" in err or "--batch-size" in err)
   assert sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir()) == before
+
+
+def test_other_solver_settings_refused_while_batches_are_pending(posts_run, tmp_path, capsys):
+  """A DIR whose manifest records other model/solver settings (here 8 line-search steps)
+  only warns once finished, and refuses to add batches while any is missing."""
+  finished = tmp_path / "finished"
+  shutil.copytree(posts_run, finished)
+  manifest = json.loads((finished / sweep.MANIFEST).read_text())
+  manifest["physics"]["sim"]["ls_iterations"] = 8
+  (finished / sweep.MANIFEST).write_text(json.dumps(manifest))
+  with pytest.warns(UserWarning, match="sim.ls_iterations"):
+    assert cli.main(["sweep", str(POSTS_CI), "--out", str(finished), "--quiet"]) == 0
+  next(iter(sorted((finished / sweep.BATCHES).glob("*.npz")))).unlink()
+  assert cli.main(["sweep", str(POSTS_CI), "--out", str(finished), "--quiet"]) == 2
+  assert "sim.ls_iterations" in capsys.readouterr().err
+  # the dataset names the settings its batches ran with, not this version's
+  assert json.loads(xr.load_dataset(finished / sweep.RESULTS).attrs["sim_config"])[
+      "ls_iterations"] == 8
 
 
 def test_batch_function_compiles_once(mjx_runs):
