@@ -12,30 +12,21 @@ import argparse
 import json
 import pathlib
 import sys
-import time
 
 import jax
-import numpy as np
 
 from mjx_sidewind import tune
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from throughput import git_revision  # noqa: E402
+from throughput import compile_and_time, git_revision, results_path  # noqa: E402
 
 
 def measure(fn, z, repeats):
-  t0 = time.perf_counter()
-  compiled = jax.jit(fn).lower(z).compile()
-  compile_s = time.perf_counter() - t0
-  jax.block_until_ready(compiled(z))
-  runs = []
-  for _ in range(repeats):
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(z))
-    runs.append(time.perf_counter() - t0)
+  """Compile s, median run s and XLA's temporaries + outputs (bytes) of jit(fn) at z."""
+  compiled, compile_s, run_s = compile_and_time(fn, (z,), repeats)
   mem = compiled.memory_analysis()
   bytes_ = (mem.temp_size_in_bytes + mem.output_size_in_bytes) if mem is not None else None
-  return {"compile_s": compile_s, "run_s": float(np.median(runs)), "bytes": bytes_}
+  return {"compile_s": compile_s, "run_s": run_s, "bytes": bytes_}
 
 
 def main():
@@ -50,9 +41,7 @@ def main():
   result = {"device": device.device_kind, "jax": jax.__version__, "n_ic": args.n_ic,
             "objective": "flat_speed", "params": ["amp_h", "G"], "dt": 0.002,
             "git": git_revision(), "command": " ".join(sys.argv), "rows": []}
-  name = f"gradient_cost_{result['device'].replace(' ', '_')}.json"
-  out = pathlib.Path(args.out) if args.out else pathlib.Path(__file__).parent / "results" / name
-  out.parent.mkdir(parents=True, exist_ok=True)
+  out = results_path(args.out, "gradient_cost_{device}", result["device"])
   for steps in args.horizons:
     sample_every = 50 if steps % 50 == 0 else steps
     cfg = tune.TuneConfig(objective="flat_speed", n_ic=args.n_ic, settle_cycles=0.0,

@@ -25,7 +25,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import collision_driver, constraint, forward, sensor, smooth, solver
 
@@ -33,7 +32,7 @@ import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from throughput import git_revision  # noqa: E402
+from throughput import compile_and_time, git_revision, results_path  # noqa: E402
 
 
 def stage_functions():
@@ -61,16 +60,7 @@ def stage_functions():
 
 def timed(fn, args, repeats):
   """(compile s, median run s) of jit(fn) on args."""
-  t0 = time.perf_counter()
-  compiled = jax.jit(fn).lower(*args).compile()
-  compile_s = time.perf_counter() - t0
-  jax.block_until_ready(compiled(*args))
-  runs = []
-  for _ in range(repeats):
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(*args))
-    runs.append(time.perf_counter() - t0)
-  return compile_s, float(np.median(runs))
+  return compile_and_time(fn, args, repeats)[1:]
 
 
 def settled_states(sim, batch, settle):
@@ -159,9 +149,7 @@ def main():
   result = {"device": device.device_kind, "jax": jax.__version__, "scene": args.scene,
             "batch": args.batch, "dt": ms.SimConfig().dt, "settle_steps": args.settle,
             "git": git_revision(), "command": " ".join(sys.argv)}
-  name = f"profile_{result['device'].replace(' ', '_')}_{args.scene}.json"
-  out = pathlib.Path(args.out) if args.out else pathlib.Path(__file__).parent / "results" / name
-  out.parent.mkdir(parents=True, exist_ok=True)
+  out = results_path(args.out, "profile_{device}_" + args.scene, result["device"])
   result.update(profile(args.scene, args.batch, args.settle, args.repeats, VARIANTS,
                         lambda partial: out.write_text(json.dumps({**result, **partial},
                                                                   indent=2))))

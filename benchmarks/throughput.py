@@ -34,6 +34,28 @@ def git_revision():
     return "unknown"
 
 
+def results_path(out_arg, stem: str, device: str) -> pathlib.Path:
+  """--out if given, else benchmarks/results/<stem>_<device>.json; its folder created."""
+  name = f"{stem.format(device=device.replace(' ', '_'))}.json"
+  out = pathlib.Path(out_arg) if out_arg else pathlib.Path(__file__).parent / "results" / name
+  out.parent.mkdir(parents=True, exist_ok=True)
+  return out
+
+
+def compile_and_time(fn, args, repeats):
+  """(compiled executable, compile s, median run s over `repeats` after a warm-up) of jit(fn)."""
+  t0 = time.perf_counter()
+  compiled = jax.jit(fn).lower(*args).compile()
+  compile_s = time.perf_counter() - t0
+  jax.block_until_ready(compiled(*args))  # warm-up, dropped
+  runs = []
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    jax.block_until_ready(compiled(*args))
+    runs.append(time.perf_counter() - t0)
+  return compiled, compile_s, float(np.median(runs))
+
+
 def episodes(sim, batch):
   ic, phase0, _ = ex.sample_initial_conditions(0, batch, 0.7, sim.n_posts, -1.0)
   return ex.gait_batch(ms.reference_gait(), phase0), ic
@@ -41,19 +63,11 @@ def episodes(sim, batch):
 
 def time_mjx(sim, batch, n_samples, sample_every, repeats):
   gaits, ic = episodes(sim, batch)
-  fn = sim.batch_rollout(n_samples, sample_every)
+  rollout = sim.batch_rollout(n_samples, sample_every)
   with jax.default_matmul_precision(sim.sim.matmul_precision):
-    t0 = time.perf_counter()
-    compiled = fn.lower(gaits, ic).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(gaits, ic))  # warm-up, dropped
-    runs = []
-    for _ in range(repeats):
-      t0 = time.perf_counter()
-      jax.block_until_ready(compiled(gaits, ic))
-      runs.append(time.perf_counter() - t0)
+    _, compile_s, run_s = compile_and_time(rollout, (gaits, ic), repeats)
   stats = jax.devices()[0].memory_stats() or {}
-  return compile_s, float(np.median(runs)), stats.get("peak_bytes_in_use")
+  return compile_s, run_s, stats.get("peak_bytes_in_use")
 
 
 def time_mujoco(sim, batch, n_samples, sample_every):
@@ -112,9 +126,7 @@ def main():
             "command": " ".join(sys.argv), "rows": []}
   import mujoco
   result["mujoco"] = mujoco.__version__
-  name = f"throughput_{result['device'].replace(' ', '_')}.json"
-  out = pathlib.Path(args.out) if args.out else pathlib.Path(__file__).parent / "results" / name
-  out.parent.mkdir(parents=True, exist_ok=True)
+  out = results_path(args.out, "throughput_{device}", result["device"])
   batches = args.batches if args.batches is not None else [2**k for k in range(args.max_batch.bit_length())
                              if 2**k <= args.max_batch]
   sample_every = 100
