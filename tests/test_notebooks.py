@@ -15,10 +15,6 @@ from nbclient import NotebookClient
 
 NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 CELL_TIMEOUT_S = 600
-# Minutes on a 2-core CPU at the default size, mostly XLA compiling MJX's forward-mode gradient;
-# a cell may take longer than the others' limit.
-SLOW = {"03_tuning.ipynb"}
-SLOW_CELL_TIMEOUT_S = 1800
 ALL = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
 
 
@@ -36,13 +32,11 @@ def test_notebook_is_stored_without_outputs(name):
   assert not dirty, f"{name}: cells {dirty} hold outputs; clear them before committing"
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
-                                  for n in ALL])
+@pytest.mark.parametrize("name", ALL)
 def test_notebook_executes(name, tmp_path):
   """Runs every cell in a fresh python3 kernel with tmp_path as the working directory."""
   nb = nbformat.read(NOTEBOOKS / name, as_version=4)
   start = time.perf_counter()
-  timeout = SLOW_CELL_TIMEOUT_S if name in SLOW else CELL_TIMEOUT_S
-  NotebookClient(nb, timeout=timeout, kernel_name="python3",
+  NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
                  resources={"metadata": {"path": str(tmp_path)}}).execute()
   print(f"{name}: {time.perf_counter() - start:.0f} s")
