@@ -39,8 +39,8 @@ import mjx_sidewind as ms
 one = tune.Tuner(cfg, sim=ms.Simulator(sim=ms.SimConfig(iterations=1), terrain="flat"))
 f = jax.jit(lambda z: one.objective_of_params(tune.to_params(z, cfg.params)))
 reverse = jax.grad(f)(z)
-fd_reverse = [(float(f(z + e)) - float(f(z - e))) / 2e-5
-              for e in (jnp.zeros(2, jnp.float64).at[i].set(1e-5) for i in range(2))]
+fd_reverse = [(float(f(z + e)) - float(f(z - e))) / 2e-6
+              for e in (jnp.zeros(2, jnp.float64).at[i].set(1e-6) for i in range(2))]
 print(json.dumps({"value": float(value), "grad": np.asarray(grad).tolist(), "fd": fd,
                   "dtype": str(grad.dtype), "history": run["history"],
                   "params_final": run["params_final"], "reverse": np.asarray(reverse).tolist(),
@@ -71,10 +71,15 @@ def test_forward_gradient_matches_central_differences(gradient_check):
 @pytest.mark.slow
 def test_reverse_mode_gradient_matches_central_differences(gradient_check):
   """jax.grad of the same 100-step objective (float64) with one Newton iteration: within
-  1e-3 relative of central differences at eps = 1e-5."""
+  1e-4 relative of central differences at eps = 1e-6 (measured 4e-6).
+
+  With one iteration the objective has a kink in G within 1e-4 of this point (a contact
+  switching): central differences in G gave -194, -1533, 164.5, 166.7437, 166.7438 at
+  eps = 1e-3 ... 1e-7, while jax.grad and jax.jacfwd agree to ten digits (166.7430866).
+  """
   reverse, fd = np.asarray(gradient_check["reverse"]), np.asarray(gradient_check["fd_reverse"])
   assert np.all(np.isfinite(reverse)) and np.all(np.abs(reverse) > 1e-6)
-  np.testing.assert_allclose(reverse, fd, rtol=1e-3, atol=1e-9)
+  np.testing.assert_allclose(reverse, fd, rtol=1e-4, atol=1e-9)
 
 
 @pytest.mark.slow
