@@ -171,7 +171,7 @@ def main():
                     if r["scene"] == scene and r["backend"] == "mjx"), default=0)
     best_mj = max((r["steps_per_s"] for r in result["rows"]
                    if r["scene"] == scene and r["backend"] == "mujoco"), default=0)
-    if best_mj:
+    if best_mj and best_mjx:
       result[f"{scene}_mjx_over_mujoco"] = best_mjx / best_mj
       print(f"{scene}: best MJX / best CPU MuJoCo ({result['cpu_count']} threads) = "
             f"{best_mjx / best_mj:.2f}")
