@@ -24,6 +24,7 @@ import numpy as np
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
+from mjx_sidewind.rollout import mujoco_initial_states, mujoco_rollout_inputs
 
 
 def git_revision():
@@ -81,27 +82,18 @@ def time_mujoco(sim, batch, n_samples, sample_every):
 def time_raw_pool(sim, batch, n_samples, sample_every):
   """`mujoco.rollout` alone on precomputed states and controls: the CPU backend's ceiling."""
   import mujoco
-  from mujoco import rollout
+  from mujoco import rollout as mj_rollout
   gaits, ic = episodes(sim, batch)
-  n_steps = n_samples * sample_every
   m = sim.mj_model
   qpos = np.asarray(jax.vmap(sim.initial_qpos)(gaits, ic), np.float64)
-  controls = np.asarray(jax.vmap(lambda g: sim.spool_sequence(g, n_steps))(gaits), np.float64)
-  spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-  control_spec = mujoco.mjtState.mjSTATE_CTRL
-  if m.nmocap:
-    mocap = np.asarray(jax.vmap(sim.mocap_pos)(ic), np.float64).reshape(batch, 1, -1)
-    controls = np.concatenate([controls, np.broadcast_to(mocap, (batch, n_steps, mocap.shape[-1]))],
-                              axis=2)
-    control_spec |= mujoco.mjtState.mjSTATE_MOCAP_POS
+  controls = np.asarray(jax.vmap(lambda g: sim.spool_sequence(g, n_samples * sample_every))(
+      gaits), np.float64)
+  mocap = np.asarray(jax.vmap(sim.mocap_pos)(ic), np.float64)
+  inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
   datas = [mujoco.MjData(m) for _ in range(os.cpu_count() or 1)]
-  state0 = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
-  for b in range(batch):
-    mujoco.mj_resetData(m, datas[0])
-    datas[0].qpos[:] = qpos[b]
-    mujoco.mj_getState(m, datas[0], state0[b], spec)
+  state0 = mujoco_initial_states(m, qpos)
   t0 = time.perf_counter()
-  rollout.rollout(m, datas, state0, controls, control_spec=control_spec)
+  mj_rollout.rollout(m, datas, state0, inputs, control_spec=control_spec)
   return time.perf_counter() - t0
 
 

@@ -228,15 +228,7 @@ class Simulator:
     qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic))
 
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    control_spec = mujoco.mjtState.mjSTATE_CTRL | (
-        mujoco.mjtState.mjSTATE_MOCAP_POS if m.nmocap else 0)
-    state0 = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
-    d = datas[0]
-    for b in range(batch):
-      mujoco.mj_resetData(m, d)
-      d.qpos[:] = qpos[b]
-      mujoco.mj_getState(m, d, state0[b], spec)
+    state0 = mujoco_initial_states(m, qpos)
 
     lay, nj = self.layout, self.robot.n_joints
     take = np.arange(n_samples) * sample_every + sample_every - 1
@@ -257,11 +249,7 @@ class Simulator:
                                   self.spool_sequence(g, n, s, first), stop - start)
       controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
                                         jnp.full(batch, start)), dtype=np.float64)
-      # The initial state (FULLPHYSICS) leaves out mocap_pos, so the posts of each
-      # episode travel with its controls; a thread's MjData holds the model's defaults.
-      inputs = controls if not m.nmocap else np.concatenate(
-          [controls, np.broadcast_to(mocap.reshape(batch, 1, -1),
-                                     (batch, stop - start, 3 * m.nmocap))], axis=2)
+      inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
       states, sens = mujoco.rollout.rollout(m, datas, state, inputs, control_spec=control_spec)
       tension = -sens[:, :, lay.cable_forces]
       spools = np.concatenate([prev_spool[:, None], controls], axis=1)
@@ -296,6 +284,34 @@ class Simulator:
     with jax.default_matmul_precision(self.sim.matmul_precision):
       out = self.batch_rollout(n_samples, sample_every)(gait, ic)
     return jax.tree.map(np.asarray, out)
+
+
+def mujoco_initial_states(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
+  """mjSTATE_FULLPHYSICS states (B, nstate): the reset state with each qpos (B, nq)."""
+  spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+  d = mujoco.MjData(m)
+  states = np.zeros((len(qpos), mujoco.mj_stateSize(m, spec)))
+  for b, q in enumerate(qpos):
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = q
+    mujoco.mj_getState(m, d, states[b], spec)
+  return states
+
+
+def mujoco_rollout_inputs(m: mujoco.MjModel, controls: np.ndarray, mocap: np.ndarray
+                          ) -> tuple[np.ndarray, int]:
+  """`mujoco.rollout`'s per-step inputs and their mjtState spec: controls (B, T, nu) and,
+  where the model has mocap bodies, each episode's mocap positions (B, nmocap, 3).
+
+  The initial state (FULLPHYSICS) leaves out mocap_pos, and a thread's MjData holds the
+  model's defaults, so each episode's posts travel with its controls.
+  """
+  if not m.nmocap:
+    return controls, mujoco.mjtState.mjSTATE_CTRL
+  batch, n_steps = controls.shape[:2]
+  mocap = np.broadcast_to(np.reshape(mocap, (batch, 1, -1)), (batch, n_steps, 3 * m.nmocap))
+  return (np.concatenate([controls, mocap], axis=2),
+          mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS)
 
 
 def real_dtype():
