@@ -9,7 +9,6 @@ benchmarks/results/gradient_cost_<device>.json.
 """
 
 import argparse
-import json
 import pathlib
 import sys
 
@@ -18,7 +17,7 @@ import jax
 from mjx_sidewind import tune
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from throughput import compile_and_time, git_revision, results_path  # noqa: E402
+from throughput import add_row, compile_and_time, new_result, results_path  # noqa: E402
 
 
 def measure(fn, z, repeats):
@@ -37,10 +36,8 @@ def main():
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--out", default=None)
   args = parser.parse_args()
-  device = jax.devices()[0]
-  result = {"device": device.device_kind, "jax": jax.__version__, "n_ic": args.n_ic,
-            "objective": "flat_speed", "params": ["amp_h", "G"], "dt": 0.002,
-            "git": git_revision(), "command": " ".join(sys.argv), "rows": []}
+  result = new_result(n_ic=args.n_ic, objective="flat_speed", params=["amp_h", "G"], dt=0.002,
+                      rows=[])
   out = results_path(args.out, "gradient_cost_{device}", result["device"])
   for steps in args.horizons:
     sample_every = 50 if steps % 50 == 0 else steps
@@ -57,9 +54,7 @@ def main():
            "time_ratio": grad["run_s"] / forward["run_s"],
            "memory_ratio": (grad["bytes"] / forward["bytes"]
                             if forward["bytes"] and grad["bytes"] else None)}
-    result["rows"].append(row)
-    print(json.dumps(row), flush=True)
-    out.write_text(json.dumps(result, indent=2))
+    add_row(result, row, out)
   print(f"\n{result['device']}, flat_speed over (A_H, G), {args.n_ic} initial conditions, "
         f"forward-mode gradient")
   print(f"{'steps':>6} {'fwd s':>8} {'grad s':>8} {'ratio':>6} {'fwd MiB':>8} {'grad MiB':>8} "

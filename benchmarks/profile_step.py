@@ -32,7 +32,7 @@ import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from throughput import compile_and_time, git_revision, results_path  # noqa: E402
+from throughput import compile_and_time, new_result, results_path  # noqa: E402
 
 
 def stage_functions():
@@ -145,10 +145,8 @@ def main():
   parser.add_argument("--repeats", type=int, default=5)
   parser.add_argument("--out", default=None)
   args = parser.parse_args()
-  device = jax.devices()[0]
-  result = {"device": device.device_kind, "jax": jax.__version__, "scene": args.scene,
-            "batch": args.batch, "dt": ms.SimConfig().dt, "settle_steps": args.settle,
-            "git": git_revision(), "command": " ".join(sys.argv)}
+  result = new_result(scene=args.scene, batch=args.batch, dt=ms.SimConfig().dt,
+                      settle_steps=args.settle)
   out = results_path(args.out, "profile_{device}_" + args.scene, result["device"])
   result.update(profile(args.scene, args.batch, args.settle, args.repeats, VARIANTS,
                         lambda partial: out.write_text(json.dumps({**result, **partial},

@@ -35,6 +35,19 @@ def git_revision():
     return "unknown"
 
 
+def new_result(**fields) -> dict:
+  """A benchmark's JSON record: device, jax version, git revision, command line, fields."""
+  return {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "git": git_revision(),
+          "command": " ".join(sys.argv), **fields}
+
+
+def add_row(result: dict, row: dict, out: pathlib.Path) -> None:
+  """Appends a row, prints it and rewrites `out`, so partial results survive a time-out."""
+  result["rows"].append(row)
+  print(json.dumps(row), flush=True)
+  out.write_text(json.dumps(result, indent=2))
+
+
 def results_path(out_arg, stem: str, device: str) -> pathlib.Path:
   """--out if given, else benchmarks/results/<stem>_<device>.json; its folder created."""
   name = f"{stem.format(device=device.replace(' ', '_'))}.json"
@@ -111,11 +124,9 @@ def main():
                       help="also time mujoco.rollout alone (precomputed controls) per CPU batch")
   parser.add_argument("--out", default=None)
   args = parser.parse_args()
-  device = jax.devices()[0]
-  result = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
-            "cpu_count": os.cpu_count(), "host": platform.processor() or platform.machine(),
-            "dt": ms.SimConfig().dt, "steps": args.steps, "git": git_revision(),
-            "command": " ".join(sys.argv), "rows": []}
+  result = new_result(platform=jax.devices()[0].platform, cpu_count=os.cpu_count(),
+                      host=platform.processor() or platform.machine(), dt=ms.SimConfig().dt,
+                      steps=args.steps, rows=[])
   import mujoco
   result["mujoco"] = mujoco.__version__
   out = results_path(args.out, "throughput_{device}", result["device"])
@@ -131,23 +142,18 @@ def main():
       row = {"scene": scene, "backend": "mjx", "batch": batch, "compile_s": compile_s,
              "run_s": run_s, "steps_per_s": batch * steps / run_s,
              "episodes_per_s": batch / run_s, "peak_bytes": peak}
-      result["rows"].append(row)
-      print(json.dumps(row), flush=True)
-      out.write_text(json.dumps(result, indent=2))  # partial results survive a time-out
+      add_row(result, row, out)
     for batch in args.cpu_batches:
       run_s = time_mujoco(sim, batch, n_samples, sample_every)
       row = {"scene": scene, "backend": "mujoco", "threads": os.cpu_count(), "batch": batch,
              "run_s": run_s, "steps_per_s": batch * steps / run_s, "episodes_per_s": batch / run_s}
-      result["rows"].append(row)
-      print(json.dumps(row), flush=True)
+      add_row(result, row, out)
       if args.raw_pool:
         raw_s = time_raw_pool(sim, batch, n_samples, sample_every)
         row = {"scene": scene, "backend": "mujoco.rollout alone", "threads": os.cpu_count(),
                "batch": batch, "run_s": raw_s, "steps_per_s": batch * steps / raw_s,
                "episodes_per_s": batch / raw_s, "backend_over_raw_pool": raw_s / run_s}
-        result["rows"].append(row)
-        print(json.dumps(row), flush=True)
-      out.write_text(json.dumps(result, indent=2))
+        add_row(result, row, out)
 
   print(f"\n{result['device']} ({result['platform']}), jax {result['jax']}, mujoco "
         f"{result['mujoco']}, {result['cpu_count']} CPU cores, dt {result['dt']} s, {steps} steps")
