@@ -212,8 +212,7 @@ class Tuner:
     """
     names, n = self.cfg.params, self.cfg.n_ic
     zs = jnp.asarray(zs, real_dtype())
-    params = to_params(zs.T, names)
-    gait = self.start._replace(**{k: v for k, v in params.items()})
+    gait = self.gait(to_params(zs.T, names))
     gaits = GaitParams(*(jnp.repeat(jnp.broadcast_to(jnp.asarray(x, real_dtype()), (len(zs),)),
                                     n) for x in gait))
     gaits = gaits._replace(phase0=jnp.tile(jnp.asarray(self.phase0, real_dtype()), len(zs)))
