@@ -1,7 +1,8 @@
-"""Throughput against batch size: MJX on the default JAX device vs CPU MuJoCo on all cores.
+"""Throughput against batch size: MJX (and MuJoCo Warp) on the default JAX device vs CPU MuJoCo.
 
 For the flat and the post scene, reference gait, dt = 2 ms, `--steps` physics
-steps per episode: MJX environment-steps/s for batch sizes 1, 2, 4, ... up to
+steps per episode: environment-steps/s of each of `--device-backends` (MJX's
+JAX implementation, MuJoCo Warp through MJX) for batch sizes 1, 2, 4, ... up to
 `--max-batch` (compile timed apart, one warm-up dropped, median of
 `--repeats`), the device memory in use at each batch (where the device
 reports it), and CPU MuJoCo's `mujoco.rollout` thread pool on every core for
@@ -75,13 +76,15 @@ def episodes(sim, batch):
   return ex.gait_batch(ms.reference_gait(), phase0), ic
 
 
-def time_mjx(sim, batch, n_samples, sample_every, repeats):
+def time_device(sim, backend, batch, n_samples, sample_every, repeats):
+  """(compile s, median run s, peak device bytes, unstable episodes) of one batch."""
   gaits, ic = episodes(sim, batch)
-  rollout = sim.batch_rollout(n_samples, sample_every)
+  rollout = sim.batch_episodes(n_samples, sample_every, backend)
   with jax.default_matmul_precision(sim.sim.matmul_precision):
-    _, compile_s, run_s = compile_and_time(rollout, (gaits, ic), repeats)
+    compiled, compile_s, run_s = compile_and_time(rollout, (gaits, ic), repeats)
+    unstable = int(np.sum(compiled(gaits, ic).unstable))
   stats = jax.devices()[0].memory_stats() or {}
-  return compile_s, run_s, stats.get("peak_bytes_in_use")
+  return compile_s, run_s, stats.get("peak_bytes_in_use"), unstable
 
 
 def time_mujoco(sim, batch, n_samples, sample_every):
@@ -114,8 +117,10 @@ def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--max-batch", type=int, default=64)
   parser.add_argument("--batches", type=int, nargs="*", default=None,
-                      help="explicit MJX batch sizes (default: 1, 2, 4, ... up to --max-batch; "
-                      "none given: CPU MuJoCo only)")
+                      help="explicit device batch sizes (default: 1, 2, 4, ... up to "
+                      "--max-batch; none given: CPU MuJoCo only)")
+  parser.add_argument("--device-backends", nargs="+", default=["mjx"],
+                      choices=list(ms.rollout.DEVICE_BACKENDS))
   parser.add_argument("--steps", type=int, default=1000)
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--cpu-batches", type=int, nargs="+", default=[16, 64])
@@ -137,12 +142,14 @@ def main():
   steps = n_samples * sample_every
   for scene in args.scenes:
     sim = ms.Simulator(terrain=scene)
-    for batch in batches:
-      compile_s, run_s, peak = time_mjx(sim, batch, n_samples, sample_every, args.repeats)
-      row = {"scene": scene, "backend": "mjx", "batch": batch, "compile_s": compile_s,
-             "run_s": run_s, "steps_per_s": batch * steps / run_s,
-             "episodes_per_s": batch / run_s, "peak_bytes": peak}
-      add_row(result, row, out)
+    for backend in args.device_backends:
+      for batch in batches:
+        compile_s, run_s, peak, unstable = time_device(sim, backend, batch, n_samples,
+                                                       sample_every, args.repeats)
+        row = {"scene": scene, "backend": backend, "batch": batch, "compile_s": compile_s,
+               "run_s": run_s, "steps_per_s": batch * steps / run_s,
+               "episodes_per_s": batch / run_s, "peak_bytes": peak, "unstable": unstable}
+        add_row(result, row, out)
     for batch in args.cpu_batches:
       run_s = time_mujoco(sim, batch, n_samples, sample_every)
       row = {"scene": scene, "backend": "mujoco", "threads": os.cpu_count(), "batch": batch,
@@ -164,15 +171,16 @@ def main():
     comp = f"{r['compile_s']:9.1f}" if "compile_s" in r else f"{'-':>9}"
     print(f"{r['scene']:6} {r['backend']:7} {r['batch']:6d} {r['steps_per_s']:11.0f} "
           f"{r['episodes_per_s']:11.3g} {comp} {peak}")
+  def best(scene, backend):
+    return max((r["steps_per_s"] for r in result["rows"]
+                if r["scene"] == scene and r["backend"] == backend), default=0)
   for scene in args.scenes:
-    best_mjx = max((r["steps_per_s"] for r in result["rows"]
-                    if r["scene"] == scene and r["backend"] == "mjx"), default=0)
-    best_mj = max((r["steps_per_s"] for r in result["rows"]
-                   if r["scene"] == scene and r["backend"] == "mujoco"), default=0)
-    if best_mj and best_mjx:
-      result[f"{scene}_mjx_over_mujoco"] = best_mjx / best_mj
-      print(f"{scene}: best MJX / best CPU MuJoCo ({result['cpu_count']} threads) = "
-            f"{best_mjx / best_mj:.2f}")
+    for backend in args.device_backends:
+      if best(scene, "mujoco") and best(scene, backend):
+        ratio = best(scene, backend) / best(scene, "mujoco")
+        result[f"{scene}_{backend}_over_mujoco"] = ratio
+        print(f"{scene}: best {backend} / best CPU MuJoCo ({result['cpu_count']} threads) = "
+              f"{ratio:.2f}")
   out.write_text(json.dumps(result, indent=2))
   print(f"wrote {out}")
 

@@ -14,6 +14,7 @@ DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are meas
 
 
 def _add_run_parser(sub) -> None:
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
                      "from sampled initial conditions and prints the per-cell summary.")
@@ -31,8 +32,8 @@ def _add_run_parser(sub) -> None:
                  help="gait cycles per episode [2, 1000] (default 3 flat, 10 posts)")
   p.add_argument("--n-ic", "--n-episodes", dest="n_ic", type=int, default=2,
                  help="initial conditions (episodes) [1, 100000]")
-  p.add_argument("--backend", default="auto", choices=("auto", "mjx", "mujoco"),
-                 help="auto: mjx on an accelerator, CPU MuJoCo otherwise")
+  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+                 help="auto: " + AUTO_BACKEND_HELP)
   p.add_argument("--seed", type=int, default=0, help="seed of the initial conditions")
   p.add_argument("--dt", type=float, default=None, help="time step, s (default 0.002)")
   p.add_argument("--work", default="absolute", choices=("absolute", "signed"),
@@ -74,14 +75,13 @@ def _print_table(result: dict, per_cycle, bl: float) -> None:
 
 def _run(args) -> int:
   # Imports here keep `--help` and argument errors fast.
-  import jax
   import numpy as np
 
   from mjx_sidewind import experiments as ex
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                    validate_gait)
-  from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind.rollout import Simulator, default_backend, device_description
   from mjx_sidewind.validate import check_int_range, check_range
 
   cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
@@ -113,7 +113,7 @@ def _run(args) -> int:
   m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
   result = {"terrain": args.terrain, "backend": backend,
-            "device": jax.devices()[0].device_kind if backend == "mjx" else "cpu (MuJoCo C)",
+            "device": device_description(backend),
             "dt": sim_cfg.dt, "cycles": cycles, "seed": args.seed, "work": args.work,
             "gait": {k: float(v) for k, v in gait._asdict().items()},
             "gait_period_s": 1.0 / gait.omega, **ex.summarize(m, args.terrain),
@@ -131,6 +131,7 @@ def _run(args) -> int:
 
 
 def _add_tune_parser(sub) -> None:
+  from mjx_sidewind.rollout import BACKENDS
   from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
                      description="Optimizes gait parameters and compliance with optax, by "
@@ -153,7 +154,7 @@ def _add_tune_parser(sub) -> None:
                  help="std of the smoothing perturbations (logit space)")
   p.add_argument("--smoothing-pairs", type=int, default=6,
                  help="antithetic pairs per smoothed gradient")
-  p.add_argument("--backend", default="auto", choices=("auto", "mjx", "mujoco"),
+  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
                  help="backend of the held-out evaluation and of the smoothing rollouts "
                  "(forward-mode gradients always run MJX)")
   p.add_argument("--baseline", action="store_true",

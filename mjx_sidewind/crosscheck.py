@@ -29,9 +29,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import pathlib
-import platform
 import sys
 import time
 import warnings
@@ -43,14 +41,15 @@ import xarray as xr
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import RobotParams
-from mjx_sidewind.rollout import Simulator
+from mjx_sidewind.rollout import Simulator, device_description
 from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
                                 default_batch_size)
 from mjx_sidewind.sweep_file import parse_sweep
 from mjx_sidewind.validate import check_int_range
 
 OUTCOMES = ("success", "jammed", "unstable")
-OTHER = {"mjx": "mujoco", "mujoco": "mjx"}
+OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
+NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}
 DEFAULT_SAMPLES = 64
 EXIT_PASS, EXIT_DISAGREE = 0, 1  # bad input: 2, from cli.main
 # RobotParams fields `--override` may change: the real-valued ones (the rest are structure).
@@ -284,10 +283,10 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   result = {
       "dataset": str(run.dir / RESULTS), "sweep_source": run.sweep.source,
       "reference_backend": run.backend, "reference_device": ds.attrs["device"],
-      "check_backend": backend, "check_device": _check_device(backend),
-      "direction": ("The sweep ran on MJX; its episodes are re-run on C MuJoCo"
-                    if backend == "mujoco" else "The sweep ran on CPU MuJoCo; its episodes are "
-                    "re-run on MJX (the reverse of the usual direction)"),
+      "check_backend": backend, "check_device": device_description(backend),
+      "direction": (f"The sweep ran on {NAMES[run.backend]}; its episodes are re-run on "
+                    f"{NAMES[backend]}" + ("" if backend == "mujoco" else
+                                           " (the reverse of the usual direction)")),
       "overrides": overrides, "seed": seed, "n_episodes_in_sweep": n_total,
       "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,
       "wall_s": wall, "check_env_steps_per_s": steps / wall,
@@ -313,12 +312,6 @@ def _scalar(x):
   """A JSON-safe Python scalar: bools and finite floats as they are, inf and nan as None."""
   x = x.item()
   return x if isinstance(x, bool) or math.isfinite(x) else None
-
-
-def _check_device(backend: str) -> str:
-  if backend == "mjx":
-    return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
-  return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
 
 
 def summary(result: dict) -> dict:

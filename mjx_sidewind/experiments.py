@@ -41,8 +41,8 @@ import numpy as np
 
 from mjx_sidewind import metrics
 from mjx_sidewind.params import GaitParams
-from mjx_sidewind.rollout import (InitialCondition, Simulator, Trajectory, batch_gait, real_dtype,
-                                  row_of_posts)
+from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
+                                  batch_gait, real_dtype, row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -236,21 +236,23 @@ class Experiment:
           lambda t, c, g: episode_metrics(t, c, g, self.sim, self.cfg)))
     return self._fns["metrics"]
 
-  def _mjx_fn(self, n_samples: int, sample_every: int):
-    key = ("mjx", n_samples, sample_every)
+  def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition):
+    """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
+    return episode_metrics(traj, ic, gait, self.sim, self.cfg)
+
+  def _device_fn(self, backend: str, n_samples: int, sample_every: int):
+    key = (backend, n_samples, sample_every)
     if key not in self._fns:
-      def one(g, c):
-        traj = self.sim.rollout(g, c, n_samples, sample_every)
-        return episode_metrics(traj, c, g, self.sim, self.cfg)
-      self._fns[key] = jax.jit(jax.vmap(one))
+      self._fns[key] = jax.jit(self.sim.batch_episodes(n_samples, sample_every, backend,
+                                                       self.episode_reduce))
     return self._fns[key]
 
   def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
           horizon: tuple[int, int]) -> EpisodeMetrics:
     """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`."""
-    if backend == "mjx":
+    if backend in DEVICE_BACKENDS:
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._mjx_fn(*horizon)(gaits, ic)
+        out = self._device_fn(backend, *horizon)(gaits, ic)
     else:
       traj = self.sim.run(gaits, ic, *horizon, backend=backend)
       dtype = real_dtype()

@@ -239,6 +239,14 @@ class SimConfig:
   # drift up to 65 deg from that relation by joint 9. README ("Why the robot
   # sidewinds") gives the measured difference.
   phase_reference: str = "body_position"
+  # MuJoCo Warp (backend "warp") holds contacts in fixed buffers: this many per
+  # environment, pooled over the batch, and as many constraint rows per environment as
+  # joint limits plus these contacts need. 48 = a body lying flat (12 capsules x 2 ground
+  # contacts) plus one contact per module with a post and with another module; CPU
+  # MuJoCo measured at most 7 contacts (30 rows) over 8 post-row episodes of 10 cycles at
+  # 0.60-0.80 m and G 0-1. An environment past its rows, or a batch past its contacts,
+  # is reported unstable.
+  warp_contacts_per_env: int = 48
 
   def __post_init__(self):
     check_range("dt", self.dt, 0.0, 0.05, low_inclusive=False)
@@ -250,6 +258,7 @@ class SimConfig:
     check_int_range("n_posts", self.n_posts, 0, 64)
     check_choice("matmul_precision", self.matmul_precision, ("default", "high", "highest"))
     check_choice("phase_reference", self.phase_reference, PHASE_REFERENCES)
+    check_int_range("warp_contacts_per_env", self.warp_contacts_per_env, 1, 4096)
 
 
 class GaitParams(NamedTuple):

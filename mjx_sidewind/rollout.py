@@ -7,16 +7,23 @@ jax function and their observables from the same MuJoCo sensors, so an MJX
 `Trajectory` and a CPU MuJoCo `Trajectory` of one episode are directly
 comparable.
 
-Batching: `Simulator.rollout` is a pure function of one episode; `batch_rollout`
-vmaps it over gait parameters and initial conditions and jit-compiles once per
-(horizon, sampling) pair. Changing any traced value (G, gait, heading, posts)
-never recompiles.
+Backends: "mjx" steps MJX's JAX implementation (differentiable), "warp" steps
+MuJoCo Warp through MJX (`mjx.put_model(impl="warp")`: CUDA kernels, or CPU
+ones; not differentiable), "mujoco" runs C MuJoCo's `mujoco.rollout` thread
+pool. The first two are jitted JAX programs on the default JAX device
+(`DEVICE_BACKENDS`).
+
+Batching: `Simulator.rollout` is a pure function of one episode;
+`batch_episodes` vmaps it over gait parameters and initial conditions and
+`batch_rollout` jit-compiles that once per (horizon, sampling, backend).
+Changing any traced value (G, gait, heading, posts) never recompiles.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import platform
 from typing import NamedTuple
 
 import jax
@@ -33,7 +40,8 @@ from mjx_sidewind.params import GaitParams, RobotParams, SimConfig
 from mjx_sidewind.validate import check_choice, check_int_range
 
 TERRAINS = ("flat", "posts")
-BACKENDS = ("mjx", "mujoco")
+BACKENDS = ("mjx", "warp", "mujoco")
+DEVICE_BACKENDS = ("mjx", "warp")  # jitted JAX programs on the default JAX device
 _CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
 
 
@@ -59,7 +67,9 @@ class Trajectory(NamedTuple):
   cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
   cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
   max_speed: jax.Array  # () m/s, largest speed of the root module seen
-  unstable: jax.Array  # () bool: the state went non-finite (MJX) or MuJoCo reset it (C)
+  # () bool: the state went non-finite (MJX), MuJoCo reset it (C), or MuJoCo Warp ran out
+  # of contact or constraint slots (SimConfig.warp_contacts_per_env).
+  unstable: jax.Array
 
 
 def _yaw_quat(yaw):
@@ -85,13 +95,37 @@ class Simulator:
     self.robot, self.sim, self.terrain = robot, sim, terrain
     self.n_posts = sim.n_posts if terrain == "posts" else 0
     self.mj_model = model_lib.build_model(robot, sim, self.n_posts)
-    self.mjx_model = mjx.put_model(self.mj_model)
+    self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
     self.layout = model_lib.sensor_layout(robot)
     self._module_geoms = np.array([self.mj_model.geom(model_lib.module_name(i)).id
                                    for i in range(robot.n_modules)])
     self._half_cyl = self.mj_model.geom_size[self._module_geoms, 1]
     self._marker_sites = np.array([self.mj_model.site(f"marker_{k}").id
                                    for k in range(robot.n_modules + 1)])
+
+  def device_model(self, backend: str) -> mjx.Model:
+    """The mjx.Model that `backend` ("mjx" or "warp") steps; the Warp one is built once."""
+    check_choice("backend", backend, DEVICE_BACKENDS)
+    if backend == "mjx":
+      return self.mjx_model
+    if "_warp_model" not in self.__dict__:
+      require_warp()
+      m = mjx.put_model(self.mj_model, impl="warp")
+      # Warp prints a line per step and world when the solver stops at sim.iterations (as
+      # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported
+      # through Trajectory.unstable instead (_warp_overflow).
+      opt = m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0))  # noqa: SLF001
+      self._warp_model = m.replace(opt=opt)
+    return self._warp_model
+
+  def warp_sizes(self, n_worlds: int) -> dict:
+    """MuJoCo Warp's buffer sizes for a batch of n_worlds: contacts (shared by the batch)
+    and constraint rows (per environment: joint limits plus every contact's rows)."""
+    m, per_env = self.mj_model, self.sim.warp_contacts_per_env
+    condim = int(m.pair_dim.max()) if m.npair else 3
+    rows_per_contact = condim if self.sim.cone == "elliptic" else 2 * (condim - 1)
+    limits = int(m.jnt_limited.sum() + m.tendon_limited.sum())
+    return {"naconmax": n_worlds * per_env, "njmax": limits + rows_per_contact * per_env}
 
   # --- time ---------------------------------------------------------------
   def steps_per_cycle(self, gait: GaitParams) -> int:
@@ -145,24 +179,32 @@ class Simulator:
     h = jnp.full((self.n_posts, 1), self.robot.post_height / 2, dtype=ic.post_xy.dtype)
     return jnp.concatenate([ic.post_xy, h], axis=1)
 
-  def initial_data(self, gait: GaitParams, ic: InitialCondition) -> mjx.Data:
-    m = self.mjx_model
-    d = mjx.make_data(m)
+  def initial_data(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
+                   n_worlds: int = 1) -> mjx.Data:
+    """The episode's state at t = 0 for `model` (default: the JAX one); a Warp model's data
+    has buffers for a batch of `n_worlds` episodes (`warp_sizes`)."""
+    m = self.mjx_model if model is None else model
+    if m.impl == mjx.Impl.WARP:
+      d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
+    else:
+      d = mjx.make_data(m)
     d = d.replace(qpos=self.initial_qpos(gait, ic), mocap_pos=self.mocap_pos(ic),
                   ctrl=self.cable_targets(0.0, gait))
     return mjx.forward(m, d)
 
   # --- MJX rollout ----------------------------------------------------------
   def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
-              sample_every: int, model: mjx.Model | None = None) -> Trajectory:
+              sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1
+              ) -> Trajectory:
     """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
 
-    `model` replaces the MJX model, e.g. with batched friction via
-    `mjx_model.tree_replace`; default: this simulator's.
+    `model`: the mjx.Model to step (default: this simulator's JAX one; `device_model`
+    gives the Warp one), e.g. with batched friction via `mjx_model.tree_replace`.
+    `n_worlds`: the size of the batch this episode is vmapped in, for Warp's buffers.
     """
     m = self.mjx_model if model is None else model
     lay, nj = self.layout, self.robot.n_joints
-    d0 = self.initial_data(gait, ic)
+    d0 = self.initial_data(gait, ic, m, n_worlds)
     spool0 = self.cable_targets(0.0, gait)
 
     def physics_step(carry, step):
@@ -175,7 +217,8 @@ class Simulator:
       work_signed = work_signed - jnp.sum(tension * dspool)
       # Squared: the norm's derivative is 0/0 at rest, which would poison reverse mode.
       vmax2 = jnp.maximum(vmax2, jnp.sum(d.qvel[:3]**2))
-      bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
+      bad = (bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
+             | _warp_overflow(d))
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
@@ -197,13 +240,27 @@ class Simulator:
                       cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
                       unstable=bad)
 
-  def batch_rollout(self, n_samples: int, sample_every: int):
-    """Jitted rollout over a batch of (gait, ic): both with a leading batch axis."""
-    key = (n_samples, sample_every)
+  def batch_episodes(self, n_samples: int, sample_every: int, backend: str = "mjx",
+                     reduce=None):
+    """Un-jitted function of a batch (gaits, ics; leading batch axis) on `backend`: each
+    episode's Trajectory, or `reduce(traj, gait, ic)` of it (e.g. its metrics), vmapped."""
+    model = self.device_model(backend)
+
+    def batch(gaits: GaitParams, ics: InitialCondition):
+      n_worlds = ics.heading.shape[0]
+
+      def one(gait, ic):
+        traj = self.rollout(gait, ic, n_samples, sample_every, model, n_worlds)
+        return traj if reduce is None else reduce(traj, gait, ic)
+      return jax.vmap(one)(gaits, ics)
+    return batch
+
+  def batch_rollout(self, n_samples: int, sample_every: int, backend: str = "mjx"):
+    """Jitted `batch_episodes` (Trajectories), cached per (horizon, sampling, backend)."""
+    key = (n_samples, sample_every, backend)
     cache = self.__dict__.setdefault("_batch_fns", {})
     if key not in cache:
-      fn = jax.vmap(lambda g, ic: self.rollout(g, ic, n_samples, sample_every))
-      cache[key] = jax.jit(fn)
+      cache[key] = jax.jit(self.batch_episodes(n_samples, sample_every, backend))
     return cache[key]
 
   # --- CPU MuJoCo rollout ---------------------------------------------------
@@ -282,8 +339,36 @@ class Simulator:
     if backend == "mujoco":
       return self.mujoco_rollout(gait, ic, n_samples, sample_every)
     with jax.default_matmul_precision(self.sim.matmul_precision):
-      out = self.batch_rollout(n_samples, sample_every)(gait, ic)
+      out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic)
     return jax.tree.map(np.asarray, out)
+
+
+def warp_available() -> bool:
+  """Whether MJX found warp-lang (the "warp" backend's needs)."""
+  import mujoco.mjx.warp as mjx_warp  # noqa: PLC0415 (prints a notice when warp is missing)
+  return bool(mjx_warp.WARP_INSTALLED)
+
+
+def require_warp() -> None:
+  """Raises a clear error where the "warp" backend cannot run; silences Warp's per-module
+  compile messages where it can."""
+  if not warp_available():
+    raise RuntimeError("backend 'warp' needs warp-lang (pip install 'mjx_sidewind[warp]'; "
+                       "MJX 3.17 pins warp-lang 1.18.0)")
+  if jax.config.jax_enable_x64:
+    raise RuntimeError("backend 'warp' runs in float32: unset jax_enable_x64")
+  import warp  # noqa: PLC0415
+
+  warp.config.quiet = True
+
+
+def _warp_overflow(d: mjx.Data) -> jax.Array:
+  """MuJoCo Warp ran out of contact slots (the batch's) or constraint rows (this world's):
+  its counters keep counting past the buffers. False for the JAX implementation."""
+  if d.impl != mjx.Impl.WARP:
+    return jnp.zeros((), bool)
+  w = d._impl  # noqa: SLF001 (MJX exposes Warp's counters only here)
+  return (w.nacon[0] > w.naconmax) | (w.nefc > w.njmax)
 
 
 def mujoco_initial_states(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
@@ -343,9 +428,19 @@ def row_of_posts(spacing: float, n_posts: int, offset: float = 0.0, row_y: float
   return np.stack([x, np.full(n_posts, row_y)], axis=1)
 
 
+AUTO_BACKEND_HELP = "mjx on an accelerator, CPU MuJoCo otherwise"
+
+
 def default_backend() -> str:
   """MJX where JAX sees an accelerator, else CPU MuJoCo (faster on CPUs, README "Backends")."""
   return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "mujoco"
+
+
+def device_description(backend: str) -> str:
+  """The devices a backend runs on in this process, as manifests and reports record them."""
+  if backend in DEVICE_BACKENDS:
+    return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
+  return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
 
 
 def sample_every_for(sim: SimConfig, interval_s: float) -> int:

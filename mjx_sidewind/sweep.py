@@ -7,8 +7,9 @@ seed SeedSequence([seed, c]). Every episode of a sweep shares one gait
 frequency (the file's `omega`, else the smallest trackable one over the
 sweep's gaits), hence one horizon, so batch k (episodes k*B .. k*B+B-1, the
 last one padded by repeating the final episode) always goes through the same
-compiled function: the sweep compiles once. On the MJX backend each batch is
-split over every device along its batch axis (`SweepRun._device_batch_fn`).
+compiled function: the sweep compiles once. On the device backends (MJX, MuJoCo
+Warp) each batch is split over every device along its batch axis
+(`SweepRun._device_batch_fn`).
 
 Results are bitwise reproducible for a given backend, batch size and device
 count: XLA compiles a different float32 program for another batch or device
@@ -33,7 +34,7 @@ single-process run. Shards that start together each calibrate and race to
 write the manifest; the losers adopt the winner's (refusing one whose sweep or
 explicitly asked settings differ). The shard that finds every batch on disk
 when it ends writes results.nc; so does the command without --shard, which
-also runs whatever batches are missing. Workers on MJX must all have the
+also runs whatever batches are missing. Workers on MJX or Warp must all have the
 recorded devices (kind and count); CPU MuJoCo's float64 episodes do not
 depend on the thread count.
 """
@@ -46,7 +47,6 @@ import json
 import math
 import os
 import pathlib
-import platform
 import socket
 import subprocess
 import sys
@@ -65,8 +65,8 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   validate_gait)
-from mjx_sidewind.rollout import (BACKENDS, InitialCondition, Simulator, default_backend,
-                                   real_dtype)
+from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, InitialCondition, Simulator,
+                                   default_backend, device_description, real_dtype)
 from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
@@ -174,13 +174,6 @@ def _physics() -> dict:
                                 "sim": dataclasses.asdict(SimConfig())}))
 
 
-def _device(backend: str) -> str:
-  """This process's devices for the backend, as the manifest and dataset record them."""
-  if backend == "mjx":
-    return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
-  return f"CPU MuJoCo, {os.cpu_count()} threads, {platform.machine()}"
-
-
 def results_dir(out_dir) -> pathlib.Path:
   """--out as an absolute path; object-store URLs are refused (the layout needs rename and link)."""
   if "://" in str(out_dir):
@@ -205,9 +198,9 @@ class SweepRun:
   Args:
     sweep: the parsed sweep file.
     out_dir: results directory (created; may hold this sweep's earlier progress).
-    backend: "auto", "mjx" or "mujoco"; on resume "auto" takes the recorded one.
+    backend: "auto", "mjx", "warp" or "mujoco"; on resume "auto" takes the recorded one.
     batch_size: episodes per compiled batch (default: `default_batch_size`, or the
-      recorded one on resume); a multiple of the device count for MJX.
+      recorded one on resume); a multiple of the device count for MJX and Warp.
   """
 
   def __init__(self, sweep: Sweep, out_dir, backend: str = "auto",
@@ -238,11 +231,11 @@ class SweepRun:
                     f"{software}")
     self._check_physics()
     self._inputs(cells, gaits)
-    if self.backend == "mjx":
-      self._mjx_fn = self._device_batch_fn()
+    if self.backend in DEVICE_BACKENDS:
+      self._device_fn = self._device_batch_fn()
 
   def _device_batch_fn(self):
-    """jit(shard_map(vmap(episode))) over a 1-D mesh of every device, inputs NamedSharded.
+    """jit(shard_map(batch of episodes)) over a 1-D mesh of every device, inputs NamedSharded.
 
     shard_map keeps each device's slice independent: under plain jit the vmapped
     solver loops of mjx.step would all-reduce their stop condition across devices
@@ -257,14 +250,12 @@ class SweepRun:
     mesh = Mesh(np.array(jax.devices()), (BATCH_AXIS,))
     self._sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
 
-    def one(gait, ic):
-      traj = self.sim.rollout(gait, ic, *self.horizon)
-      return ex.episode_metrics(traj, ic, gait, self.sim, self.exp.cfg)
+    local = self.sim.batch_episodes(*self.horizon, self.backend, self.exp.episode_reduce)
     spec = PartitionSpec(BATCH_AXIS)
     # check_vma=False: MJX's scans start from constants that shard_map's varying-axis
     # type check rejects; every value here is per episode anyway.
-    return jax.jit(jax.shard_map(jax.vmap(one), mesh=mesh, in_specs=(spec, spec),
-                                 out_specs=spec, check_vma=False))
+    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(spec, spec), out_specs=spec,
+                                 check_vma=False))
 
   def _check_physics(self) -> None:
     """Refuses to add batches under other model/solver settings; warns for a finished sweep."""
@@ -308,7 +299,7 @@ class SweepRun:
     is checked (as on resume) and returned.
     """
     chosen = default_backend() if backend == "auto" else backend
-    n_devices = jax.device_count() if chosen == "mjx" else 1
+    n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
     size = batch_size or default_batch_size(chosen, self.n_episodes)
     check_int_range("--batch-size", size, 1, 10**7)
     if size % n_devices:
@@ -317,7 +308,7 @@ class SweepRun:
     s = self.sweep
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": chosen,
-                "batch_size": size, "n_devices": n_devices, "device": _device(chosen),
+                "batch_size": size, "n_devices": n_devices, "device": device_description(chosen),
                 "software": software, "physics": _physics(),
                 "travel_offset_rad": self._calibrate(gaits)}
     (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
@@ -327,9 +318,9 @@ class SweepRun:
     return self._check_manifest(backend, batch_size)
 
   def _check_device(self) -> None:
-    """Refuses to run MJX batches on devices other than the recorded ones."""
-    here = _device(self.backend)
-    if self.backend == "mjx" and self.manifest["device"] != here:
+    """Refuses to run device-backend batches on devices other than the recorded ones."""
+    here = device_description(self.backend)
+    if self.backend in DEVICE_BACKENDS and self.manifest["device"] != here:
       raise ValueError(f"{self.dir} was started on {self.manifest['device']}; run its batches "
                        f"on the same (this process has {here}): float32 results differ "
                        "between device kinds and counts")
@@ -375,10 +366,10 @@ class SweepRun:
 
   def metrics(self, episodes: np.ndarray) -> ex.EpisodeMetrics:
     """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function."""
-    if self.backend == "mjx":
+    if self.backend in DEVICE_BACKENDS:
       put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._mjx_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
+        out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
       return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
@@ -521,7 +512,7 @@ def add_parser(sub) -> None:
   p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml")
   p.add_argument("--out", required=True, help="results directory")
   p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: mjx on an accelerator, CPU MuJoCo otherwise")
+                 help="auto: " + AUTO_BACKEND_HELP)
   p.add_argument("--batch-size", type=int, default=None,
                  help="episodes per compiled batch (default: from the device)")
   p.add_argument("--n-ic", type=int, default=None,

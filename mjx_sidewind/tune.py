@@ -12,7 +12,7 @@ Two gradient estimators (`TuneConfig.estimator`):
   smoothing  zeroth-order randomized smoothing: the gradient of the objective
              averaged over Gaussian perturbations of the (logit) parameters,
              from antithetic pairs of rollouts (Suh et al., ICML 2022). It needs
-             rollouts only, so it runs on either backend, in one batch per
+             rollouts only, so it runs on any backend, in one batch per
              iteration, over horizons long enough for the true metrics.
 
 Parameters live in box constraints through a sigmoid reparameterization

@@ -1,0 +1,91 @@
+"""MuJoCo Warp (backend "warp") against C MuJoCo on the same model and controller.
+
+Warp runs its CPU kernels here (LLVM-compiled on first use, then cached in
+~/.cache/warp; a few hundred env-steps/s), so horizons are short. Both
+implementations solve the same contact problem (Newton, 4 iterations, 4
+line-search steps); Warp in float32, C MuJoCo in float64. Tolerances are
+those of tests/test_mjx.py for MJX's JAX implementation, which Warp meets with
+room to spare (measured here: markers within 2.3 mm of C MuJoCo over 1 s with
+a post row 5 cm ahead of the body, where MJX-JAX is within 9.9 mm).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import mjx_sidewind as ms
+from conftest import posts_initial_conditions
+from mjx_sidewind import rollout
+from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
+
+needs_warp = pytest.mark.skipif(not rollout.warp_available(), reason="needs warp-lang")
+
+
+@needs_warp
+def test_warp_posts_act_and_agree_with_cpu_mujoco(posts_sim, reference):
+  """The twin of test_mjx.test_posts_act_on_both_backends_and_agree for Warp."""
+  gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
+  far = posts_initial_conditions([0.0, 1.0], [0.6, 0.6], posts_sim.n_posts, row_y=5.0)
+  start = posts_sim.run(gaits, far, 1, 1, backend="mujoco").markers[:, 0]
+  post_xy = np.array(far.post_xy)
+  post_xy[:, 0] = start[:, 6, :2]  # post 0 through the body's middle marker
+  near = far._replace(post_xy=jnp.asarray(post_xy))
+  runs = {(where, b): posts_sim.run(gaits, ic, 1, 50, backend=b)
+          for where, ic in (("far", far), ("near", near)) for b in ("mujoco", "warp")}
+  effect = np.max(np.abs(runs["near", "mujoco"].markers - runs["far", "mujoco"].markers))
+  assert effect > 5e-2, f"the post moved the CPU MuJoCo body by only {effect:.3g} m"
+  for where, tol in (("far", 2e-3), ("near", 0.3 * effect)):
+    err = np.max(np.abs(runs[where, "warp"].markers - runs[where, "mujoco"].markers))
+    assert err <= tol, f"posts {where}: max |Warp - MuJoCo| marker = {err:.3g} m > {tol:.3g}"
+    assert not np.any(runs[where, "warp"].unstable)
+
+
+@needs_warp
+def test_warp_episode_tracks_cpu_mujoco(flat_sim, reference):
+  """1 s of the reference gait from two headings, controller and sensors included:
+  markers within 1 cm and cable work within 10 % of C MuJoCo (test_mjx's bounds for a
+  1.5 s MJX episode)."""
+  gaits = batch_gait(reference, 2)
+  ic = flat_initial_conditions(np.array([0.3, 2.0]))
+  warp, mj = (flat_sim.run(gaits, ic, 5, 100, backend=b) for b in ("warp", "mujoco"))
+  err = np.max(np.abs(warp.markers - mj.markers))
+  assert err < 1e-2, f"max |Warp - MuJoCo| marker over 1 s = {err:.3g} m"
+  np.testing.assert_allclose(warp.cable_work_abs[:, -1], mj.cable_work_abs[:, -1], rtol=0.1)
+  np.testing.assert_allclose(warp.joint_angles, mj.joint_angles, atol=0.05)
+
+
+@needs_warp
+def test_warp_buffer_overflow_is_reported_unstable(reference):
+  """Two contact slots per environment cannot hold a body at rest on the ground, which
+  needs three or more support points: the batch must come back unstable, not silently
+  wrong; with the default slots the same episodes are stable."""
+  ic = flat_initial_conditions(np.zeros(2))
+  short = ms.Simulator(sim=ms.SimConfig(warp_contacts_per_env=2), terrain="flat")
+  assert np.all(short.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
+  full = ms.Simulator(terrain="flat")
+  assert not np.any(full.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
+
+
+def test_warp_backend_errors_name_the_fix(monkeypatch, flat_sim):
+  import mujoco.mjx.warp as mjx_warp
+  monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
+  with pytest.raises(RuntimeError, match="warp-lang"):
+    ms.Simulator(terrain="flat").device_model("warp")
+  with pytest.raises(ValueError, match="backend"):
+    flat_sim.device_model("mujoco")
+
+
+@needs_warp
+def test_warp_refuses_float64():
+  jax.config.update("jax_enable_x64", True)
+  try:
+    with pytest.raises(RuntimeError, match="float32"):
+      ms.Simulator(terrain="flat").device_model("warp")
+  finally:
+    jax.config.update("jax_enable_x64", False)
+
+
+def test_sim_config_checks_warp_contacts():
+  with pytest.raises(ValueError, match="warp_contacts_per_env"):
+    ms.SimConfig(warp_contacts_per_env=0)
