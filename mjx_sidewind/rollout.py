@@ -350,8 +350,8 @@ def warp_available() -> bool:
 
 
 def require_warp() -> None:
-  """Raises a clear error where the "warp" backend cannot run; silences Warp's per-module
-  compile messages where it can."""
+  """Raises a clear error where the "warp" backend cannot run; keeps Warp's greeting and
+  per-module compile messages off stdout (Warp logs them at INFO)."""
   if not warp_available():
     raise RuntimeError("backend 'warp' needs warp-lang (pip install 'mjx_sidewind[warp]'; "
                        "MJX 3.17 pins warp-lang 1.18.0)")
@@ -359,7 +359,7 @@ def require_warp() -> None:
     raise RuntimeError("backend 'warp' runs in float32: unset jax_enable_x64")
   import warp  # noqa: PLC0415
 
-  warp.config.quiet = True
+  warp.config.log_level = warp.LOG_WARNING
 
 
 def _warp_overflow(d: mjx.Data) -> jax.Array:
@@ -428,12 +428,23 @@ def row_of_posts(spacing: float, n_posts: int, offset: float = 0.0, row_y: float
   return np.stack([x, np.full(n_posts, row_y)], axis=1)
 
 
-AUTO_BACKEND_HELP = "mjx on an accelerator, CPU MuJoCo otherwise"
+AUTO_BACKEND_HELP = ("warp on an NVIDIA GPU where warp-lang is installed, mjx on other "
+                     "accelerators, CPU MuJoCo otherwise")
 
 
 def default_backend() -> str:
-  """MJX where JAX sees an accelerator, else CPU MuJoCo (faster on CPUs, README "Backends")."""
+  """The fastest backend here for sweeps (README "Backends"): MuJoCo Warp on an NVIDIA GPU
+  (7.8x MJX on the post scene, H100), MJX on other accelerators, CPU MuJoCo on CPUs."""
+  if _has_cuda() and warp_available():
+    return "warp"
   return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "mujoco"
+
+
+def _has_cuda() -> bool:
+  try:
+    return bool(jax.devices("cuda"))
+  except RuntimeError:  # no CUDA backend in this jaxlib
+    return False
 
 
 def device_description(backend: str) -> str:

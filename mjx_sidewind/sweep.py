@@ -65,8 +65,8 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   validate_gait)
-from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, InitialCondition, Simulator,
-                                   default_backend, device_description, real_dtype)
+from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, InitialCondition,
+                                   Simulator, default_backend, device_description, real_dtype)
 from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
@@ -75,8 +75,11 @@ RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 MANIFEST_FORMAT = 3  # 2: records the device count; 3: the model and solver settings
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
 # 4 (README throughput table); on an accelerator the batch should fill the
-# device (not tuned here); CPU MuJoCo gives each thread a few episodes.
+# device: MuJoCo Warp on an H100 ran the post scene at 3.2 M steps/s at 4096 and
+# 5.6 M at 16384 (benchmarks/results/throughput_H100_posts_warp.json); CPU MuJoCo
+# gives each thread a few episodes.
 MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
+WARP_PER_DEVICE = 16384
 MAX_SHARDS = 100_000
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_batch_fn
 # variable: (long name, units); flags have units "1"
@@ -188,7 +191,10 @@ def default_batch_size(backend: str, n_episodes: int) -> int:
   if backend == "mujoco":
     return min(MUJOCO_PER_THREAD * (os.cpu_count() or 1), n_episodes)
   n_dev = jax.device_count()
-  per = MJX_CPU_PER_DEVICE if jax.default_backend() == "cpu" else MJX_ACCELERATOR_PER_DEVICE
+  if jax.default_backend() == "cpu":
+    per = MJX_CPU_PER_DEVICE
+  else:
+    per = WARP_PER_DEVICE if backend == "warp" else MJX_ACCELERATOR_PER_DEVICE
   return n_dev * min(per, -(-n_episodes // n_dev))
 
 
@@ -231,8 +237,7 @@ class SweepRun:
                     f"{software}")
     self._check_physics()
     self._inputs(cells, gaits)
-    if self.backend in DEVICE_BACKENDS:
-      self._device_fn = self._device_batch_fn()
+    self._device_fn = None  # built on the first device batch: opening a sweep needs no GPU
 
   def _device_batch_fn(self):
     """jit(shard_map(batch of episodes)) over a 1-D mesh of every device, inputs NamedSharded.
@@ -367,6 +372,8 @@ class SweepRun:
   def metrics(self, episodes: np.ndarray) -> ex.EpisodeMetrics:
     """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function."""
     if self.backend in DEVICE_BACKENDS:
+      if self._device_fn is None:
+        self._device_fn = self._device_batch_fn()
       put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
         out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))

@@ -89,3 +89,39 @@ def test_warp_refuses_float64():
 def test_sim_config_checks_warp_contacts():
   with pytest.raises(ValueError, match="warp_contacts_per_env"):
     ms.SimConfig(warp_contacts_per_env=0)
+
+
+def test_auto_backend_prefers_warp_on_an_nvidia_gpu(monkeypatch):
+  monkeypatch.setattr(rollout, "_has_cuda", lambda: True)
+  monkeypatch.setattr(rollout, "warp_available", lambda: True)
+  assert rollout.default_backend() == "warp"
+  monkeypatch.setattr(rollout, "warp_available", lambda: False)
+  monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+  assert rollout.default_backend() == "mjx"
+  monkeypatch.setattr(rollout, "_has_cuda", lambda: False)
+  monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+  assert rollout.default_backend() == "mujoco"
+
+
+def test_warp_sweep_opens_where_warp_is_missing(tmp_path, monkeypatch):
+  """A Warp sweep's directory (say, from a GPU cluster) opens for crosscheck and plots on
+  a machine without warp-lang: its device function is built only for a batch."""
+  import mujoco.mjx.warp as mjx_warp
+  from mjx_sidewind import sweep
+  from mjx_sidewind.sweep_file import parse_sweep
+  text = """
+description = "warp sweep, opened only"
+terrain = "flat"
+n_cycles = 2
+[initial_conditions]
+n = 2
+seed = 0
+[grid]
+G = [0.0]
+"""
+  monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
+  run = sweep.SweepRun(parse_sweep(text, "w.toml"), tmp_path, backend="warp", quiet=True)
+  assert run.backend == "warp" and run.pending() == [0]
+  again = sweep.SweepRun(parse_sweep(text, "w.toml"), tmp_path, quiet=True)
+  with pytest.raises(RuntimeError, match="warp-lang"):
+    again.run_batch(0)
