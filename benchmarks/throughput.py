@@ -123,7 +123,8 @@ def main():
                       choices=list(ms.rollout.DEVICE_BACKENDS))
   parser.add_argument("--steps", type=int, default=1000)
   parser.add_argument("--repeats", type=int, default=3)
-  parser.add_argument("--cpu-batches", type=int, nargs="+", default=[16, 64])
+  parser.add_argument("--cpu-batches", type=int, nargs="*", default=[16, 64],
+                      help="CPU MuJoCo batch sizes (none given: no CPU rows)")
   parser.add_argument("--scenes", nargs="+", default=["flat", "posts"])
   parser.add_argument("--raw-pool", action="store_true",
                       help="also time mujoco.rollout alone (precomputed controls) per CPU batch")

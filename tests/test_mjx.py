@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from conftest import count_compiles, posts_initial_conditions
+from conftest import count_compiles, post_through_the_body, posts_initial_conditions
 from test_physics import assert_sidewinds
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
@@ -137,11 +137,7 @@ def test_posts_act_on_both_backends_and_agree(posts_sim, reference):
   of that), and within 0.7 mm when the posts are far away (measured, 2 episodes).
   """
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
-  far = posts_initial_conditions([0.0, 1.0], [0.6, 0.6], posts_sim.n_posts, row_y=5.0)
-  start = posts_sim.run(gaits, far, 1, 1, backend="mujoco").markers[:, 0]
-  post_xy = np.array(far.post_xy)
-  post_xy[:, 0] = start[:, 6, :2]  # post 0 through the body's middle marker
-  near = far._replace(post_xy=jnp.asarray(post_xy))
+  far, near = post_through_the_body(posts_sim, gaits)
   mj_far, mj_near, mjx_far, mjx_near = (
       posts_sim.run(gaits, ic, 1, 50, backend=b).markers
       for ic, b in ((far, "mujoco"), (near, "mujoco"), (far, "mjx"), (near, "mjx")))

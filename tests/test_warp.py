@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
-from conftest import posts_initial_conditions
+from conftest import post_through_the_body
 from mjx_sidewind import rollout
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
@@ -26,11 +26,7 @@ needs_warp = pytest.mark.skipif(not rollout.warp_available(), reason="needs warp
 def test_warp_posts_act_and_agree_with_cpu_mujoco(posts_sim, reference):
   """The twin of test_mjx.test_posts_act_on_both_backends_and_agree for Warp."""
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
-  far = posts_initial_conditions([0.0, 1.0], [0.6, 0.6], posts_sim.n_posts, row_y=5.0)
-  start = posts_sim.run(gaits, far, 1, 1, backend="mujoco").markers[:, 0]
-  post_xy = np.array(far.post_xy)
-  post_xy[:, 0] = start[:, 6, :2]  # post 0 through the body's middle marker
-  near = far._replace(post_xy=jnp.asarray(post_xy))
+  far, near = post_through_the_body(posts_sim, gaits)
   runs = {(where, b): posts_sim.run(gaits, ic, 1, 50, backend=b)
           for where, ic in (("far", far), ("near", near)) for b in ("mujoco", "warp")}
   effect = np.max(np.abs(runs["near", "mujoco"].markers - runs["far", "mujoco"].markers))
