@@ -42,7 +42,7 @@ import numpy as np
 from mjx_sidewind import metrics
 from mjx_sidewind.params import GaitParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  batch_gait, real_dtype, row_of_posts)
+                                  batch_gait, on_host, real_dtype, row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -254,11 +254,15 @@ class Experiment:
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
         out = self._device_fn(backend, *horizon)(gaits, ic)
     else:
-      traj = self.sim.run(gaits, ic, *horizon, backend=backend)
-      dtype = real_dtype()
-      traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
-      out = self._metrics_fn()(traj, ic, gaits)
+      out = self._host_metrics(gaits, ic, backend, horizon)
     return EpisodeMetrics(*(np.asarray(x) for x in out))
+
+  @on_host
+  def _host_metrics(self, gaits, ic, backend, horizon):
+    traj = self.sim.run(gaits, ic, *horizon, backend=backend)
+    dtype = real_dtype()
+    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
+    return self._metrics_fn()(traj, ic, gaits)
 
 
 def wilson_interval(successes, trials, z: float = 1.96):

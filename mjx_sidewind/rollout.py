@@ -21,6 +21,7 @@ Changing any traced value (G, gait, heading, posts) never recompiles.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
@@ -43,6 +44,17 @@ TERRAINS = ("flat", "posts")
 BACKENDS = ("mjx", "warp", "mujoco")
 DEVICE_BACKENDS = ("mjx", "warp")  # jitted JAX programs on the default JAX device
 _CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
+
+
+def on_host(fn):
+  """Runs fn's JAX work on the host CPU even where an accelerator is the default device:
+  the CPU MuJoCo path's controls and metrics feed numpy, and compiling their small scans
+  for a GPU would cost more than running them."""
+  @functools.wraps(fn)
+  def wrapper(*args, **kwargs):
+    with jax.default_device(jax.devices("cpu")[0]):
+      return fn(*args, **kwargs)
+  return wrapper
 
 
 class InitialCondition(NamedTuple):
@@ -272,10 +284,12 @@ class Simulator:
       cache[key] = jax.jit(jax.vmap(fn))
     return cache[key]
 
+  @on_host
   def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
                      sample_every: int, n_threads: int | None = None,
                      mj_model: mujoco.MjModel | None = None) -> Trajectory:
-    """The same episodes (leading batch axis) in C MuJoCo on a thread pool; numpy out."""
+    """The same episodes (leading batch axis) in C MuJoCo on a thread pool; numpy out.
+    Its controller and initial states are jitted for the host CPU (`on_host`)."""
     m = self.mj_model if mj_model is None else mj_model
     n_steps = n_samples * sample_every
     batch = int(np.shape(np.asarray(ic.heading))[0])
