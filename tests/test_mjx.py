@@ -147,7 +147,10 @@ def test_posts_act_on_both_backends_and_agree(posts_sim, reference):
   _assert_close("markers, post through the body", mjx_near, mj_near, 0.3 * effect)
 
 
+@pytest.mark.slow
 def test_reference_gait_sidewinds_mjx(flat_sim, reference):
+  """Slow lane (44 s on 2 cores): in CI, test_rollout_matches_cpu_mujoco ties MJX to C
+  MuJoCo over 1.5 s and test_physics checks that C MuJoCo sidewinds."""
   assert_sidewinds(flat_sim, "mjx", reference)
 
 

@@ -52,15 +52,14 @@ def test_warp_episode_tracks_cpu_mujoco(flat_sim, reference):
 
 
 @needs_warp
-def test_warp_buffer_overflow_is_reported_unstable(reference):
+def test_warp_buffer_overflow_is_reported_unstable(flat_sim, reference):
   """Two contact slots per environment cannot hold a body at rest on the ground, which
   needs three or more support points: the batch must come back unstable, not silently
   wrong; with the default slots the same episodes are stable."""
   ic = flat_initial_conditions(np.zeros(2))
   short = ms.Simulator(sim=ms.SimConfig(warp_contacts_per_env=2), terrain="flat")
   assert np.all(short.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
-  full = ms.Simulator(terrain="flat")
-  assert not np.any(full.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
+  assert not np.any(flat_sim.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
 
 
 def test_warp_backend_errors_name_the_fix(monkeypatch, flat_sim):
