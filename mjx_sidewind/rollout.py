@@ -359,7 +359,7 @@ class Simulator:
 
 def warp_available() -> bool:
   """Whether MJX found warp-lang (the "warp" backend's needs)."""
-  import mujoco.mjx.warp as mjx_warp  # noqa: PLC0415 (prints a notice when warp is missing)
+  import mujoco.mjx.warp as mjx_warp  # noqa: PLC0415 (first imported quietly by _startup)
   return bool(mjx_warp.WARP_INSTALLED)
 
 
