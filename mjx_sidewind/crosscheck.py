@@ -197,6 +197,27 @@ def parse_overrides(items: list[str] | None) -> dict:
   return out
 
 
+def find_cell(run: SweepRun, text: str, labels: list[str]) -> int:
+  """Index of the grid cell named by `NAME=VALUE,...` (every swept parameter, any order)."""
+  want = {}
+  for item in text.split(","):
+    name, sep, value = item.partition("=")
+    try:
+      if not sep:
+        raise ValueError(item)
+      want[name.strip()] = float(value)
+    except ValueError:
+      raise ValueError(f"--cell {text!r}: expected NAME=VALUE,... naming one of: "
+                       f"{'; '.join(labels)}") from None
+  for c, cell in enumerate(run.sweep.cells()):
+    swept = {p: cell[p] for d in run.sweep.dims for p in d.values}
+    if set(swept) == set(want) and all(math.isclose(swept[p], want[p], abs_tol=1e-9)
+                                       for p in want):
+      return c
+  raise ValueError(f"--cell {text!r} is not a cell of this sweep; its cells: "
+                   f"{'; '.join(labels)}")
+
+
 def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
   """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset."""
   out_dir = pathlib.Path(out_dir)
@@ -247,7 +268,7 @@ def rerun(run: SweepRun, episodes: np.ndarray, backend: str, robot: RobotParams,
 
 def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
                batch_size: int | None = None, thresholds: Thresholds = Thresholds(),
-               quiet: bool = False) -> dict:
+               quiet: bool = False, cell: str | None = None) -> dict:
   """Re-runs a seeded sample of a finished sweep on the other backend; writes, returns the result.
 
   Args:
@@ -257,9 +278,17 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
     overrides: RobotParams fields changed on the re-run side only (a negative control:
       the check should then fail); recorded in the report.
     batch_size: episodes per re-run batch (default: `sweep.default_batch_size`).
+    cell: sample one grid cell only, named as `NAME=VALUE,...` (e.g. "G=0,spacing=0.6"):
+      with the cell's episodes alone the per-cell Fisher test can resolve it.
   """
   run, ds = open_sweep(out_dir)
-  n_total = run.n_episodes
+  labels = [", ".join(f"{p}={cell[p]:g}" for d in run.sweep.dims for p in d.values)
+            for cell in run.sweep.cells()]
+  pool = np.arange(run.n_episodes)
+  if cell is not None:
+    c = find_cell(run, cell, labels)
+    pool = pool[c * run.sweep.n_ic:(c + 1) * run.sweep.n_ic]
+  n_total = len(pool)
   samples = min(DEFAULT_SAMPLES, n_total) if samples is None else samples
   check_int_range("--samples", samples, 1, n_total)
   check_int_range("--seed", seed, 0, 2**32 - 1)
@@ -268,10 +297,8 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   backend = OTHER[run.backend]
   batch_size = batch_size or default_batch_size(backend, samples)
   check_int_range("--batch-size", batch_size, 1, 10**5)
-  episodes = np.sort(np.random.default_rng(seed).choice(n_total, samples, replace=False))
+  episodes = np.sort(np.random.default_rng(seed).choice(pool, samples, replace=False))
   cells = episodes // run.sweep.n_ic
-  labels = [", ".join(f"{p}={cell[p]:g}" for d in run.sweep.dims for p in d.values)
-            for cell in run.sweep.cells()]
   if not quiet:
     print(f"re-running {samples} of {n_total} episodes of {run.dir} ({run.backend}) on "
           f"{backend}", file=sys.stderr)
@@ -287,7 +314,8 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
       "direction": (f"The sweep ran on {NAMES[run.backend]}; its episodes are re-run on "
                     f"{NAMES[backend]}" + ("" if backend == "mujoco" else
                                            " (the reverse of the usual direction)")),
-      "overrides": overrides, "seed": seed, "n_episodes_in_sweep": n_total,
+      "overrides": overrides, "seed": seed, "n_episodes_in_sweep": run.n_episodes,
+      "cell": None if cell is None else labels[int(cells[0])], "n_episodes_sampled_from": n_total,
       "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,
       "wall_s": wall, "check_env_steps_per_s": steps / wall,
       "reference_software": json.loads((run.dir / MANIFEST).read_text())["software"],
@@ -300,6 +328,8 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
           for k in (*OUTCOMES, "speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")}}
       for i, e in enumerate(episodes)]
   stem = "crosscheck" + "".join(f"_{k}={v:g}" for k, v in sorted(overrides.items()))
+  if cell is not None:
+    stem += "_cell_" + labels[int(cells[0])].replace(", ", "_")
   result["report"] = str(run.dir / f"{stem}.md")
   _atomic_write(run.dir / f"{stem}.json",
                 lambda f: f.write(json.dumps(result, indent=1, allow_nan=False,
@@ -328,8 +358,9 @@ def report(result: dict) -> str:
   r, o = result, result["outcomes"]
   verdict = "PASS" if r["passed"] else "FAIL: the backends disagree"
   lines = [f"# Cross-check of {r['dataset']}: {verdict}", "",
-           f"{r['direction']}: {r['n_samples']} of {r['n_episodes_in_sweep']} "
-           f"episodes (sample seed {r['seed']}), {r['n_cycles']} cycles, "
+           f"{r['direction']}: {r['n_samples']} of {r['n_episodes_sampled_from']} "
+           + (f"episodes of cell {r['cell']} " if r["cell"] else "episodes ")
+           + f"(sample seed {r['seed']}), {r['n_cycles']} cycles, "
            f"dt {r['dt_s'] * 1e3:g} ms.",
            f"Reference: {r['reference_backend']} ({r['reference_device']}); re-run: "
            f"{r['check_backend']} ({r['check_device']}), batch {r['batch_size']}, "
@@ -389,13 +420,16 @@ def add_parser(sub) -> None:
                  "ground_friction=0.3 (a negative control: the check should fail); repeatable")
   p.add_argument("--batch-size", type=int, default=None,
                  help="episodes per re-run batch (default: from the backend)")
+  p.add_argument("--cell", default=None, metavar="NAME=VALUE,...",
+                 help="sample only this grid cell, e.g. 'G=0,spacing=0.6' (report: "
+                 "crosscheck_cell_*.md)")
   p.add_argument("--json", action="store_true", help="print the summary as JSON")
   p.add_argument("--quiet", action="store_true", help="no progress messages")
 
 
 def run_cli(args) -> int:
   result = crosscheck(args.dir, args.samples, args.seed, parse_overrides(args.override),
-                      args.batch_size, quiet=args.quiet)
+                      args.batch_size, quiet=args.quiet, cell=args.cell)
   if args.json:
     print(json.dumps(summary(result), indent=2, allow_nan=False, default=str))
   else:

@@ -125,7 +125,21 @@ def test_crosscheck_fails_when_cpu_side_is_perturbed(mjx_sweep, capsys):
   assert saved["outcomes"]["agreement"] < crosscheck.Thresholds().min_outcome_agreement
 
 
+def test_crosscheck_of_one_cell(mjx_sweep, capsys):
+  """--cell samples that cell's episodes only and writes its own report."""
+  assert cli.main(["crosscheck", str(mjx_sweep), "--cell", "spacing=0.8, G=1", "--json",
+                   "--quiet"]) in (0, 1)
+  out = json.loads(capsys.readouterr().out)
+  assert out["cell"] == "G=1, spacing=0.8" and out["n_samples"] == 1
+  assert out["n_episodes_sampled_from"] == 1 and out["n_episodes_in_sweep"] == 4
+  saved = json.loads((mjx_sweep / "crosscheck_cell_G=1_spacing=0.8.json").read_text())
+  assert [e["cell"] for e in saved["episodes"]] == [3]
+
+
 @pytest.mark.parametrize("args, message", [
+    (["--cell", "G=0.3,spacing=0.6"], "is not a cell of this sweep; its cells: G=0, spacing=0.6"),
+    (["--cell", "G=0"], "is not a cell of this sweep"),
+    (["--cell", "G"], "expected NAME=VALUE"),
     (["--samples", "0"], "--samples = 0 is outside the allowed range [1, 4]"),
     (["--samples", "5"], "--samples = 5 is outside the allowed range [1, 4]"),
     (["--override", "friction=0.3"], "NAME one of"),
