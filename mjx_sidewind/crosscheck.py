@@ -197,8 +197,18 @@ def parse_overrides(items: list[str] | None) -> dict:
   return out
 
 
-def find_cell(run: SweepRun, text: str, labels: list[str]) -> int:
+def swept_values(run: SweepRun) -> list[dict]:
+  """Each grid cell's swept parameters, {name: value}, in cell order."""
+  return [{p: cell[p] for d in run.sweep.dims for p in d.values} for cell in run.sweep.cells()]
+
+
+def cell_label(values: dict) -> str:
+  return ", ".join(f"{p}={v:g}" for p, v in values.items())
+
+
+def find_cell(text: str, cells: list[dict]) -> int:
   """Index of the grid cell named by `NAME=VALUE,...` (every swept parameter, any order)."""
+  labels = "; ".join(map(cell_label, cells))
   want = {}
   for item in text.split(","):
     name, sep, value = item.partition("=")
@@ -208,14 +218,12 @@ def find_cell(run: SweepRun, text: str, labels: list[str]) -> int:
       want[name.strip()] = float(value)
     except ValueError:
       raise ValueError(f"--cell {text!r}: expected NAME=VALUE,... naming one of: "
-                       f"{'; '.join(labels)}") from None
-  for c, cell in enumerate(run.sweep.cells()):
-    swept = {p: cell[p] for d in run.sweep.dims for p in d.values}
+                       f"{labels}") from None
+  for c, swept in enumerate(cells):
     if set(swept) == set(want) and all(math.isclose(swept[p], want[p], abs_tol=1e-9)
                                        for p in want):
       return c
-  raise ValueError(f"--cell {text!r} is not a cell of this sweep; its cells: "
-                   f"{'; '.join(labels)}")
+  raise ValueError(f"--cell {text!r} is not a cell of this sweep; its cells: {labels}")
 
 
 def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
@@ -282,12 +290,13 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
       with the cell's episodes alone the per-cell Fisher test can resolve it.
   """
   run, ds = open_sweep(out_dir)
-  labels = [", ".join(f"{p}={cell[p]:g}" for d in run.sweep.dims for p in d.values)
-            for cell in run.sweep.cells()]
+  cell_values = swept_values(run)
+  labels = [cell_label(v) for v in cell_values]
   pool = np.arange(run.n_episodes)
+  chosen = None  # the --cell label
   if cell is not None:
-    c = find_cell(run, cell, labels)
-    pool = pool[c * run.sweep.n_ic:(c + 1) * run.sweep.n_ic]
+    c = find_cell(cell, cell_values)
+    chosen, pool = labels[c], pool[c * run.sweep.n_ic:(c + 1) * run.sweep.n_ic]
   n_total = len(pool)
   samples = min(DEFAULT_SAMPLES, n_total) if samples is None else samples
   check_int_range("--samples", samples, 1, n_total)
@@ -315,7 +324,7 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
                     f"{NAMES[backend]}" + ("" if backend == "mujoco" else
                                            " (the reverse of the usual direction)")),
       "overrides": overrides, "seed": seed, "n_episodes_in_sweep": run.n_episodes,
-      "cell": None if cell is None else labels[int(cells[0])], "n_episodes_sampled_from": n_total,
+      "cell": chosen, "n_episodes_sampled_from": n_total,
       "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,
       "wall_s": wall, "check_env_steps_per_s": steps / wall,
       "reference_software": json.loads((run.dir / MANIFEST).read_text())["software"],
@@ -328,8 +337,8 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
           for k in (*OUTCOMES, "speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")}}
       for i, e in enumerate(episodes)]
   stem = "crosscheck" + "".join(f"_{k}={v:g}" for k, v in sorted(overrides.items()))
-  if cell is not None:
-    stem += "_cell_" + labels[int(cells[0])].replace(", ", "_")
+  if chosen is not None:
+    stem += "_cell_" + chosen.replace(", ", "_")
   result["report"] = str(run.dir / f"{stem}.md")
   _atomic_write(run.dir / f"{stem}.json",
                 lambda f: f.write(json.dumps(result, indent=1, allow_nan=False,
