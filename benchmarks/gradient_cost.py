@@ -22,7 +22,7 @@ from throughput import add_row, compile_and_time, new_result, results_path  # no
 
 def measure(fn, z, repeats):
   """Compile s, median run s and XLA's temporaries + outputs (bytes) of jit(fn) at z."""
-  compiled, compile_s, run_s = compile_and_time(fn, (z,), repeats)
+  compiled, compile_s, run_s, _ = compile_and_time(fn, (z,), repeats)
   mem = compiled.memory_analysis()
   bytes_ = (mem.temp_size_in_bytes + mem.output_size_in_bytes) if mem is not None else None
   return {"compile_s": compile_s, "run_s": run_s, "bytes": bytes_}

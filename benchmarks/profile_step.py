@@ -60,7 +60,7 @@ def stage_functions():
 
 def timed(fn, args, repeats):
   """(compile s, median run s) of jit(fn) on args."""
-  return compile_and_time(fn, args, repeats)[1:]
+  return compile_and_time(fn, args, repeats)[1:3]
 
 
 def settled_states(sim, batch, settle):

@@ -58,17 +58,18 @@ def results_path(out_arg, stem: str, device: str) -> pathlib.Path:
 
 
 def compile_and_time(fn, args, repeats):
-  """(compiled executable, compile s, median run s over `repeats` after a warm-up) of jit(fn)."""
+  """(compiled executable, compile s, median run s over `repeats` after a warm-up, the
+  warm-up's output) of jit(fn)."""
   t0 = time.perf_counter()
   compiled = jax.jit(fn).lower(*args).compile()
   compile_s = time.perf_counter() - t0
-  jax.block_until_ready(compiled(*args))  # warm-up, dropped
+  output = jax.block_until_ready(compiled(*args))  # warm-up, untimed
   runs = []
   for _ in range(repeats):
     t0 = time.perf_counter()
     jax.block_until_ready(compiled(*args))
     runs.append(time.perf_counter() - t0)
-  return compiled, compile_s, float(np.median(runs))
+  return compiled, compile_s, float(np.median(runs)), output
 
 
 def episodes(sim, batch):
@@ -81,8 +82,8 @@ def time_device(sim, backend, batch, n_samples, sample_every, repeats):
   gaits, ic = episodes(sim, batch)
   rollout = sim.batch_episodes(n_samples, sample_every, backend)
   with jax.default_matmul_precision(sim.sim.matmul_precision):
-    compiled, compile_s, run_s = compile_and_time(rollout, (gaits, ic), repeats)
-    unstable = int(np.sum(compiled(gaits, ic).unstable))
+    _, compile_s, run_s, traj = compile_and_time(rollout, (gaits, ic), repeats)
+  unstable = int(np.sum(traj.unstable))
   stats = jax.devices()[0].memory_stats() or {}
   return compile_s, run_s, stats.get("peak_bytes_in_use"), unstable
 
