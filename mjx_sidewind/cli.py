@@ -135,7 +135,7 @@ def _add_tune_parser(sub) -> None:
   from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
                      description="Optimizes gait parameters and compliance with optax, by "
-                     "forward-mode gradients through MJX or randomized smoothing on either "
+                     "forward-mode gradients through MJX or randomized smoothing on any "
                      "backend; reports the true metric on held-out initial conditions.")
   p.add_argument("--objective", default="flat_speed", choices=tuple(OBJECTIVES))
   p.add_argument("--params", nargs="+", default=["amp_h", "G"], choices=tuple(BOUNDS))
