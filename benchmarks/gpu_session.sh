@@ -2,33 +2,42 @@
 # GPU measurements of benchmarks/README.md in device-tool-sized stages, on a machine where
 # mujoco, mujoco-mjx and warp-lang are importable (benchmarks/pack_warp.py prints the two
 # calls that carry them; then PYTHONPATH=/tmp/site:$PWD). Results under $OUT.
-#   bash benchmarks/gpu_session.sh throughput   # Warp up to the largest batch that runs, MJX, CPU peer
+#   bash benchmarks/gpu_session.sh throughput   # Warp up to the largest batch that runs, CPU peer
 #   bash benchmarks/gpu_session.sh sweep21 N    # SPEC 5.2 + 5.3 (21 cells) at N ICs per cell on Warp
 #   bash benchmarks/gpu_session.sh gradient     # forward-mode gradient cost (MJX)
-# A stage cut by the call's limit resumes where it stopped (sweeps) when run again on the
-# same warm machine.
+#   bash benchmarks/gpu_session.sh startup OLD  # time to a sweep's first batch, this
+#                                               # package against the one under OLD
+# Sweep directories and Warp's kernel cache live under /tmp, which the device keeps
+# between calls while the machine stays warm (the checkout's untracked folders it does
+# not): a stage cut by the call's limit resumes where it stopped when run again.
 set -uo pipefail
-OUT=${OUT:-gpu_out}; mkdir -p "$OUT" runs
-export PYTHONUNBUFFERED=1
+OUT=${OUT:-gpu_out}; RUNS=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$RUNS"
+export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
 case "${1:-}" in
   throughput)
     python3 benchmarks/throughput.py --scenes posts --device-backends warp --steps 500 \
-      --repeats 2 --batches 16384 65536 262144 --cpu-batches 1024 \
-      --out "$OUT/throughput_posts_warp_large.json"
-    python3 benchmarks/throughput.py --scenes posts --device-backends mjx --steps 500 \
-      --repeats 2 --batches 16384 --cpu-batches --out "$OUT/throughput_posts_mjx.json" ;;
+      --repeats 1 --batches 16384 65536 262144 524288 --cpu-batches 1024 \
+      --out "$OUT/throughput_posts_warp_large.json" ;;
   sweep21)
     n_ic=${2:-1024}
     for file in posts_G_spacing posts_G_wavelength; do
       start=$(date +%s.%N)
       python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
-        --out "runs/e2e_$file" 2>&1 | tr '\r' '\n' | tail -3
+        --out "$RUNS/e2e_$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
       echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/sweep21_wall.txt"
-      tar czf "$OUT/e2e_$file.tgz" "runs/e2e_$file"
+      tar czf "$OUT/e2e_$file.tgz" -C "$RUNS" "e2e_$file"
     done ;;
   gradient)
     python3 benchmarks/gradient_cost.py --horizons 100 250 --n-ic 64 --repeats 3 \
       --out "$OUT/gradient_cost_gpu.json" ;;
-  *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient" >&2; exit 2 ;;
+  startup)
+    for file in posts_G_spacing posts_G_wavelength; do
+      python3 benchmarks/startup.py "sweeps/$file.toml" --n-ic 1024 --backend mjx \
+        --label current --out "$OUT/startup.json"
+      PYTHONPATH="${2:?usage: startup OLD_PACKAGE_PARENT}:${PYTHONPATH:-}" \
+        python3 benchmarks/startup.py "sweeps/$file.toml" --n-ic 1024 --backend mjx \
+        --label "$2" --out "$OUT/startup.json"
+    done ;;
+  *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD" >&2; exit 2 ;;
 esac

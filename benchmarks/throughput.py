@@ -4,7 +4,8 @@ For the flat and the post scene, reference gait, dt = 2 ms, `--steps` physics
 steps per episode: environment-steps/s of each of `--device-backends` (MJX's
 JAX implementation, MuJoCo Warp through MJX) for batch sizes 1, 2, 4, ... up to
 `--max-batch` (compile timed apart, one warm-up dropped, median of
-`--repeats`), the device memory in use at each batch (where the device
+`--repeats`; a batch that fails, e.g. out of device memory, is recorded with its
+error and ends that backend's ascent), the device memory in use at each batch (where the device
 reports it), and CPU MuJoCo's `mujoco.rollout` thread pool on every core for
 `--cpu-batches` (with `--raw-pool`, also `mujoco.rollout` alone on
 precomputed states and controls: the ceiling of the CPU backend, whose own
@@ -146,8 +147,15 @@ def main():
     sim = ms.Simulator(terrain=scene)
     for backend in args.device_backends:
       for batch in batches:
-        compile_s, run_s, peak, unstable = time_device(sim, backend, batch, n_samples,
-                                                       sample_every, args.repeats)
+        try:
+          compile_s, run_s, peak, unstable = time_device(sim, backend, batch, n_samples,
+                                                         sample_every, args.repeats)
+        except Exception as err:  # noqa: BLE001 -- out of memory ends the ascent, recorded
+          add_row(result, {"scene": scene, "backend": backend, "batch": batch,
+                           "error": f"{type(err).__name__}: {str(err)[:400]}"}, out)
+          print(f"{scene} {backend} batch {batch} failed ({type(err).__name__}); larger "
+                "batches skipped", file=sys.stderr)
+          break
         row = {"scene": scene, "backend": backend, "batch": batch, "compile_s": compile_s,
                "run_s": run_s, "steps_per_s": batch * steps / run_s,
                "episodes_per_s": batch / run_s, "peak_bytes": peak, "unstable": unstable}
@@ -169,12 +177,15 @@ def main():
   print(f"{'scene':6} {'backend':7} {'batch':>6} {'steps/s':>11} {'episodes/s':>11} "
         f"{'compile s':>9} {'peak MiB':>9}")
   for r in result["rows"]:
+    if "error" in r:
+      print(f"{r['scene']:6} {r['backend']:7} {r['batch']:6d} failed: {r['error'][:60]}")
+      continue
     peak = f"{r['peak_bytes'] / 2**20:9.0f}" if r.get("peak_bytes") else f"{'-':>9}"
     comp = f"{r['compile_s']:9.1f}" if "compile_s" in r else f"{'-':>9}"
     print(f"{r['scene']:6} {r['backend']:7} {r['batch']:6d} {r['steps_per_s']:11.0f} "
           f"{r['episodes_per_s']:11.3g} {comp} {peak}")
   def best(scene, backend):
-    return max((r["steps_per_s"] for r in result["rows"]
+    return max((r.get("steps_per_s", 0) for r in result["rows"]
                 if r["scene"] == scene and r["backend"] == backend), default=0)
   for scene in args.scenes:
     for backend in args.device_backends:
