@@ -3,6 +3,7 @@ CPU runs of the three SPEC §5 experiments."""
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -133,6 +134,27 @@ def test_sine_shaped_body_gives_its_wavelength(wavelength):
   body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.zeros(13)], axis=1)
   markers = jnp.asarray(np.stack([body] * 5), jnp.float32)
   assert float(metrics.wavelength(markers, 0)) == pytest.approx(wavelength, rel=0.04)
+
+
+def test_episode_wavelength_and_its_working_memory(posts_sim):
+  """A sine-shaped body sliding for 10 cycles: episode_metrics finds its wavelength, and
+  XLA's working memory for the episode's metrics stays under 1 MiB (the wavelength fit
+  over all 200 samples at once took 23 MiB here, and a GPU batch of 15,360 episodes ran
+  out of memory)."""
+  wavelength, n = 0.6, 10 * SPC
+  x = np.linspace(0.6, -0.6, 13)
+  body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.full(13, 0.0375)], axis=1)
+  markers = np.stack([body + [0.0, -3.0 + 1e-3 * k, 0.0] for k in range(n)])
+  ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
+  m = ex.episode_metrics(trajectory(markers), ic, gait(), posts_sim, cfg)
+  assert float(m.wavelength_m) == pytest.approx(wavelength, rel=0.04)
+  batch = 8
+  trajs = jax.tree.map(lambda a: jnp.broadcast_to(a, (batch, *a.shape)), trajectory(markers))
+  metrics_fn = jax.jit(jax.vmap(lambda t: ex.episode_metrics(t, ic, gait(), posts_sim, cfg)))
+  memory = metrics_fn.lower(trajs).compile().memory_analysis()
+  if memory is None:
+    pytest.skip("this XLA backend gives no memory analysis")
+  assert memory.temp_size_in_bytes / batch < 2**20
 
 
 def test_wilson_interval_known_values():
