@@ -375,9 +375,19 @@ class SweepRun:
       if self._device_fn is None:
         self._device_fn = self._device_batch_fn()
       put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
-      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
-      return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
+      try:
+        with jax.default_matmul_precision(self.sim.sim.matmul_precision):
+          out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
+        return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
+      except jax.errors.JaxRuntimeError as err:
+        if "RESOURCE_EXHAUSTED" not in str(err):
+          raise
+        raise ValueError(
+            f"--batch-size = {self.batch_size}: a batch does not fit in the memory of "
+            f"{self.manifest['device']} ({str(err).splitlines()[0][:160]}); run the sweep "
+            f"into a new --out directory with a smaller --batch-size, e.g. "
+            f"{max(self.n_devices, self.batch_size // 4 // self.n_devices * self.n_devices)} "
+            f"({self.dir} keeps the batch size it was started with)") from err
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
                         self.horizon)

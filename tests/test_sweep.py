@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 import xarray as xr
@@ -215,6 +216,26 @@ def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
     err = capsys.readouterr().err
     assert str(posts_run) in err and ("different sweep" in err or "--batch-size" in err)
   assert sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir()) == before
+
+
+def test_batch_out_of_device_memory_names_batch_size(tmp_path, capsys, monkeypatch):
+  """XLA's out-of-memory error becomes an exit 2 that names --batch-size and a smaller one."""
+  build = sweep.SweepRun._device_batch_fn
+
+  def out_of_memory(self):
+    build(self)  # its sharding; the jitted function is never called
+    def batch(gaits, ics):
+      raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to "
+                                       "allocate 158.59GiB")
+    return batch
+  monkeypatch.setattr(sweep.SweepRun, "_device_batch_fn", out_of_memory)
+  (tmp_path / "tiny.toml").write_text(MJX_SWEEP)
+  args = ["sweep", str(tmp_path / "tiny.toml"), "--backend", "mjx", "--batch-size", "8",
+          "--out", str(tmp_path / "run"), "--quiet"]
+  assert cli.main(args) == 2
+  err = capsys.readouterr().err
+  assert "--batch-size = 8" in err and "smaller --batch-size, e.g. 2" in err
+  assert "158.59GiB" in err
 
 
 def test_other_solver_settings_refused_while_batches_are_pending(posts_run, tmp_path, capsys):
