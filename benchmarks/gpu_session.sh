@@ -3,7 +3,8 @@
 # mujoco, mujoco-mjx and warp-lang are importable (benchmarks/pack_warp.py prints the two
 # calls that carry them; then PYTHONPATH=/tmp/site:$PWD). Results under $OUT.
 #   bash benchmarks/gpu_session.sh throughput   # Warp up to the largest batch that runs, CPU peer
-#   bash benchmarks/gpu_session.sh sweep21 N    # SPEC 5.2 + 5.3 (21 cells) at N ICs per cell on Warp
+#   bash benchmarks/gpu_session.sh sweep21 N [FILE...]  # SPEC 5.2 + 5.3 (21 cells; or the
+#                                               # sweeps/FILE.toml named) at N ICs per cell on Warp
 #   bash benchmarks/gpu_session.sh gradient     # forward-mode gradient cost (MJX)
 #   bash benchmarks/gpu_session.sh startup OLD  # time to a sweep's first batch, this
 #                                               # package against the one under OLD
@@ -20,8 +21,8 @@ case "${1:-}" in
       --repeats 1 --batches 16384 65536 262144 524288 --cpu-batches 1024 \
       --out "$OUT/throughput_posts_warp_large.json" ;;
   sweep21)
-    n_ic=${2:-1024}
-    for file in posts_G_spacing posts_G_wavelength; do
+    n_ic=${2:-1024}; shift $(( $# < 2 ? $# : 2 ))
+    for file in ${@:-posts_G_spacing posts_G_wavelength}; do
       start=$(date +%s.%N)
       python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
         --out "$RUNS/e2e_$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
