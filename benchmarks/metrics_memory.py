@@ -10,7 +10,6 @@ PYTHONPATH at the other) compare in one device call:
 """
 
 import argparse
-import json
 import pathlib
 import sys
 import time
@@ -22,6 +21,9 @@ import numpy as np
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.rollout import Trajectory
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from startup import append_row  # noqa: E402
 
 
 def main():
@@ -60,10 +62,7 @@ def main():
          "n_samples": s, "compile_s": compile_s, "run_s": run_s, "temp_bytes": temp,
          "temp_mib_per_episode": temp / 2**20 / b if temp is not None else None,
          "peak_bytes": peak}
-  out = pathlib.Path(args.out)
-  rows = json.loads(out.read_text())["rows"] if out.exists() else []
-  out.parent.mkdir(parents=True, exist_ok=True)
-  out.write_text(json.dumps({"command": " ".join(sys.argv), "rows": [*rows, row]}, indent=2))
+  append_row(args.out, row)
   per = f"{row['temp_mib_per_episode']:.3f}" if temp is not None else "-"
   print(f"{args.label}: batch {b}, {s} samples: XLA temporaries {per} MiB per episode, "
         f"peak {peak / 2**30 if peak else float('nan'):.2f} GiB, compile {compile_s:.1f} s, "

@@ -20,6 +20,14 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 
 
+def append_row(path, row: dict) -> None:
+  """Adds `row` to the JSON file at `path` ({"command", "rows"}; created if missing)."""
+  out = pathlib.Path(path)
+  rows = json.loads(out.read_text())["rows"] if out.exists() else []
+  out.parent.mkdir(parents=True, exist_ok=True)
+  out.write_text(json.dumps({"command": " ".join(sys.argv), "rows": [*rows, row]}, indent=2))
+
+
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("sweep", help="sweep file (TOML)")
@@ -47,10 +55,7 @@ def main():
          "device": device.device_kind, "jax": jax.__version__, "mujoco": mujoco.__version__,
          "import_s": imported - _T0, "backend_start_s": backend_up - imported,
          "open_sweep_s": opened - backend_up, "total_s": opened - _T0}
-  out = pathlib.Path(args.out)
-  rows = json.loads(out.read_text())["rows"] if out.exists() else []
-  out.parent.mkdir(parents=True, exist_ok=True)
-  out.write_text(json.dumps({"command": " ".join(sys.argv), "rows": [*rows, row]}, indent=2))
+  append_row(args.out, row)
   print(f"{args.label or run.backend}: import {row['import_s']:.1f} s, JAX backend "
         f"{row['backend_start_s']:.1f} s, open sweep (calibration) {row['open_sweep_s']:.1f} s, "
         f"total {row['total_s']:.1f} s on {row['device']}")
