@@ -1,9 +1,9 @@
 """Gradient-based tuning of gait parameters and compliance through the differentiable simulation.
 
 Two gradient estimators (`TuneConfig.estimator`):
-  forward    first-order, forward mode (`jax.jacfwd`) through MJX: for the
-             handful of tuned parameters it costs about one extra rollout per
-             parameter, stores no trajectory, and passes through MJX's
+  forward    first-order, forward mode (vmapped `jax.jvp`) through MJX: for
+             the handful of tuned parameters it costs one rollout carrying a
+             tangent per parameter, stores no trajectory, and passes through MJX's
              constraint solver, whose `while_loop` reverse mode cannot
              differentiate when it runs more than one iteration (one iteration
              is unstable at the default 2 ms step: benchmarks/stability.py).
@@ -235,7 +235,11 @@ class Tuner:
       return self.objective_of_params(to_params(z, names))
 
     def vg(z):
-      return f(z), jax.jacfwd(f)(z)
+      # The value and every tangent in one pass: jvp's primal does not depend on the
+      # direction, so vmap leaves it unbatched. `f(z), jax.jacfwd(f)(z)` ran the rollout
+      # twice and cost 8.6x the forward rollout against 4.8x (250 steps, 2-core CPU).
+      basis = jnp.eye(z.shape[0], dtype=z.dtype)
+      return jax.vmap(lambda v: jax.jvp(f, (z,), (v,)), out_axes=(None, 0))(basis)
 
     return jax.jit(vg)
 
