@@ -160,11 +160,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   cot = jnp.where(whole_cycle, metrics.cost_of_transport(work[stop] - work[start],
                                                          robot.total_mass, distance), jnp.nan)
   in_window = (idx >= start) & (idx <= stop)
-  # One sample at a time: the fit's design matrix (271 wave numbers x 12 segments x 3)
-  # for all 200 samples at once made the metrics' working memory 23 MiB per episode
-  # (XLA's CPU estimate), 400 times the trajectory, and a GPU sweep batch of 15,360
-  # episodes asked for 158.6 GiB; a sample at a time, 0.5 MiB per episode.
-  per_sample_wl = jax.lax.map(lambda mk: metrics.wavelength(mk[None], 0), markers)  # (S,)
+  per_sample_wl = metrics.wavelength_per_sample(markers)  # (S,)
   wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)
 
   # Crossing, jamming, reorientation.

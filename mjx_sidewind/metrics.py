@@ -6,6 +6,7 @@ batch axes unless it says otherwise. Time in s, lengths in m, angles in rad.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 
@@ -85,8 +86,8 @@ def cost_of_transport(work, mass, distance, gravity=9.81):
   return work / (mass * gravity * jnp.maximum(distance, 1e-9))
 
 
-def wavelength(markers, first_sample):
-  """Wavelength of the body's actual shape along its mean axis, averaged over samples, m.
+def wavelength_per_sample(markers):
+  """Wavelength of the body's actual shape along its axis at each sample, (..., S), m.
 
   For each sample the tangent angles of the marker polyline, as a function of
   arc length s, are fitted by least squares with a + b cos(2 pi k s / L) +
@@ -94,26 +95,41 @@ def wavelength(markers, first_sample):
   smallest residual is the number of waves the body holds. The wavelength
   along the body's axis is its projected length along that axis over k.
   SPEC §5.3 plots against this measured value, not the commanded xi.
+
+  One sample at a time (`lax.map`): the fit's design matrix (271 wave numbers x
+  12 segments x 3) for all 200 samples of an episode at once made its metrics'
+  working memory 23 MiB per episode (XLA's CPU estimate), 400 times the
+  trajectory, and a GPU sweep batch of 15,360 episodes asked for 158.6 GiB; a
+  sample at a time, 0.5 MiB per episode.
   """
-  xy = markers[..., first_sample:, :, :2]
-  seg = xy[..., :-1, :] - xy[..., 1:, :]  # tail-ward segments -> head-ward vectors
+  markers = jnp.asarray(markers)
+  shapes = markers.reshape(-1, *markers.shape[-2:])
+  return jax.lax.map(_shape_wavelength, shapes).reshape(markers.shape[:-2])
+
+
+def wavelength(markers, first_sample):
+  """`wavelength_per_sample` averaged over the samples from `first_sample` on, (...), m."""
+  return jnp.mean(wavelength_per_sample(markers[..., first_sample:, :, :]), axis=-1)
+
+
+def _shape_wavelength(markers):
+  """`wavelength_per_sample` of one body shape, (n_markers, 3) -> (), m."""
+  xy = markers[:, :2]
+  seg = xy[:-1] - xy[1:]  # tail-ward segments -> head-ward vectors
   seg_len = jnp.linalg.norm(seg, axis=-1)
-  tangent = jnp.unwrap(jnp.arctan2(seg[..., 1], seg[..., 0]), axis=-1)
-  s = jnp.cumsum(seg_len, axis=-1) - seg_len / 2
-  u = s / jnp.sum(seg_len, axis=-1, keepdims=True)  # (..., n_seg) in (0, 1)
+  tangent = jnp.unwrap(jnp.arctan2(seg[:, 1], seg[:, 0]))
+  s = jnp.cumsum(seg_len) - seg_len / 2
+  u = s / jnp.sum(seg_len)  # (n_seg,) in (0, 1)
   ks = jnp.linspace(0.3, 3.0, 271)  # waves per body
-  phase = 2 * jnp.pi * ks[:, None] * u[..., None, :]  # (..., K, n_seg)
+  phase = 2 * jnp.pi * ks[:, None] * u[None, :]  # (K, n_seg)
   basis = jnp.stack([jnp.ones_like(phase), jnp.cos(phase), jnp.sin(phase)], axis=-1)
-  gram = jnp.einsum("...kni,...knj->...kij", basis, basis) + 1e-9 * jnp.eye(3)
-  rhs = jnp.einsum("...kni,...n->...ki", basis, tangent)
+  gram = jnp.einsum("kni,knj->kij", basis, basis) + 1e-9 * jnp.eye(3)
+  rhs = jnp.einsum("kni,n->ki", basis, tangent)
   coef = jnp.linalg.solve(gram, rhs[..., None])[..., 0]
-  residual = jnp.sum((tangent[..., None, :] - jnp.einsum("...kni,...ki->...kn", basis, coef))**2,
-                     axis=-1)
-  k_best = ks[jnp.argmin(residual, axis=-1)]
-  axis = body_axis(markers[..., first_sample:, :, :])
-  along = jnp.einsum("...ni,...i->...n", xy, axis)
-  projected = along.max(axis=-1) - along.min(axis=-1)
-  return jnp.mean(projected / k_best, axis=-1)
+  residual = jnp.sum((tangent[None, :] - jnp.einsum("kni,ki->kn", basis, coef))**2, axis=-1)
+  k_best = ks[jnp.argmin(residual)]
+  along = xy @ body_axis(markers)
+  return (along.max() - along.min()) / k_best
 
 
 # --- post row -------------------------------------------------------------------------
