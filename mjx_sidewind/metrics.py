@@ -18,12 +18,17 @@ def centre_of_geometry(markers):
 def body_axis(markers):
   """Unit principal direction of the markers in the ground plane, (..., S, 2).
 
-  The sign is fixed so that the axis points from tail toward head.
+  The sign is fixed so that the axis points from tail toward head. The major
+  eigenvector of the 2 x 2 scatter matrix comes in closed form, at angle
+  atan2(2 s_xy, s_xx - s_yy) / 2: no batched eigensolver, whose cuSolver
+  kernel rejects more than about two million matrices per call (a GPU sweep
+  batch of 15,360 episodes x 200 samples failed with `eigh`).
   """
   xy = markers[..., :2] - markers[..., :2].mean(axis=-2, keepdims=True)
-  cov = jnp.einsum("...ni,...nj->...ij", xy, xy)
-  _, vecs = jnp.linalg.eigh(cov)
-  axis = vecs[..., :, -1]
+  s_xx, s_yy = jnp.sum(xy[..., 0] ** 2, axis=-1), jnp.sum(xy[..., 1] ** 2, axis=-1)
+  s_xy = jnp.sum(xy[..., 0] * xy[..., 1], axis=-1)
+  angle = 0.5 * jnp.arctan2(2.0 * s_xy, s_xx - s_yy)
+  axis = jnp.stack([jnp.cos(angle), jnp.sin(angle)], axis=-1)
   head_to_tail = markers[..., 0, :2] - markers[..., -1, :2]
   sign = jnp.where(jnp.sum(axis * head_to_tail, axis=-1, keepdims=True) < 0, -1.0, 1.0)
   return axis * sign

@@ -157,6 +157,26 @@ def test_episode_wavelength_and_its_working_memory(posts_sim):
   assert memory.temp_size_in_bytes / batch < 2**20
 
 
+def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
+  """The closed-form major axis equals numpy's eigenvector on random bodies (sign: toward
+  the head), and the episode metrics lower to no batched eigensolver (cuSolver's rejected
+  a GPU batch of 15,360 episodes x 200 samples)."""
+  rng = np.random.default_rng(3)
+  markers = rng.normal(size=(400, 13, 3)) * [2.0, 0.7, 0.1]
+  axis = np.asarray(metrics.body_axis(jnp.asarray(markers)))
+  xy = markers[..., :2] - markers[..., :2].mean(axis=-2, keepdims=True)
+  ref = np.linalg.eigh(np.einsum("sni,snj->sij", xy, xy))[1][..., -1]
+  ref *= np.where(np.sum(ref * (markers[:, 0, :2] - markers[:, -1, :2]), axis=-1) < 0,
+                  -1.0, 1.0)[:, None]
+  np.testing.assert_allclose(axis, ref, atol=1e-5)
+  x = np.linspace(0.6, -0.6, 13)
+  body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / 0.6), np.full(13, 0.0375)], axis=1)
+  traj = trajectory(np.broadcast_to(body, (10 * SPC, 13, 3)))
+  ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
+  jaxpr = jax.make_jaxpr(lambda t: ex.episode_metrics(t, ic, gait(), posts_sim, cfg))(traj)
+  assert "eigh" not in str(jaxpr)
+
+
 def test_wilson_interval_known_values():
   low, high = ex.wilson_interval(0, 10)
   assert (float(low), float(high)) == pytest.approx((0.0, 0.2775), abs=1e-4)
