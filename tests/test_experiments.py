@@ -25,6 +25,11 @@ def straight_body(centre, heading):
                    np.full(13, 0.0375)], axis=1)
 
 
+def sine_body(wavelength):
+  """13 markers of a body along x (head at +0.6 m) bent into a 0.05 m sine of `wavelength` m."""
+  x = np.linspace(0.6, -0.6, 13)
+  return np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.full(13, 0.0375)], axis=1)
+
 def trajectory(markers, power=1.0):
   """Trajectory with the given (S, 13, 3) markers, sampled 20 times per PERIOD."""
   n = markers.shape[0]
@@ -142,8 +147,7 @@ def test_episode_wavelength_and_its_working_memory(posts_sim):
   over all 200 samples at once took 23 MiB here, and a GPU batch of 15,360 episodes ran
   out of memory)."""
   wavelength, n = 0.6, 10 * SPC
-  x = np.linspace(0.6, -0.6, 13)
-  body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.full(13, 0.0375)], axis=1)
+  body = sine_body(wavelength)
   markers = np.stack([body + [0.0, -3.0 + 1e-3 * k, 0.0] for k in range(n)])
   ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
   m = ex.episode_metrics(trajectory(markers), ic, gait(), posts_sim, cfg)
@@ -159,8 +163,8 @@ def test_episode_wavelength_and_its_working_memory(posts_sim):
 
 def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
   """The closed-form major axis equals numpy's eigenvector on random bodies (sign: toward
-  the head), and the episode metrics lower to no batched eigensolver (cuSolver's rejected
-  a GPU batch of 15,360 episodes x 200 samples)."""
+  the head), and the episode metrics lower to no batched eigensolver (cuSolver rejected the
+  3.1 M matrices of a GPU batch of 15,360 episodes x 200 samples)."""
   rng = np.random.default_rng(3)
   markers = rng.normal(size=(400, 13, 3)) * [2.0, 0.7, 0.1]
   axis = np.asarray(metrics.body_axis(jnp.asarray(markers)))
@@ -169,9 +173,7 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
   ref *= np.where(np.sum(ref * (markers[:, 0, :2] - markers[:, -1, :2]), axis=-1) < 0,
                   -1.0, 1.0)[:, None]
   np.testing.assert_allclose(axis, ref, atol=1e-5)
-  x = np.linspace(0.6, -0.6, 13)
-  body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / 0.6), np.full(13, 0.0375)], axis=1)
-  traj = trajectory(np.broadcast_to(body, (10 * SPC, 13, 3)))
+  traj = trajectory(np.broadcast_to(sine_body(0.6), (10 * SPC, 13, 3)))
   ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
   jaxpr = jax.make_jaxpr(lambda t: ex.episode_metrics(t, ic, gait(), posts_sim, cfg))(traj)
   assert "eigh" not in str(jaxpr)
