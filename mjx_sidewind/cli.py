@@ -39,7 +39,23 @@ def _add_run_parser(sub) -> None:
   p.add_argument("--work", default="absolute", choices=("absolute", "signed"),
                  help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
+  _add_physical_arguments(p)
   p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def _add_physical_arguments(p) -> None:
+  p.add_argument("--profile", default=None,
+                 help="physical parameter profile: calibrated (default) or uncalibrated")
+  p.add_argument("--set", dest="set_values", action="append", default=[], metavar="NAME=VALUE",
+                 help="set a physical parameter, e.g. --set yaw_limit_deg=60 (repeatable; "
+                 "names and ranges: README \"Physical parameters\")")
+
+
+def _physical(args):
+  """The profile with the --set values, validated."""
+  from mjx_sidewind import physics
+  return physics.with_values(physics.profile(args.profile),
+                             physics.parse_assignments(args.set_values))
 
 
 def _print_table(result: dict, per_cycle, bl: float) -> None:
@@ -78,6 +94,7 @@ def _run(args) -> int:
   import numpy as np
 
   from mjx_sidewind import experiments as ex
+  from mjx_sidewind import physics
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                    validate_gait)
@@ -92,17 +109,18 @@ def _run(args) -> int:
   sim_kwargs = {k: v for k, v in (("dt", args.dt), ("phase_reference", args.phase_reference))
                 if v is not None}
   robot, sim_cfg = RobotParams(), SimConfig(**sim_kwargs)
+  physical = _physical(args)
   gait = GaitParams(amp_h=math.radians(args.amp_h), xi_h=args.xi_h, amp_v=math.radians(args.amp_v),
                     xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v)
   if args.omega is None:
-    validate_gait(gait, robot)  # amplitudes first: the derived frequency divides by them
-    gait = gait._replace(omega=trackable_frequency(robot, gait, REEL_SPEED_MARGIN))
+    validate_gait(gait)  # amplitudes first: the derived frequency divides by them
+    gait = gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))
   else:
     gait = gait._replace(omega=args.omega)
-  validate_gait(gait, robot)
+  validate_gait(gait)
   backend = default_backend() if args.backend == "auto" else args.backend
 
-  simulator = Simulator(robot, sim_cfg, args.terrain)
+  simulator = Simulator(robot, sim_cfg, args.terrain, physical)
   experiment = ex.Experiment(simulator, ex.ExperimentConfig(terrain=args.terrain,
                                                             n_cycles=cycles, work=args.work))
   offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
@@ -116,7 +134,10 @@ def _run(args) -> int:
             "device": device_description(backend),
             "dt": sim_cfg.dt, "cycles": cycles, "seed": args.seed, "work": args.work,
             "gait": {k: float(v) for k, v in gait._asdict().items()},
-            "gait_period_s": 1.0 / gait.omega, **ex.summarize(m, args.terrain),
+            "gait_period_s": 1.0 / gait.omega,
+            "profile": args.profile or physics.DEFAULT_PROFILE,
+            "set": physics.parse_assignments(args.set_values),
+            "physical": physics.as_dict(physical), **ex.summarize(m, args.terrain),
             "wall_s": wall, "env_steps_per_s": args.n_ic * horizon[0] * horizon[1] / wall}
   if args.terrain == "posts":
     result["spacing_m"] = args.spacing
@@ -161,13 +182,13 @@ def _add_tune_parser(sub) -> None:
                  help="also run random search with the same simulated-step budget")
   p.add_argument("--figure", default=None, help="write the objective/parameter figure here")
   p.add_argument("--seed", type=int, default=0)
+  _add_physical_arguments(p)
   p.add_argument("--json", action="store_true")
 
 
 def _tune(args) -> int:
   from mjx_sidewind import tune
-  from mjx_sidewind.params import RobotParams
-  from mjx_sidewind.rollout import default_backend
+  from mjx_sidewind.rollout import Simulator, default_backend
 
   backend = default_backend() if args.backend == "auto" else args.backend
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
@@ -178,8 +199,9 @@ def _tune(args) -> int:
                         backend="mjx" if args.estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
-  start = tune.start_gait(RobotParams(), args.start_amp_h, args.start_G)
-  tuner = tune.Tuner(cfg, start=start)
+  physical = _physical(args)
+  start = tune.start_gait(physical, args.start_amp_h, args.start_G)
+  tuner = tune.Tuner(cfg, sim=Simulator(terrain=cfg.terrain, physical=physical), start=start)
 
   def log(r):
     if not args.json:

@@ -40,8 +40,8 @@ import numpy as np
 import xarray as xr
 
 from mjx_sidewind import experiments as ex
-from mjx_sidewind.params import RobotParams
-from mjx_sidewind.rollout import Simulator, device_description
+from mjx_sidewind import physics
+from mjx_sidewind.rollout import device_description
 from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
                                 default_batch_size)
 from mjx_sidewind.sweep_file import parse_sweep
@@ -52,8 +52,6 @@ OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
 NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}
 DEFAULT_SAMPLES = 64
 EXIT_PASS, EXIT_DISAGREE = 0, 1  # bad input: 2, from cli.main
-# RobotParams fields `--override` may change: the real-valued ones (the rest are structure).
-OVERRIDABLE = tuple(f.name for f in dataclasses.fields(RobotParams) if f.type == "float")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,23 +176,11 @@ def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
 
 # --- the sweep and the re-run ---------------------------------------------------
 def parse_overrides(items: list[str] | None) -> dict:
-  """`NAME=VALUE` strings -> RobotParams field values, each name and range checked."""
-  out = {}
-  for item in items or ():
-    name, sep, value = item.partition("=")
-    name = name.strip()
-    if not sep or name not in OVERRIDABLE:
-      raise ValueError(f"--override {item!r}: expected NAME=VALUE with NAME one of "
-                       f"{', '.join(OVERRIDABLE)}")
-    try:
-      out[name] = float(value)
-    except ValueError:
-      raise ValueError(f"--override {name} must be a number, got {value!r}") from None
+  """`NAME=VALUE` strings -> physical values (physics.PARAMETERS), each name and range checked."""
   try:
-    dataclasses.replace(RobotParams(), **out)
+    return physics.parse_assignments(items or ())
   except ValueError as err:
-    raise ValueError(f"--override {err}") from None
-  return out
+    raise ValueError(str(err).replace("--set", "--override", 1)) from None
 
 
 def swept_values(run: SweepRun) -> list[dict]:
@@ -257,17 +243,20 @@ def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> ex.Epi
   return ex.EpisodeMetrics(*out)
 
 
-def rerun(run: SweepRun, episodes: np.ndarray, backend: str, robot: RobotParams,
+def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
           batch_size: int, quiet: bool = False) -> ex.EpisodeMetrics:
-  """The given episodes of `run` on `backend` with `robot`, in batches (the last one padded)."""
-  sim = run.sim if robot == run.sim.robot else Simulator(robot, run.sim.sim, run.sweep.terrain)
-  exp = ex.Experiment(sim, run.exp.cfg)
+  """The given episodes of `run` on `backend`, with the physical values `overrides`
+  replaced (name -> value), in batches (the last one padded)."""
+  exp = run.exp
+  physical = run.physical._replace(**{k: np.full_like(np.asarray(getattr(run.physical, k)), v)
+                                      for k, v in overrides.items()})
   parts = []
   for first in range(0, len(episodes), batch_size):
     chunk = episodes[first:first + batch_size]
     idx = np.pad(chunk, (0, batch_size - len(chunk)), mode="edge")
     take = lambda a: jnp.asarray(a[idx])  # noqa: E731
-    m = exp.run(jax.tree.map(take, run.gait), jax.tree.map(take, run.ic), backend, run.horizon)
+    m = exp.run(jax.tree.map(take, run.gait), jax.tree.map(take, run.ic), backend, run.horizon,
+                jax.tree.map(take, physical))
     parts.append([x[:len(chunk)] for x in m])
     if not quiet:
       print(f"  {first + len(chunk)}/{len(episodes)} episodes on {backend}", file=sys.stderr)
@@ -283,7 +272,7 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
     out_dir: the sweep's results directory.
     samples: episodes to re-run (default min(64, all)), drawn without replacement.
     seed: seed of the sample.
-    overrides: RobotParams fields changed on the re-run side only (a negative control:
+    overrides: physical values changed on the re-run side only (a negative control:
       the check should then fail); recorded in the report.
     batch_size: episodes per re-run batch (default: `sweep.default_batch_size`).
     cell: sample one grid cell only, named as `NAME=VALUE,...` (e.g. "G=0,spacing=0.6"):
@@ -302,7 +291,6 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   check_int_range("--samples", samples, 1, n_total)
   check_int_range("--seed", seed, 0, 2**32 - 1)
   overrides = dict(overrides or {})
-  robot = dataclasses.replace(run.sim.robot, **overrides)
   backend = OTHER[run.backend]
   batch_size = batch_size or default_batch_size(backend, samples)
   check_int_range("--batch-size", batch_size, 1, 10**5)
@@ -312,7 +300,7 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
     print(f"re-running {samples} of {n_total} episodes of {run.dir} ({run.backend}) on "
           f"{backend}", file=sys.stderr)
   start = time.perf_counter()
-  check = rerun(run, episodes, backend, robot, batch_size, quiet)
+  check = rerun(run, episodes, backend, overrides, batch_size, quiet)
   wall = time.perf_counter() - start
   ref = saved_metrics(run, ds, episodes)
   steps = samples * run.horizon[0] * run.horizon[1]
@@ -425,7 +413,7 @@ def add_parser(sub) -> None:
                  help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")
   p.add_argument("--seed", type=int, default=0, help="seed of the sample")
   p.add_argument("--override", action="append", default=None, metavar="NAME=VALUE",
-                 help="change a RobotParams field on the re-run side only, e.g. "
+                 help="change a physical value on the re-run side only, e.g. "
                  "ground_friction=0.3 (a negative control: the check should fail); repeatable")
   p.add_argument("--batch-size", type=int, default=None,
                  help="episodes per re-run batch (default: from the backend)")

@@ -39,10 +39,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_sidewind import metrics
+from mjx_sidewind import metrics, physics
 from mjx_sidewind.params import GaitParams
+from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  batch_gait, on_host, real_dtype, row_of_posts)
+                                  batch_gait, on_host, per_episode, real_dtype, row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -127,8 +128,8 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
 
 
 def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
-                    cfg: ExperimentConfig) -> EpisodeMetrics:
-  """Metrics of one episode (pure jax; vmap for batches)."""
+                    cfg: ExperimentConfig, physical: PhysicalParams) -> EpisodeMetrics:
+  """Metrics of one episode with its physical values (pure jax; vmap for batches)."""
   spc = SAMPLES_PER_CYCLE
   robot = sim.robot
   period = 1.0 / gait.omega
@@ -157,8 +158,8 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   whole_cycle = stop - start >= spc
   speed = jnp.where(whole_cycle, distance / elapsed * period, jnp.nan)
   work = traj.cable_work_abs if cfg.work == "absolute" else traj.cable_work_signed
-  cot = jnp.where(whole_cycle, metrics.cost_of_transport(work[stop] - work[start],
-                                                         robot.total_mass, distance), jnp.nan)
+  cot = jnp.where(whole_cycle, metrics.cost_of_transport(
+      work[stop] - work[start], physical.total_mass(robot), distance), jnp.nan)
   in_window = (idx >= start) & (idx <= stop)
   per_sample_wl = metrics.wavelength_per_sample(markers)  # (S,)
   wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)
@@ -206,19 +207,24 @@ class Experiment:
     self.sim, self.cfg = sim, cfg
     self._fns = {}
 
-  def travel_offset(self, gait: GaitParams, n_episodes: int = 4, cycles: int = 3) -> float:
-    """Travel direction minus heading on flat ground for this (host) gait, rad.
+  def travel_offset(self, gait: GaitParams, physical: PhysicalParams | None = None,
+                    n_episodes: int = 4, cycles: int = 3) -> float:
+    """Travel direction minus heading on flat ground for this (host) gait and host physical
+    values (default: the simulator's), rad.
 
     CPU MuJoCo, `n_episodes` starting phases, measured after the first cycle;
-    cached per gait.
+    cached per gait and physical values.
     """
-    key = ("travel", tuple(float(x) for x in gait))
+    physical = self.sim.physical if physical is None else physical
+    key = ("travel", tuple(float(x) for x in gait), tuple(float(x) for x in physical))
     if key not in self._fns:
-      flat = self._fns.setdefault("flat_sim", Simulator(self.sim.robot, self.sim.sim, "flat"))
+      flat = self._fns.setdefault("flat_sim", Simulator(self.sim.robot, self.sim.sim, "flat",
+                                                        self.sim.physical))
       phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
       ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
       n_samples, sample_every = cycles * SAMPLES_PER_CYCLE, self.horizon(gait)[1]
-      traj = flat.run(gait_batch(gait, phases), ic, n_samples, sample_every, backend="mujoco")
+      traj = flat.run(gait_batch(gait, phases), ic, n_samples, sample_every, backend="mujoco",
+                      physical=physics.batch(physical, n_episodes))
       disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
       travel = np.arctan2(disp[:, 1], disp[:, 0])
       head = np.asarray(metrics.mean_angle(metrics.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))
@@ -232,13 +238,14 @@ class Experiment:
 
   def _metrics_fn(self):
     if "metrics" not in self._fns:
-      self._fns["metrics"] = jax.jit(jax.vmap(
-          lambda t, c, g: episode_metrics(t, c, g, self.sim, self.cfg)))
+      self._fns["metrics"] = per_episode(
+          lambda t, c, g, p: episode_metrics(t, c, g, self.sim, self.cfg, p))
     return self._fns["metrics"]
 
-  def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition):
+  def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
+                     physical: PhysicalParams):
     """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
-    return episode_metrics(traj, ic, gait, self.sim, self.cfg)
+    return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical)
 
   def _device_fn(self, backend: str, n_samples: int, sample_every: int):
     key = (backend, n_samples, sample_every)
@@ -248,21 +255,24 @@ class Experiment:
     return self._fns[key]
 
   def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
-          horizon: tuple[int, int]) -> EpisodeMetrics:
-    """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`."""
+          horizon: tuple[int, int], physical: PhysicalParams | None = None) -> EpisodeMetrics:
+    """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`;
+    `physical`: per-episode values (leading axis), default the simulator's."""
+    n = int(np.shape(np.asarray(ic.heading))[0])
+    physical = physics.batch(self.sim.physical, n) if physical is None else physical
     if backend in DEVICE_BACKENDS:
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._device_fn(backend, *horizon)(gaits, ic)
+        out = self._device_fn(backend, *horizon)(gaits, ic, physical)
     else:
-      out = self._host_metrics(gaits, ic, backend, horizon)
+      out = self._host_metrics(gaits, ic, backend, horizon, physical)
     return EpisodeMetrics(*(np.asarray(x) for x in out))
 
   @on_host
-  def _host_metrics(self, gaits, ic, backend, horizon):
-    traj = self.sim.run(gaits, ic, *horizon, backend=backend)
+  def _host_metrics(self, gaits, ic, backend, horizon, physical):
+    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
     dtype = real_dtype()
     traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
-    return self._metrics_fn()(traj, ic, gaits)
+    return self._metrics_fn()(traj, ic, gaits, physical)
 
 
 def wilson_interval(successes, trials, z: float = 1.96):

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_sidewind.params import HORIZONTAL, VERTICAL, GaitParams, RobotParams
+from mjx_sidewind.physics import PhysicalParams
 
 
 def wave_coordinate(robot: RobotParams, phase_reference: str) -> np.ndarray:
@@ -53,65 +54,67 @@ def commanded_angles(t: jax.Array, gait: GaitParams, robot: RobotParams,
   return amp * jnp.sin(2 * math.pi * xi * u - 2 * math.pi * gait.omega * t - gait.phase0 - lag)
 
 
-def geometric_lengths(alpha: jax.Array, robot: RobotParams) -> jax.Array:
+def geometric_lengths(alpha: jax.Array, physical: PhysicalParams) -> jax.Array:
   """Exact (left, right) cable lengths at joint angle alpha, shape alpha.shape + (2,) (SPEC §3)."""
-  L1, L2 = robot.cable_lateral_offset, robot.cable_axial_offset
-  r, phi = math.hypot(L1, L2), math.atan2(L1, L2)
+  r, phi = physical.anchor_radius, jnp.radians(physical.anchor_angle_deg)
   left = 2 * r * jnp.cos(-alpha / 2 + phi)
   right = 2 * r * jnp.cos(alpha / 2 + phi)
   return jnp.stack([left, right], axis=-1)
 
 
 def compliant_lengths(alpha: jax.Array, amp: jax.Array, G: jax.Array,
-                      robot: RobotParams) -> jax.Array:
+                      physical: PhysicalParams) -> jax.Array:
   """Commanded (left, right) cable lengths under compliance G (SPEC §4).
 
   gamma = (2G - 1) * amp. Below its threshold each cable follows its exact
   length; beyond it, it is loosened at l0 per rad from the exact length at
   min(amp, gamma).
   """
-  l0 = robot.loosening_rate
+  l0 = physical.loosening_rate
   gamma = (2 * G - 1) * amp
   knee = jnp.minimum(amp, gamma)
-  exact = geometric_lengths(alpha, robot)
-  left_knee = geometric_lengths(-knee, robot)[..., 0]
-  right_knee = geometric_lengths(knee, robot)[..., 1]
+  exact = geometric_lengths(alpha, physical)
+  left_knee = geometric_lengths(-knee, physical)[..., 0]
+  right_knee = geometric_lengths(knee, physical)[..., 1]
   left = jnp.where(alpha <= -gamma, exact[..., 0], left_knee + l0 * (gamma + alpha))
   right = jnp.where(alpha >= gamma, exact[..., 1], right_knee + l0 * (gamma - alpha))
   return jnp.stack([left, right], axis=-1)
 
 
 def commanded_lengths(t: jax.Array, gait: GaitParams, robot: RobotParams,
-                      phase_reference: str) -> jax.Array:
+                      physical: PhysicalParams, phase_reference: str) -> jax.Array:
   """Commanded cable lengths at time t, shape (n_joints, 2), m."""
   alpha = commanded_angles(t, gait, robot, phase_reference)
   amp = _per_joint(robot, gait.amp_h, gait.amp_v)
   G = _per_joint(robot, gait.G, gait.G_v)
-  return compliant_lengths(alpha, amp, G, robot)
+  return compliant_lengths(alpha, amp, G, physical)
 
 
-def servo_step(spool: jax.Array, target: jax.Array, max_step: float) -> jax.Array:
+def servo_step(spool: jax.Array, target: jax.Array, max_step) -> jax.Array:
   """Moves spool lengths toward target by at most max_step (the reel-speed limit), m."""
   return spool + jnp.clip(target - spool, -max_step, max_step)
 
 
-def max_cable_rate_per_hz(robot: RobotParams, gait: GaitParams) -> float:
+def max_cable_rate_per_hz(physical: PhysicalParams, gait: GaitParams) -> float:
   """Upper bound of |dL/dt| over the gait, per Hz of omega, m/s/Hz.
 
   |dL/dalpha| <= r for an exact cable and = l0 for a loosened one (SPEC §3),
   and |dalpha/dt| <= 2*pi*omega*A; the bound is attained by a loosened cable
   as its joint crosses alpha = 0 (any G >= 0.5).
   """
-  r = math.hypot(robot.cable_lateral_offset, robot.cable_axial_offset)
-  slope = max(r, robot.loosening_rate)
+  slope = max(float(physical.anchor_radius), float(physical.loosening_rate))
   amp = max(float(gait.amp_h), float(gait.amp_v))
   return slope * 2 * math.pi * amp
 
 
-def trackable_frequency(robot: RobotParams, gait: GaitParams, margin: float) -> float:
+def trackable_frequency(physical: PhysicalParams, gait: GaitParams, margin: float) -> float:
   """The largest omega (Hz) whose peak cable rate is `margin` x the no-load reel speed.
 
   For the reference gait: 0.8 * 28.35 mm/s / (41.8 mm * 2*pi * 1.309 rad/Hz) = 0.066 Hz,
   a 15.2 s gait cycle.
   """
-  return margin * robot.max_reel_speed / max_cable_rate_per_hz(robot, gait)
+  rate = max_cable_rate_per_hz(physical, gait)
+  if rate <= 0:
+    raise ValueError("the gait's amplitudes amp_h and amp_v are both 0: no cable moves, so no "
+                     "trackable frequency follows; give omega")
+  return margin * float(physical.reel_speed) / rate

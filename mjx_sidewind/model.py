@@ -28,7 +28,9 @@ import math
 import mujoco
 import numpy as np
 
+from mjx_sidewind import physics
 from mjx_sidewind.params import HORIZONTAL, RobotParams, SimConfig
+from mjx_sidewind.physics import PhysicalParams
 
 SIDES = ("left", "right")
 N_MARKERS_DEFAULT = 13  # SPEC §5.1: centre of geometry from 13 markers
@@ -70,8 +72,11 @@ def _friction5(mu: float) -> list[float]:
   return [mu, mu, 0.005, 1e-4, 1e-4]
 
 
-def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.MjSpec:
-  """Returns the MjSpec of the robot on a ground plane with `n_posts` mocap posts."""
+def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
+               physical: PhysicalParams | None = None) -> mujoco.MjSpec:
+  """Returns the MjSpec of the robot on a ground plane with `n_posts` mocap posts, with
+  the host values `physical` (default: the default profile)."""
+  phys = physics.profile() if physical is None else physical
   spec = mujoco.MjSpec()
   spec.modelname = "mjx_sidewind"
   spec.option.timestep = sim.dt
@@ -85,7 +90,7 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.M
 
   radius = robot.module_radius
   half_cyl = max(robot.module_length / 2 - radius, 1e-4)
-  solref = [robot.contact_timeconst, robot.contact_dampratio]
+  solref = [float(phys.contact_timeconst), float(phys.contact_dampratio)]
   world = spec.worldbody
 
   world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
@@ -99,14 +104,16 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.M
       body.add_freejoint(name="root")
     else:
       plane = robot.joint_planes[i - 1]
+      limit = math.radians(phys.yaw_limit_deg if plane == HORIZONTAL else phys.pitch_limit_deg)
       body.add_joint(name=joint_name(i), type=mujoco.mjtJoint.mjJNT_HINGE,
                      pos=[robot.pitch / 2, 0, 0], axis=joint_axis(plane).tolist(),
-                     limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                     range=[-math.radians(robot.joint_range_deg),
-                            math.radians(robot.joint_range_deg)],
-                     solref_limit=[robot.joint_stop_timeconst, 1.0])
+                     limited=mujoco.mjtLimited.mjLIMITED_TRUE, range=[-limit, limit],
+                     solref_limit=[float(phys.stop_timeconst), float(phys.stop_dampratio)],
+                     frictionloss=float(phys.joint_friction), damping=float(phys.joint_damping),
+                     stiffness=float(phys.joint_stiffness))
     body.add_geom(name=module_name(i), type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                  size=[radius, half_cyl, 0], quat=list(_X_TO_Z_QUAT), mass=robot.module_mass,
+                  size=[radius, half_cyl, 0], quat=list(_X_TO_Z_QUAT),
+                  mass=float(phys.module_mass),
                   contype=0, conaffinity=0, rgba=[0.2, 0.45, 0.8, 1])
     modules.append(body)
     parent = body
@@ -118,7 +125,7 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.M
   modules[-1].add_site(name=f"marker_{robot.n_modules}", pos=[-robot.pitch / 2, 0, 0],
                        size=[0.005, 0, 0])
 
-  L1, L2 = robot.cable_lateral_offset, robot.cable_axial_offset
+  L1, L2 = float(phys.cable_lateral_offset), float(phys.cable_axial_offset)
   for k in range(1, robot.n_modules):
     side_dir = left_direction(robot.joint_planes[k - 1])
     for side, sign in zip(SIDES, (1.0, -1.0)):
@@ -134,9 +141,10 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.M
       tendon.wrap_site(c_site.name)
       act = spec.add_actuator(name=cable_name(k, side), trntype=mujoco.mjtTrn.mjTRN_TENDON,
                               target=cable_name(k, side))
-      act.set_to_position(kp=robot.cable_stiffness, dampratio=robot.cable_damping_ratio)
+      act.set_to_position(kp=float(phys.cable_stiffness),
+                          dampratio=float(phys.cable_dampratio))
       act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-      act.forcerange = [-robot.max_tension, 0.0]
+      act.forcerange = [-float(phys.max_tension), 0.0]
       act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
   for p in range(n_posts):
@@ -151,14 +159,14 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0) -> mujoco.M
     spec.add_pair(geomname1=g1, geomname2=g2, condim=3, friction=_friction5(mu), solref=solref)
 
   for i in range(robot.n_modules):
-    add_pair("ground", module_name(i), robot.ground_friction)
+    add_pair("ground", module_name(i), float(phys.ground_friction))
   for p in range(n_posts):
     for i in range(robot.n_modules):
-      add_pair(post_name(p), module_name(i), robot.post_friction)
+      add_pair(post_name(p), module_name(i), float(phys.post_friction))
   if robot.self_contact:
     for i in range(robot.n_modules):
       for j in range(i + robot.self_contact_min_separation, robot.n_modules):
-        add_pair(module_name(i), module_name(j), robot.ground_friction)
+        add_pair(module_name(i), module_name(j), float(phys.ground_friction))
 
   for m in range(robot.n_modules + 1):
     spec.add_sensor(name=f"marker_{m}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
@@ -190,6 +198,6 @@ def sensor_layout(robot: RobotParams) -> SensorLayout:
 
 
 def build_model(robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
-                n_posts: int = 0) -> mujoco.MjModel:
-  """Compiles the robot and scene into an MjModel."""
-  return build_spec(robot, sim, n_posts).compile()
+                n_posts: int = 0, physical: PhysicalParams | None = None) -> mujoco.MjModel:
+  """Compiles the robot and scene into an MjModel (physical values: see build_spec)."""
+  return build_spec(robot, sim, n_posts, physical).compile()

@@ -5,9 +5,10 @@ from the source robot), a maker's datasheet, geometry derived from those, or an
 assumption of ours. Assumptions are marked as such; each is a parameter so a
 user with a measurement can replace it.
 
-Three kinds of parameter live here:
-  * `RobotParams`  (frozen dataclass, static): geometry, mass, cable and servo
-    properties. Changing it rebuilds the MuJoCo model and recompiles.
+Three kinds of parameter live here (the fourth, `physics.PhysicalParams`, holds the
+physical values: friction, limits, cables, masses; traced like the gait):
+  * `RobotParams`  (frozen dataclass, static): the robot's structure. Changing it
+    rebuilds the MuJoCo model and recompiles.
   * `SimConfig`    (frozen dataclass, static): time step, solver, scene shape.
     Changing it recompiles.
   * `GaitParams`   (NamedTuple of arrays, traced): the gait template and the
@@ -31,27 +32,6 @@ SERVO_NO_LOAD_SPEED_RPM = 57.0
 SERVO_MASS_KG = 0.0982  # the dual unit, both axes
 PULLEY_INNER_DIAMETER_M = 0.0095  # SPEC §1
 
-# Positional stiffness of the servo's own loop. The XL430 control table's
-# default Position P Gain is 640, i.e. KPP = 640/128 = 5 PWM units per encoder
-# tick (4096 ticks/rev); the PWM limit is 885, so the loop reaches full PWM
-# (taken as stall torque) at 885/5 = 177 ticks = 0.2715 rad of output shaft.
-SERVO_POSITION_STIFFNESS_NM_PER_RAD = SERVO_STALL_TORQUE_NM / (177 * 2 * math.pi / 4096)
-
-# The line is "non-elastic" (SPEC §1): by default it does not stretch and the
-# cable's compliance is the servo loop's alone. A finite axial rigidity EA (N)
-# adds the line in series, e.g. 5e3 N for a 0.30 mm braid (200 N at 4 %).
-LINE_AXIAL_RIGIDITY_N = math.inf
-
-# Cable anchors (SPEC §3). SPEC bounds phi = atan(L1/L2) to (41.25, 48.75) deg
-# and r = hypot(L1, L2) <= l0. We take r = l0 and phi = 48 deg, near the top
-# of that range: the outside cable's moment arm r*sin(phi - |alpha|/2) at the
-# reference amplitude (75 deg) is then 7.6 mm instead of 5.5 mm at phi = 45
-# deg, and its singular angle 2*phi = 96 deg sits well past the joint stop;
-# the inside cable keeps a positive length (1.1 mm) at 82.5 deg. Derived, not
-# measured; README ("Why the robot sidewinds") gives the measured effect.
-CABLE_ANCHOR_ANGLE_DEG = 48.0
-LOOSENING_RATE_M_PER_RAD = 0.0418  # l0, SPEC §4
-
 HORIZONTAL, VERTICAL = "yaw", "pitch"
 PHASE_REFERENCES = ("plane_index", "body_position")
 CONE_TYPES = ("pyramidal", "elliptic")
@@ -61,9 +41,8 @@ SOLVERS = ("newton", "cg")
 
 @dataclasses.dataclass(frozen=True)
 class RobotParams:
-  """The robot's geometry, mass, cables and servos (SI units).
-
-  Defaults follow SPEC §1-4; derived and assumed values say so.
+  """The robot's structure (SI units): module count, size and layout, posts, self-contact.
+  Static: changing it rebuilds the model. Its physical values are `PhysicalParams`.
   """
 
   n_modules: int = 12  # SPEC §1
@@ -72,49 +51,7 @@ class RobotParams:
   body_length: float = 1.31  # m, SPEC §1; module pitch = body_length / n_modules
   pitch_joints: tuple[int, ...] = (3, 6, 9)  # joints bending vertically, SPEC §1
 
-  # Cable anchors: lateral offset L1 from the hinge axis and axial offset L2
-  # on each side of it (SPEC §3); derivation at CABLE_ANCHOR_ANGLE_DEG.
-  cable_lateral_offset: float = LOOSENING_RATE_M_PER_RAD * math.sin(
-      math.radians(CABLE_ANCHOR_ANGLE_DEG))  # L1 = 31.1 mm
-  cable_axial_offset: float = LOOSENING_RATE_M_PER_RAD * math.cos(
-      math.radians(CABLE_ANCHOR_ANGLE_DEG))  # L2 = 28.0 mm
-  loosening_rate: float = LOOSENING_RATE_M_PER_RAD  # l0, m/rad
-
-  # Mechanical joint stop, just above the largest commanded angle of SPEC
-  # §5.3 (82.5 deg). Without it a joint pushed past 2*phi reaches the point
-  # where the outside cable crosses the hinge axis, has no moment arm and
-  # cannot pull the joint back (seen in simulation: joints stuck near 90 deg
-  # at 295 N tension). Derived.
-  joint_range_deg: float = 83.0
-  # Stiffness of the joint stop as a MuJoCo solref time constant (s): a hard
-  # stop, at the smallest value the default 2 ms step resolves (>= 2 dt).
-  joint_stop_timeconst: float = 0.005
-
-  # Mass per module, from the parts: servo 98.2 g (datasheet); PLA case, a
-  # 1.5 mm wall over the 0.10 m x 0.075 m cylinder with end caps
-  # (0.0324 m^2 x 1.5 mm x 1240 kg/m^3 = 60.3 g; wall thickness assumed);
-  # pulleys, fasteners and line 10 g (estimate); mesh skin 10 g (estimate).
-  servo_mass: float = SERVO_MASS_KG
-  case_wall_thickness: float = 1.5e-3  # m, assumption
-  pla_density: float = 1240.0  # kg/m^3, PLA
-  hardware_mass: float = 0.010  # kg, estimate
-  skin_mass: float = 0.010  # kg per module, estimate
-
-  # Cable = braided line in series with the servo's position loop.
-  line_axial_rigidity: float = LINE_AXIAL_RIGIDITY_N  # EA, N; inf = inextensible
-  servo_position_stiffness: float = SERVO_POSITION_STIFFNESS_NM_PER_RAD  # N m/rad
-  # Damping of the cable-servo pair as a damping ratio against the joint's
-  # effective inertia (MuJoCo `dampratio`). Not measured: critical damping
-  # stands for the servo loop's derivative action and line hysteresis.
-  cable_damping_ratio: float = 1.0
-  stall_torque: float = SERVO_STALL_TORQUE_NM  # N m
-  pulley_radius: float = PULLEY_INNER_DIAMETER_M / 2  # m
-  no_load_speed_rpm: float = SERVO_NO_LOAD_SPEED_RPM
-
-  # Contact. SPEC §1: skin on hard ground, Coulomb friction ~0.7. Posts (PVC)
-  # against the same skin: no figure in the source, we assume the ground's.
-  ground_friction: float = 0.7
-  post_friction: float = 0.7  # assumption
+  # Posts (PVC pipes, SPEC §5.2).
   post_diameter: float = 0.05  # m, SPEC §5.2
   post_height: float = 0.30  # m, taller than the body can lift; assumption
   # Self-contact between modules at least this many links apart along the
@@ -122,10 +59,6 @@ class RobotParams:
   # tests/test_model.py); 3 or more apart can when the body coils.
   self_contact: bool = True
   self_contact_min_separation: int = 3
-  # Contact softness: MuJoCo's default solref time constant (0.02 s) and
-  # damping ratio 1. The time step must stay below half the time constant.
-  contact_timeconst: float = 0.02  # s
-  contact_dampratio: float = 1.0
 
   def __post_init__(self):
     check_int_range("n_modules", self.n_modules, 3, 64)
@@ -134,22 +67,10 @@ class RobotParams:
     check_range("body_length", self.body_length, self.n_modules * self.module_length, 100.0)
     for j in self.pitch_joints:
       check_int_range("pitch_joints[]", j, 1, self.n_joints)
-    check_range("cable_lateral_offset", self.cable_lateral_offset, 1e-4, self.module_diameter / 2)
-    check_range("cable_axial_offset", self.cable_axial_offset, 1e-4, self.pitch / 2)
-    check_range("loosening_rate", self.loosening_rate, 0.0, 1.0)
-    check_range("joint_range_deg", self.joint_range_deg, 1.0, 179.0)
-    check_range("cable_damping_ratio", self.cable_damping_ratio, 0.0, 100.0)
-    for name in ("servo_mass", "hardware_mass", "skin_mass", "case_wall_thickness",
-                 "pla_density", "line_axial_rigidity", "servo_position_stiffness",
-                 
-                 "stall_torque", "pulley_radius", "no_load_speed_rpm", "post_diameter",
-                 "post_height", "contact_timeconst", "joint_stop_timeconst"):
+    for name in ("post_diameter", "post_height"):
       check_range(name, getattr(self, name), 0.0, math.inf, low_inclusive=False)
-    check_range("ground_friction", self.ground_friction, 0.0, 10.0)
-    check_range("post_friction", self.post_friction, 0.0, 10.0)
     check_int_range("self_contact_min_separation", self.self_contact_min_separation, 2,
                     self.n_modules)
-    check_range("contact_dampratio", self.contact_dampratio, 0.0, 100.0, low_inclusive=False)
 
   # --- derived quantities -------------------------------------------------
   @property
@@ -164,44 +85,6 @@ class RobotParams:
   @property
   def module_radius(self) -> float:
     return self.module_diameter / 2
-
-  @property
-  def case_mass(self) -> float:
-    """PLA case mass from shell area, wall thickness and density, kg."""
-    r, length = self.module_radius, self.module_length
-    area = 2 * math.pi * r * length + 2 * math.pi * r**2
-    return area * self.case_wall_thickness * self.pla_density
-
-  @property
-  def module_mass(self) -> float:
-    """Mass of one module, kg."""
-    return self.servo_mass + self.case_mass + self.hardware_mass + self.skin_mass
-
-  @property
-  def total_mass(self) -> float:
-    return self.n_modules * self.module_mass
-
-  @property
-  def max_tension(self) -> float:
-    """Largest cable tension: stall torque over pulley radius, N."""
-    return self.stall_torque / self.pulley_radius
-
-  @property
-  def max_reel_speed(self) -> float:
-    """No-load spool surface speed, m/s."""
-    return self.no_load_speed_rpm * 2 * math.pi / 60 * self.pulley_radius
-
-  @property
-  def free_line_length(self) -> float:
-    """Line length that stretches: spool (module centre) to the next module's anchor, m."""
-    return self.pitch / 2 + self.cable_axial_offset
-
-  @property
-  def cable_stiffness(self) -> float:
-    """Axial stiffness of line in series with the servo loop, N/m."""
-    k_line = self.line_axial_rigidity / self.free_line_length  # inf if inextensible
-    k_servo = self.servo_position_stiffness / self.pulley_radius**2
-    return 1.0 / (1.0 / k_line + 1.0 / k_servo)
 
   @property
   def joint_planes(self) -> tuple[str, ...]:
@@ -290,20 +173,28 @@ G_MAX = 3.0  # largest compliance accepted; SPEC §5 sweeps go to 1.5.
 FREQUENCY_MAX_HZ = 2.0
 
 
-def reference_gait(robot: RobotParams = RobotParams(), G: float = 0.0, G_v: float = 0.0,
-                   phase0: float = 0.0) -> GaitParams:
-  """SPEC §2 reference gait with the frequency this robot's servo can track."""
-  from mjx_sidewind.gait import trackable_frequency  # local: gait imports params
+# Largest amplitude accepted: the outside cable's moment arm r sin(phi - |alpha|/2)
+# vanishes at |alpha| = 2 phi >= 82.5 deg (SPEC §3), and no bend limit exceeds 90 deg.
+AMP_MAX_DEG = 90.0
 
+
+def reference_gait(physical=None, G: float = 0.0, G_v: float = 0.0,
+                   phase0: float = 0.0) -> GaitParams:
+  """SPEC §2 reference gait at the frequency the servo can track with `physical`'s
+  anchors and reel speed (default: the default profile's)."""
+  from mjx_sidewind import physics  # noqa: PLC0415 (physics imports params)
+  from mjx_sidewind.gait import trackable_frequency  # noqa: PLC0415 (gait imports params)
+
+  physical = physics.profile() if physical is None else physical
   gait = GaitParams(amp_h=math.radians(REFERENCE_AMP_H_DEG), xi_h=REFERENCE_XI_H,
                     amp_v=math.radians(REFERENCE_AMP_V_DEG), xi_v=REFERENCE_XI_V,
                     omega=1.0, G=G, G_v=G_v, phase0=phase0)
-  return gait._replace(omega=trackable_frequency(robot, gait, REEL_SPEED_MARGIN))
+  return gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))
 
 
-def validate_gait(gait: GaitParams, robot: RobotParams) -> None:
+def validate_gait(gait: GaitParams) -> None:
   """Checks a concrete (host) gait against its allowed ranges; raises ValueError."""
-  limit = math.radians(robot.joint_range_deg)
+  limit = math.radians(AMP_MAX_DEG)
   for name, low, high in (("amp_h", 0.0, limit), ("amp_v", 0.0, limit),
                           ("xi_h", 0.0, 10.0), ("xi_v", 0.0, 10.0),
                           ("omega", 0.0, FREQUENCY_MAX_HZ), ("G", 0.0, G_MAX),

@@ -21,6 +21,7 @@ Changing any traced value (G, gait, heading, posts) never recompiles.
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import os
@@ -37,13 +38,19 @@ from mujoco import mjx
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics
 from mjx_sidewind import model as model_lib
+from mjx_sidewind import physics
 from mjx_sidewind.params import GaitParams, RobotParams, SimConfig
+from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range
 
 TERRAINS = ("flat", "posts")
 BACKENDS = ("mjx", "warp", "mujoco")
 DEVICE_BACKENDS = ("mjx", "warp")  # jitted JAX programs on the default JAX device
 _CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
+# CPU MuJoCo runs an episode in chunks of whole samples of about this many steps, and at
+# most this many episodes per `mujoco.rollout` call: host memory stays bounded, and the
+# chunk boundaries (where the solver's warm start restarts) never depend on the batch.
+CHUNK_STEPS, MAX_EPISODES_PER_CALL = 2000, 256
 
 
 def on_host(fn):
@@ -92,28 +99,37 @@ class Simulator:
   """The robot in one scene, ready for MJX and CPU MuJoCo.
 
   Args:
-    robot: physical parameters (static).
+    robot: the robot's structure (static).
     sim: numerical settings (static).
     terrain: "flat" or "posts" (a row of `sim.n_posts` mocap posts).
+    physical: host physical values the model is compiled with (default: the default
+      profile); every episode may carry its own (`rollout(..., physical=...)`).
   """
 
   def __init__(self, robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
-               terrain: str = "flat"):
+               terrain: str = "flat", physical: PhysicalParams | None = None):
     check_choice("terrain", terrain, TERRAINS)
-    for name in ("contact_timeconst", "joint_stop_timeconst"):
-      if getattr(robot, name) < 2 * sim.dt:
-        raise ValueError(f"robot.{name} = {getattr(robot, name)} must be at least 2 * dt = "
-                         f"{2 * sim.dt:g} s for MuJoCo to resolve it")
-    self.robot, self.sim, self.terrain = robot, sim, terrain
+    physical = physics.validate(physics.profile() if physical is None else physical, robot,
+                                sim.dt)
+    self.robot, self.sim, self.terrain, self.physical = robot, sim, terrain, physical
     self.n_posts = sim.n_posts if terrain == "posts" else 0
-    self.mj_model = model_lib.build_model(robot, sim, self.n_posts)
-    self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
+    self.mj_model = model_lib.build_model(robot, sim, self.n_posts, physical)
+    self.index = physics.model_index(self.mj_model, robot, physical)
+    self.mjx_model = mjx.put_model(self._traced_friction_model(), impl="jax")
     self.layout = model_lib.sensor_layout(robot)
     self._module_geoms = np.array([self.mj_model.geom(model_lib.module_name(i)).id
                                    for i in range(robot.n_modules)])
     self._half_cyl = self.mj_model.geom_size[self._module_geoms, 1]
     self._marker_sites = np.array([self.mj_model.site(f"marker_{k}").id
                                    for k in range(robot.n_modules + 1)])
+
+  def _traced_friction_model(self) -> mujoco.MjModel:
+    """The model with hinge friction > 0, so that MJX (which decides at put_model which
+    dofs have friction rows) keeps the rows whose values episodes set (`physical`)."""
+    m = copy.copy(self.mj_model)
+    m.dof_frictionloss[self.index.hinge_dof] = np.maximum(
+        m.dof_frictionloss[self.index.hinge_dof], 1.0)
+    return m
 
   def device_model(self, backend: str) -> mjx.Model:
     """The mjx.Model that `backend` ("mjx" or "warp") steps; the Warp one is built once."""
@@ -122,7 +138,7 @@ class Simulator:
       return self.mjx_model
     if "_warp_model" not in self.__dict__:
       require_warp()
-      m = mjx.put_model(self.mj_model, impl="warp")
+      m = mjx.put_model(self._traced_friction_model(), impl="warp")
       # Warp prints a line per step and world when the solver stops at sim.iterations (as
       # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported
       # through Trajectory.unstable instead (_warp_overflow).
@@ -145,26 +161,34 @@ class Simulator:
     return int(round(1.0 / (float(gait.omega) * self.sim.dt)))
 
   # --- controller ---------------------------------------------------------
-  def cable_targets(self, t: jax.Array, gait: GaitParams) -> jax.Array:
-    """Commanded cable lengths at time t, flattened in actuator order, m."""
-    return gait_lib.commanded_lengths(t, gait, self.robot, self.sim.phase_reference).reshape(-1)
+  def _physical(self, physical: PhysicalParams | None) -> PhysicalParams:
+    return self.physical if physical is None else physical
 
-  def spool_update(self, spool: jax.Array, step: jax.Array, gait: GaitParams) -> jax.Array:
+  def cable_targets(self, t: jax.Array, gait: GaitParams,
+                    physical: PhysicalParams | None = None) -> jax.Array:
+    """Commanded cable lengths at time t, flattened in actuator order, m."""
+    return gait_lib.commanded_lengths(t, gait, self.robot, self._physical(physical),
+                                      self.sim.phase_reference).reshape(-1)
+
+  def spool_update(self, spool: jax.Array, step: jax.Array, gait: GaitParams,
+                   physical: PhysicalParams | None = None) -> jax.Array:
     """Spool lengths (the actuators' ctrl) for physics step `step`."""
-    target = self.cable_targets(step * self.sim.dt, gait)
-    return gait_lib.servo_step(spool, target, self.robot.max_reel_speed * self.sim.dt)
+    physical = self._physical(physical)
+    target = self.cable_targets(step * self.sim.dt, gait, physical)
+    return gait_lib.servo_step(spool, target, physical.reel_speed * self.sim.dt)
 
   def spool_sequence(self, gait: GaitParams, n_steps: int, spool: jax.Array | None = None,
-                     first_step: jax.Array | int = 0) -> jax.Array:
+                     first_step: jax.Array | int = 0,
+                     physical: PhysicalParams | None = None) -> jax.Array:
     """Controls of steps first_step.. first_step+n_steps-1, (n_steps, n_actuators).
 
     `spool` is the spool state before `first_step` (default: the t = 0 command).
     This is the CPU MuJoCo path's input.
     """
     def body(spool, step):
-      spool = self.spool_update(spool, step, gait)
+      spool = self.spool_update(spool, step, gait, physical)
       return spool, spool
-    spool = self.cable_targets(0.0, gait) if spool is None else spool
+    spool = self.cable_targets(0.0, gait, physical) if spool is None else spool
     _, seq = jax.lax.scan(body, spool, first_step + jnp.arange(n_steps))
     return seq
 
@@ -192,7 +216,7 @@ class Simulator:
     return jnp.concatenate([ic.post_xy, h], axis=1)
 
   def initial_data(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
-                   n_worlds: int = 1) -> mjx.Data:
+                   n_worlds: int = 1, physical: PhysicalParams | None = None) -> mjx.Data:
     """The episode's state at t = 0 for `model` (default: the JAX one); a Warp model's data
     has buffers for a batch of `n_worlds` episodes (`warp_sizes`)."""
     m = self.mjx_model if model is None else model
@@ -201,27 +225,30 @@ class Simulator:
     else:
       d = mjx.make_data(m)
     d = d.replace(qpos=self.initial_qpos(gait, ic), mocap_pos=self.mocap_pos(ic),
-                  ctrl=self.cable_targets(0.0, gait))
+                  ctrl=self.cable_targets(0.0, gait, physical))
     return mjx.forward(m, d)
 
   # --- MJX rollout ----------------------------------------------------------
   def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
-              sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1
-              ) -> Trajectory:
+              sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1,
+              physical: PhysicalParams | None = None) -> Trajectory:
     """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
 
     `model`: the mjx.Model to step (default: this simulator's JAX one; `device_model`
-    gives the Warp one), e.g. with batched friction via `mjx_model.tree_replace`.
+    gives the Warp one). `physical`: this episode's physical values (traced; default:
+    the simulator's), written into the model's fields (`physics.mjx_model_with`).
     `n_worlds`: the size of the batch this episode is vmapped in, for Warp's buffers.
     """
-    m = self.mjx_model if model is None else model
+    physical = self._physical(physical)
+    m = physics.mjx_model_with(self.mjx_model if model is None else model, self.index,
+                               physical)
     lay, nj = self.layout, self.robot.n_joints
-    d0 = self.initial_data(gait, ic, m, n_worlds)
-    spool0 = self.cable_targets(0.0, gait)
+    d0 = self.initial_data(gait, ic, m, n_worlds, physical)
+    spool0 = self.cable_targets(0.0, gait, physical)
 
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
-      new_spool = self.spool_update(spool, step, gait)
+      new_spool = self.spool_update(spool, step, gait, physical)
       d = mjx.step(m, d.replace(ctrl=new_spool))
       tension = -d.sensordata[lay.cable_forces]
       dspool = new_spool - spool
@@ -254,17 +281,18 @@ class Simulator:
 
   def batch_episodes(self, n_samples: int, sample_every: int, backend: str = "mjx",
                      reduce=None):
-    """Un-jitted function of a batch (gaits, ics; leading batch axis) on `backend`: each
-    episode's Trajectory, or `reduce(traj, gait, ic)` of it (e.g. its metrics), vmapped."""
+    """Un-jitted function of a batch (gaits, ics, physical values; leading batch axis) on
+    `backend`: each episode's Trajectory, or `reduce(traj, gait, ic, physical)` of it (e.g.
+    its metrics), vmapped. Each episode steps a model with its own physical values."""
     model = self.device_model(backend)
 
-    def batch(gaits: GaitParams, ics: InitialCondition):
+    def batch(gaits: GaitParams, ics: InitialCondition, physical: PhysicalParams):
       n_worlds = ics.heading.shape[0]
 
-      def one(gait, ic):
-        traj = self.rollout(gait, ic, n_samples, sample_every, model, n_worlds)
-        return traj if reduce is None else reduce(traj, gait, ic)
-      return jax.vmap(one)(gaits, ics)
+      def one(gait, ic, phys):
+        traj = self.rollout(gait, ic, n_samples, sample_every, model, n_worlds, phys)
+        return traj if reduce is None else reduce(traj, gait, ic, phys)
+      return jax.vmap(one)(gaits, ics, physical)
     return batch
 
   def batch_rollout(self, n_samples: int, sample_every: int, backend: str = "mjx"):
@@ -277,29 +305,47 @@ class Simulator:
 
   # --- CPU MuJoCo rollout ---------------------------------------------------
   def _cpu_jit(self, name: str, fn, *static):
-    """Jitted, vmapped helper of the CPU path, cached per static arguments."""
+    """Jitted helper of the CPU path over a batch, cached per static arguments."""
     cache = self.__dict__.setdefault("_cpu_fns", {})
     key = (name, *static)
     if key not in cache:
-      cache[key] = jax.jit(jax.vmap(fn))
+      cache[key] = per_episode(fn)
     return cache[key]
 
   @on_host
   def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
                      sample_every: int, n_threads: int | None = None,
-                     mj_model: mujoco.MjModel | None = None) -> Trajectory:
+                     physical: PhysicalParams | None = None) -> Trajectory:
     """The same episodes (leading batch axis) in C MuJoCo on a thread pool; numpy out.
-    Its controller and initial states are jitted for the host CPU (`on_host`)."""
-    m = self.mj_model if mj_model is None else mj_model
-    n_steps = n_samples * sample_every
-    batch = int(np.shape(np.asarray(ic.heading))[0])
-    n_threads = n_threads or os.cpu_count() or 1
-    init = self._cpu_jit("init", lambda g, c: (self.initial_qpos(g, c), self.mocap_pos(c),
-                                               self.cable_targets(0.0, g)))
-    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic))
 
+    `physical`: per-episode values (leading batch axis; default: the simulator's), run
+    on one MjModel per episode in the same `mujoco.rollout` call. Its controller and
+    initial states are jitted for the host CPU (`on_host`). An episode's result does not
+    depend on the batch it runs in: chunks and rollout calls split only whole episodes
+    at fixed steps (CHUNK_STEPS), and every input is computed per episode.
+    """
+    batch = int(np.shape(np.asarray(ic.heading))[0])
+    physical = physics.batch(self.physical, batch) if physical is None else physical
+    parts = []
+    for first in range(0, batch, MAX_EPISODES_PER_CALL):
+      pick = lambda x, a=first: jax.tree.map(  # noqa: E731
+          lambda y: np.asarray(y)[a:a + MAX_EPISODES_PER_CALL], x)
+      parts.append(self._mujoco_call(pick(gait), pick(ic), n_samples, sample_every,
+                                     n_threads or os.cpu_count() or 1, pick(physical)))
+    return Trajectory(*(np.concatenate(x) for x in zip(*parts)))
+
+  def _mujoco_call(self, gait, ic, n_samples, sample_every, n_threads, physical
+                   ) -> Trajectory:
+    """`mujoco_rollout` of at most MAX_EPISODES_PER_CALL episodes."""
+    n_steps = n_samples * sample_every
+    batch = int(np.shape(ic.heading)[0])
+    init = self._cpu_jit("init", lambda g, c, p: (self.initial_qpos(g, c), self.mocap_pos(c),
+                                                  self.cable_targets(0.0, g, p)))
+    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic, physical))
+    models = physics.mj_models_with(self.mj_model, self.physical, self.index, physical)
+    m = self.mj_model
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
-    state0 = mujoco_initial_states(m, qpos)
+    state = mujoco_initial_states(m, qpos)
 
     lay, nj = self.layout, self.robot.n_joints
     take = np.arange(n_samples) * sample_every + sample_every - 1
@@ -309,19 +355,18 @@ class Simulator:
     work_abs, work_signed = np.zeros((batch, n_samples)), np.zeros((batch, n_samples))
     vmax, unstable = np.zeros(batch), np.zeros(batch, bool)
     done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
-    # Chunks of whole samples, about 2e5 env-steps each, bound host memory.
-    chunk = max(sample_every, (200_000 // max(batch, 1)) // sample_every * sample_every)
-    state = state0
+    chunk = max(1, round(CHUNK_STEPS / sample_every)) * sample_every
     qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)  # FULLPHYSICS: time, qpos, qvel, ...
     prev_spool = spool0
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      controls_fn = self._cpu_jit("controls", lambda g, s, first, n=stop - start:
-                                  self.spool_sequence(g, n, s, first), stop - start)
+      controls_fn = self._cpu_jit("controls", lambda g, s, first, p, n=stop - start:
+                                  self.spool_sequence(g, n, s, first, p), stop - start)
       controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
-                                        jnp.full(batch, start)), dtype=np.float64)
+                                        jnp.full(batch, start), physical), dtype=np.float64)
       inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
-      states, sens = mujoco.rollout.rollout(m, datas, state, inputs, control_spec=control_spec)
+      states, sens = mujoco.rollout.rollout(models, datas, state, inputs,
+                                            control_spec=control_spec)
       tension = -sens[:, :, lay.cable_forces]
       spools = np.concatenate([prev_spool[:, None], controls], axis=1)
       dspool = np.diff(spools, axis=1)
@@ -345,16 +390,27 @@ class Simulator:
                       unstable=unstable)
 
   def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
-          backend: str = "mjx") -> Trajectory:
-    """Batched episodes on the chosen backend, as numpy arrays."""
+          backend: str = "mjx", physical: PhysicalParams | None = None) -> Trajectory:
+    """Batched episodes on the chosen backend, as numpy arrays; `physical`: per-episode
+    values (leading batch axis), default the simulator's for every episode."""
     check_choice("backend", backend, BACKENDS)
     check_int_range("n_samples", n_samples, 1, 10**7)
     check_int_range("sample_every", sample_every, 1, 10**7)
+    batch = int(np.shape(np.asarray(ic.heading))[0])
+    physical = physics.batch(self.physical, batch) if physical is None else physical
     if backend == "mujoco":
-      return self.mujoco_rollout(gait, ic, n_samples, sample_every)
+      return self.mujoco_rollout(gait, ic, n_samples, sample_every, physical=physical)
     with jax.default_matmul_precision(self.sim.matmul_precision):
-      out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic)
+      out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic, physical)
     return jax.tree.map(np.asarray, out)
+
+
+def per_episode(fn):
+  """jit of `fn` mapped over a leading batch axis one episode at a time (`lax.map`), not
+  vectorized: each episode's floats then do not depend on the batch (a vmapped scan of
+  the spool controls differed by one float32 ulp between batch sizes 1 and 7, which the
+  contact dynamics grow into different episodes)."""
+  return jax.jit(lambda *args: jax.lax.map(lambda a: fn(*a), args))
 
 
 def warp_available() -> bool:

@@ -62,6 +62,7 @@ from tqdm import tqdm
 
 import mjx_sidewind
 from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   validate_gait)
@@ -174,7 +175,9 @@ def _software() -> dict:
 def _physics() -> dict:
   """The model and solver settings sweeps run with (this version's defaults), JSON-ready."""
   return json.loads(json.dumps({"robot": dataclasses.asdict(RobotParams()),
-                                "sim": dataclasses.asdict(SimConfig())}))
+                                "sim": dataclasses.asdict(SimConfig()),
+                                "physical": physics.as_dict(physics.profile()),
+                                "profile": {"name": physics.DEFAULT_PROFILE}}))
 
 
 def results_dir(out_dir) -> pathlib.Path:
@@ -219,9 +222,9 @@ class SweepRun:
         terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
     cells = sweep.cells()
     for cell in cells:  # amplitudes first: the frequency divides by them
-      validate_gait(_host_gait(cell, 1.0), self.sim.robot)
+      validate_gait(_host_gait(cell, 1.0))
     self.omega = sweep.omega or min(trackable_frequency(
-        self.sim.robot, _host_gait(cell, 1.0), REEL_SPEED_MARGIN) for cell in cells)
+        self.sim.physical, _host_gait(cell, 1.0), REEL_SPEED_MARGIN) for cell in cells)
     gaits = [_host_gait(cell, self.omega) for cell in cells]
     self.horizon = self.exp.horizon(gaits[0])
     self.n_episodes = len(cells) * sweep.n_ic
@@ -259,14 +262,14 @@ class SweepRun:
     spec = PartitionSpec(BATCH_AXIS)
     # check_vma=False: MJX's scans start from constants that shard_map's varying-axis
     # type check rejects; every value here is per episode anyway.
-    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(spec, spec), out_specs=spec,
+    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(spec, spec, spec), out_specs=spec,
                                  check_vma=False))
 
   def _check_physics(self) -> None:
     """Refuses to add batches under other model/solver settings; warns for a finished sweep."""
     recorded, here = self.manifest["physics"], _physics()
     diff = sorted(f"{part}.{k}" for part in here for k in here[part]
-                  if recorded[part].get(k) != here[part][k])
+                  if recorded.get(part, {}).get(k) != here[part][k])
     if not diff:
       return
     msg = (f"{self.dir} was run with other model or solver settings than this version's "
@@ -362,6 +365,7 @@ class SweepRun:
               for f in GaitParams._fields[:-1]}
     self.gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
     self.draws = {k: np.stack([d[k] for d in draws]) for k in _DRAWS}  # (cells, n_ic)
+    self.physical = physics.batch(self.sim.physical, len(cells) * n)
 
   # --- running ----------------------------------------------------------------
   def episodes(self, k: int) -> np.ndarray:
@@ -377,7 +381,8 @@ class SweepRun:
       put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
       try:
         with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-          out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic))
+          out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
+                                jax.tree.map(put, self.physical))
         return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
       except jax.errors.JaxRuntimeError as err:
         if "RESOURCE_EXHAUSTED" not in str(err):
@@ -390,7 +395,7 @@ class SweepRun:
             f"({self.dir} keeps the batch size it was started with)") from err
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon)
+                        self.horizon, jax.tree.map(take, self.physical))
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)

@@ -155,7 +155,7 @@ class Tuner:
     self.sim = sim or Simulator(terrain=cfg.terrain)
     if self.sim.terrain != cfg.terrain:
       raise ValueError(f"objective {cfg.objective!r} needs terrain {cfg.terrain!r}")
-    self.start = start or reference_gait(self.sim.robot)
+    self.start = start or reference_gait(self.sim.physical)
     self.reference_period = 1.0 / float(self.start.omega)
     steps_per_cycle = self.reference_period / self.sim.sim.dt
     self.n_samples = max(2, int(round(cfg.horizon_cycles * steps_per_cycle / cfg.sample_every)))
@@ -193,7 +193,7 @@ class Tuner:
       return jax.nn.sigmoid(margin / cfg.margin_scale)
     speed_bl = distance / elapsed * self.reference_period / robot.body_length
     work = traj.cable_work_abs[..., -1] - traj.cable_work_abs[..., self.first]
-    cot = metrics.cost_of_transport(work, robot.total_mass, distance)
+    cot = metrics.cost_of_transport(work, self.sim.physical.total_mass(robot), distance)
     return {"flat_speed": speed_bl, "flat_cot": -cot,
             "flat_speed_cot": speed_bl - cfg.cot_weight * cot}[cfg.objective]
 
@@ -330,9 +330,10 @@ def random_search(tuner: Tuner, n_candidates: int, seed: int = 1) -> dict:
           "steps": n_candidates * tuner.steps_per_evaluation}
 
 
-def start_gait(robot, amp_h_deg: float | None = None, G: float | None = None) -> GaitParams:
-  """Reference gait with optional starting amplitude and compliance; omega stays trackable."""
-  gait = reference_gait(robot)
+def start_gait(physical, amp_h_deg: float | None = None, G: float | None = None) -> GaitParams:
+  """Reference gait with optional starting amplitude and compliance; omega stays the one
+  trackable with `physical` (host PhysicalParams)."""
+  gait = reference_gait(physical)
   if amp_h_deg is not None:
     gait = gait._replace(amp_h=math.radians(amp_h_deg))
   if G is not None:

@@ -1,0 +1,402 @@
+"""Physical parameters as traced values: what varies per episode without recompiling.
+
+`PhysicalParams` holds every physical value that does not change the model's
+structure (friction, bend limits, stop, joint friction and stiffness, cable
+stiffness, damping and tension limit, anchor geometry, loosening rate, mass,
+contact softness, reel speed). Like `GaitParams` it is a NamedTuple of scalars
+or arrays: batch it along a leading axis, differentiate through it. What does
+change the structure (module count, pitch joints, contact pairs, posts,
+solver, integrator, iterations) stays static in `RobotParams` and `SimConfig`.
+
+`model_fields` is the one map from these values to MuJoCo model fields. It
+serves both backends: on MJX it writes an `mjx.Model` per episode under
+`vmap` (`mjx_model_with`, as MJX and Playground vary models per environment
+with `tree_replace`), on CPU MuJoCo it writes per-episode `MjModel` copies that
+run in the same `mujoco.rollout` call (`mj_models_with`). MuJoCo derives some
+constants when it compiles (actuator damping from `dampratio`, inverse weights
+from the masses); `model_fields` rescales them exactly as a model compiled with
+the new values would have them (tests/test_physical.py compares both).
+
+`PARAMETERS` is the table of names, units, allowed ranges and sources; the
+profiles (`PROFILES`) are named sets of values: "uncalibrated" (derived and
+assumed values, as the simulator had them before calibration) and
+"calibrated" (identified from the source's flat-ground data, `calibrate.py`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjx_sidewind.params import (HORIZONTAL, PULLEY_INNER_DIAMETER_M, SERVO_MASS_KG,
+                                  SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM, RobotParams)
+from mjx_sidewind.validate import check_choice, check_range
+
+
+class PhysicalParams(NamedTuple):
+  """Physical values of the robot and its contacts (SI units, angles in deg). Traced."""
+
+  ground_friction: float | np.ndarray  # Coulomb coefficient, skin on ground (and skin on skin)
+  post_friction: float | np.ndarray  # Coulomb coefficient, skin on post
+  yaw_limit_deg: float | np.ndarray  # mechanical bend limit of the horizontal joints, deg
+  pitch_limit_deg: float | np.ndarray  # mechanical bend limit of the vertical joints, deg
+  stop_timeconst: float | np.ndarray  # joint stop stiffness as a MuJoCo solref time constant, s
+  stop_dampratio: float | np.ndarray  # joint stop damping ratio
+  joint_friction: float | np.ndarray  # dry friction of each hinge, N m
+  joint_damping: float | np.ndarray  # viscous damping of each hinge, N m s/rad
+  joint_stiffness: float | np.ndarray  # bending stiffness of the skin over a hinge, N m/rad
+  cable_stiffness: float | np.ndarray  # axial stiffness of a cable (servo loop + line), N/m
+  cable_dampratio: float | np.ndarray  # damping of the cable-servo pair, ratio to critical
+  max_tension: float | np.ndarray  # largest cable tension the servo holds, N
+  anchor_angle_deg: float | np.ndarray  # phi = atan(L1 / L2), deg (SPEC §3)
+  anchor_radius: float | np.ndarray  # r = hypot(L1, L2), m (SPEC §3)
+  loosening_rate: float | np.ndarray  # l0, m/rad (SPEC §4)
+  module_mass: float | np.ndarray  # mass of one module, kg
+  contact_timeconst: float | np.ndarray  # contact softness, MuJoCo solref time constant, s
+  contact_dampratio: float | np.ndarray  # contact damping ratio
+  reel_speed: float | np.ndarray  # largest spool surface speed, m/s
+
+  @property
+  def cable_lateral_offset(self):
+    """L1 = r sin(phi), m."""
+    xp = _namespace(self.anchor_angle_deg)
+    return self.anchor_radius * xp.sin(xp.radians(self.anchor_angle_deg))
+
+  @property
+  def cable_axial_offset(self):
+    """L2 = r cos(phi), m."""
+    xp = _namespace(self.anchor_angle_deg)
+    return self.anchor_radius * xp.cos(xp.radians(self.anchor_angle_deg))
+
+  def total_mass(self, robot: RobotParams):
+    """Mass of the robot, kg."""
+    return robot.n_modules * self.module_mass
+
+
+def _namespace(x):
+  """jax.numpy for jax arrays and tracers, numpy for host values."""
+  return jnp if isinstance(x, jax.Array) else np
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+  """One row of the parameter table."""
+
+  unit: str
+  low: float  # allowed range (validation), inclusive
+  high: float
+  source: str  # where the uncalibrated value comes from
+
+
+# --- Uncalibrated values and their sources ---------------------------------------------
+# Servo position loop: the XL430 control table's default Position P Gain 640, i.e.
+# KPP = 640/128 = 5 PWM units per encoder tick (4096 ticks/rev); the PWM limit 885
+# reaches full PWM (taken as stall torque) at 177 ticks = 0.2715 rad of output shaft.
+_PULLEY_RADIUS_M = PULLEY_INNER_DIAMETER_M / 2
+_SERVO_STIFFNESS_NM_PER_RAD = SERVO_STALL_TORQUE_NM / (177 * 2 * math.pi / 4096)
+# With an inextensible ("non-elastic", SPEC §1) line the cable is the servo loop alone.
+UNCALIBRATED_CABLE_STIFFNESS = _SERVO_STIFFNESS_NM_PER_RAD / _PULLEY_RADIUS_M**2  # 228.5 kN/m
+STALL_TENSION_N = SERVO_STALL_TORQUE_NM / _PULLEY_RADIUS_M  # 294.7 N
+NO_LOAD_REEL_SPEED = SERVO_NO_LOAD_SPEED_RPM * 2 * math.pi / 60 * _PULLEY_RADIUS_M  # 28.35 mm/s
+LOOSENING_RATE_M_PER_RAD = 0.0418  # l0, SPEC §4: a fixed design constant
+
+
+def parts_module_mass(robot: RobotParams = RobotParams(), wall: float = 1.5e-3,
+                      pla_density: float = 1240.0, hardware: float = 0.010,
+                      skin: float = 0.010) -> float:
+  """Mass of one module from its parts, kg: servo 98.2 g (datasheet), a PLA case of
+  `wall` (m, assumed) over the 0.10 m x 0.075 m cylinder with end caps, pulleys,
+  fasteners and line (`hardware`, kg, estimate) and the mesh skin (`skin`, kg, estimate)."""
+  r, length = robot.module_radius, robot.module_length
+  case = (2 * math.pi * r * length + 2 * math.pi * r**2) * wall * pla_density
+  return SERVO_MASS_KG + case + hardware + skin
+
+
+PARAMETERS: dict[str, Parameter] = {
+    "ground_friction": Parameter("1", 0.0, 10.0, "SPEC §1: skin on hard ground, about 0.7"),
+    "post_friction": Parameter("1", 0.0, 10.0, "assumption: the ground's (no figure in the "
+                               "source for skin on PVC)"),
+    "yaw_limit_deg": Parameter("deg", 10.0, 90.0, "derived: just above the largest command "
+                               "of SPEC §5.3, 82.5 deg"),
+    "pitch_limit_deg": Parameter("deg", 10.0, 90.0, "derived: as the yaw limit"),
+    "stop_timeconst": Parameter("s", 1e-4, 1.0, "a hard stop: the smallest time constant "
+                                "the 2 ms step resolves (>= 2 dt) with margin"),
+    "stop_dampratio": Parameter("1", 0.01, 100.0, "MuJoCo's default (critical)"),
+    "joint_friction": Parameter("N m", 0.0, 5.0, "assumption: none"),
+    "joint_damping": Parameter("N m s/rad", 0.0, 10.0, "assumption: none"),
+    "joint_stiffness": Parameter("N m/rad", 0.0, 10.0, "assumption: the skin does not resist "
+                                 "bending"),
+    "cable_stiffness": Parameter("N/m", 1e3, 1e7, "datasheet-derived: XL430 default position "
+                                 "gain (640; full PWM at 177 ticks) over the 4.75 mm pulley, "
+                                 "inextensible line"),
+    "cable_dampratio": Parameter("1", 0.0, 100.0, "assumption: critical damping stands for "
+                                 "the servo's derivative action and line hysteresis"),
+    "max_tension": Parameter("N", 1.0, 1000.0, "datasheet: stall torque 1.4 N m / pulley "
+                             "radius 4.75 mm"),
+    "anchor_angle_deg": Parameter("deg", 41.25, 48.75, "derived within SPEC §3's bounds "
+                                  "(41.25, 48.75): 48 deg gives the outside cable 7.6 mm of "
+                                  "moment arm at 75 deg"),
+    "anchor_radius": Parameter("m", 0.005, 0.1, "derived: r = l0 (SPEC §3), so a loosened "
+                               "cable stays slack"),
+    "loosening_rate": Parameter("m/rad", 0.0, 1.0, "SPEC §4: l0 = 41.8 mm/rad, a design "
+                                "constant"),
+    "module_mass": Parameter("kg", 0.05, 1.0, "parts: servo 98.2 g (datasheet) + PLA case "
+                             "60.3 g (1.5 mm wall, assumed) + hardware 10 g and skin 10 g "
+                             "(estimates)"),
+    "contact_timeconst": Parameter("s", 1e-4, 1.0, "MuJoCo's default solref (0.02 s)"),
+    "contact_dampratio": Parameter("1", 0.01, 100.0, "MuJoCo's default (critical)"),
+    "reel_speed": Parameter("m/s", 1e-4, 1.0, "datasheet: 57 rev/min no-load x 4.75 mm "
+                            "pulley radius"),
+}
+assert tuple(PARAMETERS) == PhysicalParams._fields
+
+UNCALIBRATED = PhysicalParams(
+    ground_friction=0.7, post_friction=0.7, yaw_limit_deg=83.0, pitch_limit_deg=83.0,
+    stop_timeconst=0.005, stop_dampratio=1.0, joint_friction=0.0, joint_damping=0.0,
+    joint_stiffness=0.0, cable_stiffness=UNCALIBRATED_CABLE_STIFFNESS, cable_dampratio=1.0,
+    max_tension=STALL_TENSION_N, anchor_angle_deg=48.0, anchor_radius=LOOSENING_RATE_M_PER_RAD,
+    loosening_rate=LOOSENING_RATE_M_PER_RAD, module_mass=parts_module_mass(),
+    contact_timeconst=0.02, contact_dampratio=1.0, reel_speed=NO_LOAD_REEL_SPEED)
+
+PROFILES = {"uncalibrated": UNCALIBRATED}
+DEFAULT_PROFILE = "uncalibrated"
+
+
+def profile(name: str | None = None) -> PhysicalParams:
+  """The named profile's values (default: DEFAULT_PROFILE)."""
+  name = DEFAULT_PROFILE if name is None else name
+  check_choice("profile", name, tuple(PROFILES))
+  return PROFILES[name]
+
+
+def validate(p: PhysicalParams, robot: RobotParams = RobotParams(), dt: float | None = None
+             ) -> PhysicalParams:
+  """Checks concrete (host) values, scalars or arrays, against PARAMETERS and the geometry;
+  returns `p` with float fields. Raises ValueError naming the field and its range."""
+  out = {}
+  for name, spec in PARAMETERS.items():
+    values = np.asarray(getattr(p, name), dtype=float)
+    bad = ~np.isfinite(values) | (values < spec.low) | (values > spec.high)
+    if np.any(bad):
+      shown = values if values.ndim == 0 else values[bad][0]
+      raise ValueError(f"{name} = {float(shown):g} is outside the allowed range "
+                       f"[{spec.low:g}, {spec.high:g}] {spec.unit}")
+    out[name] = float(values) if values.ndim == 0 else values
+  p = PhysicalParams(**out)
+  l1 = np.asarray(p.cable_lateral_offset)
+  l2 = np.asarray(p.cable_axial_offset)
+  if np.any(l1 > robot.module_radius):
+    raise ValueError(f"anchor_radius x sin(anchor_angle_deg) = L1 = {float(np.max(l1)):.4g} m "
+                     f"must fit inside the module radius {robot.module_radius:g} m")
+  if np.any(l2 > robot.pitch / 2):
+    raise ValueError(f"anchor_radius x cos(anchor_angle_deg) = L2 = {float(np.max(l2)):.4g} m "
+                     f"must be at most half the module pitch, {robot.pitch / 2:.4g} m")
+  if dt is not None:
+    for name in ("stop_timeconst", "contact_timeconst"):
+      if np.any(np.asarray(getattr(p, name)) < 2 * dt):
+        raise ValueError(f"{name} = {float(np.min(getattr(p, name))):g} s must be at least "
+                         f"2 * dt = {2 * dt:g} s for MuJoCo to resolve it")
+  return p
+
+
+def with_values(p: PhysicalParams, values: Mapping[str, float]) -> PhysicalParams:
+  """`p` with the named fields replaced; unknown names list the known ones."""
+  unknown = [k for k in values if k not in PARAMETERS]
+  if unknown:
+    raise ValueError(f"unknown physical parameter {unknown[0]!r} (known: "
+                     f"{', '.join(PARAMETERS)})")
+  return validate(p._replace(**{k: values[k] for k in values}))
+
+
+def parse_assignments(items: Iterable[str]) -> dict[str, float]:
+  """`NAME=VALUE` strings (the command line's --set) as {name: float}."""
+  out = {}
+  for item in items:
+    name, sep, text = item.partition("=")
+    name = name.strip()
+    if not sep or not name:
+      raise ValueError(f"--set {item!r}: expected NAME=VALUE, e.g. --set yaw_limit_deg=60")
+    if name not in PARAMETERS:
+      raise ValueError(f"--set {name}: unknown physical parameter (known: "
+                       f"{', '.join(PARAMETERS)})")
+    try:
+      value = float(text)
+    except ValueError:
+      raise ValueError(f"--set {name}={text!r}: the value must be a number") from None
+    spec = PARAMETERS[name]
+    check_range(f"--set {name}", value, spec.low, spec.high)
+    out[name] = value
+  return out
+
+
+def as_dict(p: PhysicalParams) -> dict[str, float]:
+  """Host scalar values as a JSON-ready dict."""
+  return {k: float(v) for k, v in p._asdict().items()}
+
+
+def batch(p: PhysicalParams, n: int, dtype=np.float64) -> PhysicalParams:
+  """Every field broadcast to shape (n,), host arrays (float64 keeps CPU MuJoCo's models
+  exact; the device backends compute in JAX's default float)."""
+  return PhysicalParams(*(np.broadcast_to(np.asarray(x, dtype), (n,)).copy() for x in p))
+
+
+def stack(items: list[PhysicalParams], dtype=np.float64) -> PhysicalParams:
+  """A list of host parameter sets as one batch (leading axis)."""
+  return PhysicalParams(*(np.asarray([float(getattr(q, f)) for q in items], dtype)
+                          for f in PhysicalParams._fields))
+
+
+# --- the map onto MuJoCo's model fields -------------------------------------------------
+FIELDS = ("pair_friction", "pair_solref", "jnt_range", "jnt_solref", "jnt_stiffness",
+          "dof_frictionloss", "dof_damping", "site_pos", "actuator_gainprm",
+          "actuator_biasprm", "actuator_forcerange", "body_mass", "body_inertia",
+          "body_subtreemass", "body_invweight0", "dof_invweight0", "tendon_invweight0")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelIndex:
+  """Where each physical value sits in one compiled model (numpy, static)."""
+
+  base: dict  # FIELDS -> the compiled model's arrays
+  base_mass: float  # module mass the model was compiled with, kg
+  base_l1: float  # L1 the model was compiled with, m
+  ground_pair: np.ndarray  # (npair,) bool
+  post_pair: np.ndarray
+  hinge_jnt: np.ndarray  # (njnt,) bool
+  yaw_jnt: np.ndarray  # (njnt,) bool
+  hinge_dof: np.ndarray  # (nv,) bool
+  module_body: np.ndarray  # (nbody,) bool
+  site_centre: np.ndarray  # (nsite, 3): cable site position without its L1, L2 offsets
+  site_axial: np.ndarray  # (nsite, 3): unit direction of the L2 offset (0 for other sites)
+  site_lateral: np.ndarray  # (nsite, 3): unit direction of the L1 offset
+  cable_site: np.ndarray  # (nsite,) bool
+  actuator_dof: np.ndarray  # (nu,) the dof of each cable's joint
+
+
+def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> ModelIndex:
+  """Builds the index of a model compiled by `model.build_model` from `base`."""
+  from mjx_sidewind import model as model_lib  # noqa: PLC0415 (model imports this module)
+
+  names = lambda objtype, n: [mujoco.mj_id2name(m, objtype, i) or "" for i in range(n)]  # noqa: E731
+  geom = names(mujoco.mjtObj.mjOBJ_GEOM, m.ngeom)
+  pair_g1 = [geom[g] for g in m.pair_geom1]
+  pair_g2 = [geom[g] for g in m.pair_geom2]
+  ground = np.array([a == "ground" or b == "ground" for a, b in zip(pair_g1, pair_g2)])
+  post = np.array([a.startswith("post_") or b.startswith("post_") for a, b in
+                   zip(pair_g1, pair_g2)])
+  hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+  planes = ["" if not h else robot.joint_planes[j - 1] for j, h in enumerate(hinge)]
+  yaw = np.array([p == HORIZONTAL for p in planes])
+  hinge_dof = np.zeros(m.nv, bool)
+  hinge_dof[m.jnt_dofadr[hinge]] = True
+  module_body = np.zeros(m.nbody, bool)
+  for i in range(robot.n_modules):
+    module_body[m.body(model_lib.module_name(i)).id] = True
+  site_centre = m.site_pos.copy()
+  axial, lateral = np.zeros_like(site_centre), np.zeros_like(site_centre)
+  cable_site = np.zeros(m.nsite, bool)
+  l1, l2 = float(base.cable_lateral_offset), float(base.cable_axial_offset)
+  for k in range(1, robot.n_modules):
+    side_dir = model_lib.left_direction(robot.joint_planes[k - 1])
+    for side, sign in zip(model_lib.SIDES, (1.0, -1.0)):
+      for end, ax in (("parent", 1.0), ("child", -1.0)):
+        s = m.site(f"{model_lib.cable_name(k, side)}_{end}").id
+        cable_site[s] = True
+        axial[s] = [ax, 0.0, 0.0]
+        lateral[s] = sign * side_dir
+        site_centre[s] = m.site_pos[s] - l2 * axial[s] - l1 * lateral[s]
+  # Actuators are cable_{k}_{side}: k, the joint they cross, is the name's second field.
+  actuator_joint = [m.joint(model_lib.joint_name(int(m.actuator(a).name.split("_")[1]))).id
+                    for a in range(m.nu)]
+  actuator_dof = m.jnt_dofadr[actuator_joint]
+  return ModelIndex(base={f: np.array(getattr(m, f)) for f in FIELDS},
+                    base_mass=float(base.module_mass), base_l1=l1, ground_pair=ground,
+                    post_pair=post, hinge_jnt=hinge, yaw_jnt=yaw, hinge_dof=hinge_dof,
+                    module_body=module_body, site_centre=site_centre, site_axial=axial,
+                    site_lateral=lateral, cable_site=cable_site, actuator_dof=actuator_dof)
+
+
+def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
+  """The model fields (FIELDS) that carry `p`, from the index's compiled arrays.
+
+  `xp` is numpy (CPU MuJoCo models) or jax.numpy (MJX, traced and batched under vmap).
+  Derived constants follow MuJoCo's compiler: inverse weights scale as 1 / mass (masses
+  and inertias scale together), a tendon's as L1^2 / mass, and the cable damping is
+  2 dampratio sqrt(kp m_eff) with m_eff = 1 / (L1^2 dof_invweight0) of the cable's joint.
+  """
+  b = idx.base
+  f = lambda x: xp.asarray(x, dtype=xp.asarray(p.module_mass).dtype)  # noqa: E731
+  out = {}
+  pair_mu = xp.where(idx.post_pair, p.post_friction, p.ground_friction)
+  friction = f(b["pair_friction"])
+  out["pair_friction"] = xp.concatenate([xp.stack([pair_mu, pair_mu], axis=-1),
+                                         friction[:, 2:]], axis=-1)
+  out["pair_solref"] = xp.stack([xp.broadcast_to(p.contact_timeconst, idx.ground_pair.shape),
+                                 xp.broadcast_to(p.contact_dampratio, idx.ground_pair.shape)],
+                                axis=-1) * f(1.0)
+  limit = xp.radians(xp.where(idx.yaw_jnt, p.yaw_limit_deg, p.pitch_limit_deg))
+  out["jnt_range"] = xp.where(idx.hinge_jnt[:, None], xp.stack([-limit, limit], axis=-1),
+                              f(b["jnt_range"]))
+  stop = xp.stack([xp.broadcast_to(p.stop_timeconst, idx.hinge_jnt.shape),
+                   xp.broadcast_to(p.stop_dampratio, idx.hinge_jnt.shape)], axis=-1)
+  out["jnt_solref"] = xp.where(idx.hinge_jnt[:, None], stop, f(b["jnt_solref"]))
+  out["jnt_stiffness"] = xp.where(idx.hinge_jnt, p.joint_stiffness, f(b["jnt_stiffness"]))
+  out["dof_frictionloss"] = xp.where(idx.hinge_dof, p.joint_friction, f(b["dof_frictionloss"]))
+  out["dof_damping"] = xp.where(idx.hinge_dof, p.joint_damping, f(b["dof_damping"]))
+  l1, l2 = p.cable_lateral_offset, p.cable_axial_offset
+  cable = f(idx.site_centre) + l2 * f(idx.site_axial) + l1 * f(idx.site_lateral)
+  out["site_pos"] = xp.where(idx.cable_site[:, None], cable, f(b["site_pos"]))
+
+  mass_ratio = p.module_mass / idx.base_mass
+  l1_ratio2 = (l1 / idx.base_l1) ** 2
+  kp = p.cable_stiffness * xp.ones(b["actuator_gainprm"].shape[0])
+  invweight = f(b["dof_invweight0"][idx.actuator_dof]) / mass_ratio
+  kv = 2 * p.cable_dampratio * xp.sqrt(kp / (l1**2 * invweight))
+  gain, bias = f(b["actuator_gainprm"]), f(b["actuator_biasprm"])
+  out["actuator_gainprm"] = xp.concatenate([kp[:, None], gain[:, 1:]], axis=-1)
+  out["actuator_biasprm"] = xp.concatenate([bias[:, :1], -kp[:, None], -kv[:, None],
+                                            bias[:, 3:]], axis=-1)
+  force = f(b["actuator_forcerange"])
+  out["actuator_forcerange"] = xp.stack([-p.max_tension * xp.ones(force.shape[0]),
+                                         force[:, 1]], axis=-1)
+  out["body_mass"] = xp.where(idx.module_body, p.module_mass, f(b["body_mass"]))
+  out["body_inertia"] = f(b["body_inertia"]) * xp.where(idx.module_body, mass_ratio, 1.0)[:, None]
+  out["body_subtreemass"] = f(b["body_subtreemass"]) * mass_ratio
+  out["body_invweight0"] = f(b["body_invweight0"]) / mass_ratio
+  out["dof_invweight0"] = f(b["dof_invweight0"]) / mass_ratio
+  out["tendon_invweight0"] = f(b["tendon_invweight0"]) * l1_ratio2 / mass_ratio
+  return out
+
+
+def mjx_model_with(mjx_model, idx: ModelIndex, p: PhysicalParams):
+  """The mjx.Model carrying `p` (jit-able; batched fields under vmap)."""
+  fields = model_fields(idx, p, jnp)
+  return mjx_model.tree_replace({k: v.astype(getattr(mjx_model, k).dtype)
+                                 for k, v in fields.items()})
+
+
+def mj_models_with(m: mujoco.MjModel, base: PhysicalParams, idx: ModelIndex,
+                   p: PhysicalParams) -> list:
+  """One MjModel per episode of a host batch `p` (leading axis), for `mujoco.rollout`: `m`
+  itself (compiled with `base`) where an episode's values equal `base`, else a copy
+  carrying them. Each episode's model depends on its own values only."""
+  n = int(np.shape(p.module_mass)[0])
+  models = []
+  for e in range(n):
+    one = PhysicalParams(*(np.float64(np.asarray(x)[e]) for x in p))
+    if all(a == float(b) for a, b in zip(one, base)):
+      models.append(m)
+      continue
+    copy_ = copy.copy(m)
+    for k, v in model_fields(idx, one, np).items():
+      getattr(copy_, k)[...] = v
+    models.append(copy_)
+  return models
