@@ -234,6 +234,73 @@ def _tune(args) -> int:
   return 0
 
 
+def _add_calibrate_parser(sub) -> None:
+  from mjx_sidewind.calibrate import CalibrationConfig
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
+  d = CalibrationConfig()
+  p = sub.add_parser("calibrate", help="identify the unknown physical parameters from the "
+                     "source's flat-ground data",
+                     description="Sobol design over the unknowns (SPEC §7) then least-squares "
+                     "refinement against the source's flat-ground speeds, cost-of-transport "
+                     "trend and body wavelengths; prints the identified values, their "
+                     "uncertainty and every target, source vs model. Exit 1 when the best "
+                     "misfit exceeds --max-objective.")
+  p.add_argument("--quick", action="store_true",
+                 help="a CI-sized run (4 design points, 1 IC, 2 cycles, 1 refinement step)")
+  p.add_argument("--n-design", type=int, default=None, help=f"Sobol points ({d.n_design})")
+  p.add_argument("--n-ic", type=int, default=None,
+                 help=f"initial conditions per parameter set and condition ({d.n_ic})")
+  p.add_argument("--cycles", type=int, default=None, help=f"gait cycles per episode "
+                 f"({d.n_cycles}: the first settles)")
+  p.add_argument("--refine-iterations", type=int, default=None,
+                 help=f"least-squares iterations after the design ({d.refine_iterations})")
+  p.add_argument("--points-per-batch", type=int, default=None,
+                 help=f"parameter sets per batch ({d.points_per_batch})")
+  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--seed", type=int, default=0, help="seed of the design and the ICs")
+  p.add_argument("--max-objective", type=float, default=None,
+                 help="exit 1 if the best misfit (sum of squared residuals) is larger")
+  p.add_argument("--figure", default=None, help="model vs source figure (.png/.svg/.pdf)")
+  p.add_argument("--out", default=None, help="write the full result (JSON) here")
+  p.add_argument("--quiet", action="store_true", help="no progress messages")
+  p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _calibrate(args) -> int:
+  import dataclasses
+  import pathlib
+
+  from mjx_sidewind import calibrate
+
+  sizes = dict(calibrate.QUICK) if args.quick else {}
+  for name in ("n_design", "n_ic", "refine_iterations", "points_per_batch"):
+    if getattr(args, name) is not None:
+      sizes[name] = getattr(args, name)
+  if args.cycles is not None:
+    sizes["n_cycles"] = args.cycles
+  cfg = dataclasses.replace(calibrate.CalibrationConfig(backend=args.backend, seed=args.seed),
+                            **sizes)
+  calibrate.check_figure_path(args.figure)
+  if args.out is not None and not pathlib.Path(args.out).absolute().parent.is_dir():
+    raise ValueError(f"--out {args.out}: folder {pathlib.Path(args.out).parent} does not exist")
+  result = calibrate.calibrate(cfg, quiet=args.quiet)
+  text = calibrate.to_json(result)
+  if args.json:
+    print(text)
+  else:
+    calibrate.print_summary(result)
+  if args.out is not None:
+    pathlib.Path(args.out).write_text(text)
+  if args.figure:
+    calibrate.plot(result, args.figure)
+  if args.max_objective is not None and result["objective"] > args.max_objective:
+    print(f"mjx-sidewind: calibration misfit {result['objective']:.3g} exceeds "
+          f"--max-objective {args.max_objective:g}", file=sys.stderr)
+    return 1
+  return 0
+
+
 def main(argv: list[str] | None = None) -> int:
   from mjx_sidewind import crosscheck, plots, sweep
 
@@ -244,9 +311,10 @@ def main(argv: list[str] | None = None) -> int:
   plots.add_parser(sub)
   crosscheck.add_parser(sub)
   _add_tune_parser(sub)
+  _add_calibrate_parser(sub)
   args = parser.parse_args(argv)
   handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
-              "crosscheck": crosscheck.run_cli, "tune": _tune}
+              "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate}
   try:
     return handlers[args.command](args)
   except ValueError as err:

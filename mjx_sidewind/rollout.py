@@ -39,7 +39,7 @@ from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics
 from mjx_sidewind import model as model_lib
 from mjx_sidewind import physics
-from mjx_sidewind.params import GaitParams, RobotParams, SimConfig
+from mjx_sidewind.params import HORIZONTAL, GaitParams, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range
 
@@ -193,10 +193,17 @@ class Simulator:
     return seq
 
   # --- initial state ------------------------------------------------------
-  def initial_qpos(self, gait: GaitParams, ic: InitialCondition) -> jax.Array:
-    """Body in its commanded shape at t = 0, resting just above the ground, placed by `ic`."""
+  def initial_qpos(self, gait: GaitParams, ic: InitialCondition,
+                   physical: PhysicalParams | None = None) -> jax.Array:
+    """Body in its commanded shape at t = 0 (each joint inside its bend limit), resting
+    just above the ground, placed by `ic`."""
     m = self.mjx_model
+    physical = self._physical(physical)
     alpha0 = gait_lib.commanded_angles(0.0, gait, self.robot, self.sim.phase_reference)
+    limit = jnp.radians(jnp.asarray([
+        physical.yaw_limit_deg if plane == HORIZONTAL else physical.pitch_limit_deg
+        for plane in self.robot.joint_planes], dtype=alpha0.dtype))
+    alpha0 = jnp.clip(alpha0, -limit, limit)
     qpos = jnp.asarray(self.mj_model.qpos0, dtype=alpha0.dtype).at[7:].set(alpha0)
     d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
     markers = d.site_xpos[self._marker_sites]
@@ -224,7 +231,7 @@ class Simulator:
       d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
     else:
       d = mjx.make_data(m)
-    d = d.replace(qpos=self.initial_qpos(gait, ic), mocap_pos=self.mocap_pos(ic),
+    d = d.replace(qpos=self.initial_qpos(gait, ic, physical), mocap_pos=self.mocap_pos(ic),
                   ctrl=self.cable_targets(0.0, gait, physical))
     return mjx.forward(m, d)
 
@@ -339,7 +346,7 @@ class Simulator:
     """`mujoco_rollout` of at most MAX_EPISODES_PER_CALL episodes."""
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
-    init = self._cpu_jit("init", lambda g, c, p: (self.initial_qpos(g, c), self.mocap_pos(c),
+    init = self._cpu_jit("init", lambda g, c, p: (self.initial_qpos(g, c, p), self.mocap_pos(c),
                                                   self.cable_targets(0.0, g, p)))
     qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic, physical))
     models = physics.mj_models_with(self.mj_model, self.physical, self.index, physical)

@@ -1,9 +1,11 @@
-"""Sweep files (TOML): a grid of gait and scene parameters times sampled initial conditions.
+"""Sweep files (TOML): a grid of gait, scene and physical parameters times initial conditions.
 
     description = "..."            # free text, becomes the dataset's title
     terrain = "posts"              # "flat" or "posts"
     n_cycles = 10                  # gait cycles per episode
     work = "absolute"              # optional: cable work in the cost of transport
+    profile = "uncalibrated"       # optional: physical values not named below (physics.PROFILES;
+                                   # default physics.DEFAULT_PROFILE)
 
     [initial_conditions]
     n = 100                        # initial conditions per grid cell
@@ -16,13 +18,18 @@
     [fixed]                        # optional: parameters held fixed (default: reference gait)
     spacing = 0.70                 # m
     omega = 0.06                   # Hz; default: the smallest trackable over the sweep's gaits
+    ground_friction = 0.5          # any physical parameter (physics.PARAMETERS); default: profile
 
     [grid]                         # one dimension per key, in file order
     G = [0.0, 0.5, 1.0]            # a list, or {start, stop, step} with stop included
     wave = {amp_h_deg = [82.5, 75], xi_h = [1.1, 1.0]}  # a table zips parameters: one dim
+    stop = {yaw_limit_deg = [50, 60], stop_timeconst = [0.01, 0.02]}  # physical ones too
 
-Parameters (PARAMS) may appear in [fixed] or [grid] (once); `spacing` only for
-posts. Every error names the offending key.
+Parameters (PARAMS: gait and scene, and the physical ones of physics.PARAMETERS, in their
+units and allowed ranges) may appear in [fixed] or [grid] (once); `spacing` only for
+posts. The command line may replace initial_conditions.n (--n-ic), the profile
+(--profile) and fixed physical values (--set NAME=VALUE, not of a parameter in [grid]);
+`Sweep.overrides` records them. Every error names the offending key.
 """
 
 from __future__ import annotations
@@ -33,28 +40,36 @@ import json
 import math
 import pathlib
 import tomllib
+from collections.abc import Mapping
 from typing import NamedTuple
 
-from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
-from mjx_sidewind.params import (FREQUENCY_MAX_HZ, G_MAX, REFERENCE_AMP_H_DEG,
-                                  REFERENCE_AMP_V_DEG, REFERENCE_XI_H, REFERENCE_XI_V,
-                                  RobotParams)
-from mjx_sidewind.validate import check_int_range, check_range
+import numpy as np
 
-_AMP_MAX = RobotParams().joint_range_deg
-# name: (label, units, low, high, low inclusive, default)
+from mjx_sidewind import physics
+from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
+from mjx_sidewind.params import (AMP_MAX_DEG, FREQUENCY_MAX_HZ, G_MAX, REFERENCE_AMP_H_DEG,
+                                  REFERENCE_AMP_V_DEG, REFERENCE_XI_H, REFERENCE_XI_V,
+                                  RobotParams, SimConfig)
+from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+# name: (label, units, low, high, low inclusive, default); a physical parameter's default
+# (None here) is the sweep's profile's value.
 PARAMS = {
     "G": ("compliance G", "1", 0.0, G_MAX, True, 0.0),
     "G_v": ("vertical compliance G_v", "1", 0.0, G_MAX, True, 0.0),
-    "amp_h_deg": ("horizontal amplitude A_H", "deg", 0.0, _AMP_MAX, True, REFERENCE_AMP_H_DEG),
+    "amp_h_deg": ("horizontal amplitude A_H", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_H_DEG),
     "xi_h": ("horizontal waves per body xi_H", "1", 0.0, 10.0, False, REFERENCE_XI_H),
-    "amp_v_deg": ("vertical amplitude A_V", "deg", 0.0, _AMP_MAX, True, REFERENCE_AMP_V_DEG),
+    "amp_v_deg": ("vertical amplitude A_V", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_V_DEG),
     "xi_v": ("vertical waves per body xi_V", "1", 0.0, 10.0, False, REFERENCE_XI_V),
     "spacing": ("post spacing", "m", 0.1, 5.0, True, 0.70),
+    **{name: (name, p.unit, p.low, p.high, True, None) for name, p in physics.PARAMETERS.items()},
 }
+PHYSICAL = tuple(physics.PARAMETERS)  # the physical parameters among PARAMS
 OMEGA_KEY = "omega"  # Hz, [fixed] only: every episode of a sweep shares one horizon
 RESERVED_DIMS = ("ic", "cycle")
-_TOP = ("description", "terrain", "n_cycles", "work", "initial_conditions", "fixed", "grid")
+_TOP = ("description", "terrain", "n_cycles", "work", "profile", "initial_conditions", "fixed",
+        "grid")
 _RANGES = tuple(f.name for f in dataclasses.fields(InitialConditionRanges))
 _IC = ("n", "seed", *_RANGES)
 _RANGE = ("start", "stop", "step")
@@ -81,13 +96,18 @@ class Sweep:
   terrain: str
   n_cycles: int
   work: str
+  profile: str  # physical profile (physics.PROFILES) of the parameters not named
   n_ic: int  # initial conditions per cell
   seed: int
   ranges: InitialConditionRanges
-  fixed: dict[str, float]  # every parameter not in the grid (defaults filled in)
+  # Every parameter not in the grid, gait, scene and physical (defaults filled in: the
+  # reference gait, the profile's values; --set applied).
+  fixed: dict[str, float]
   omega: float | None  # Hz; None: the smallest trackable frequency over the sweep's gaits
   dims: tuple[Dim, ...]
-  overrides: dict[str, int]  # command-line replacements, e.g. {"initial_conditions.n": 4}
+  # Command-line replacements, e.g. {"initial_conditions.n": 4, "profile": "uncalibrated",
+  # "fixed.ground_friction": 0.5}
+  overrides: dict[str, int | float | str]
 
   @property
   def shape(self) -> tuple[int, ...]:
@@ -96,6 +116,11 @@ class Sweep:
   @property
   def dim_names(self) -> tuple[str, ...]:
     return tuple(d.name for d in self.dims)
+
+  @property
+  def swept(self) -> tuple[str, ...]:
+    """The parameters along the grid's dimensions, in file order."""
+    return tuple(p for d in self.dims for p in d.values)
 
   def cells(self) -> list[dict[str, float]]:
     """Every cell's parameter values (fixed and swept), in C order over the grid."""
@@ -107,12 +132,27 @@ class Sweep:
       out.append(cell)
     return out
 
+  def values(self, name: str) -> np.ndarray:
+    """A parameter's value in every cell, float64 (n_cells,), in the order of `cells`."""
+    for axis, d in enumerate(self.dims):
+      if name in d.values:
+        along = [-1 if a == axis else 1 for a in range(len(self.dims))]
+        v = np.asarray(d.values[name], np.float64).reshape(along)
+        return np.broadcast_to(v, self.shape).reshape(-1)
+    return np.full(math.prod(self.shape), self.fixed[name], np.float64)
+
+  def physical(self) -> PhysicalParams:
+    """Every cell's physical values (physics.PARAMETERS' units): host float64 arrays of
+    shape (n_cells,), in the order of `cells`."""
+    return PhysicalParams(*(self.values(name) for name in PhysicalParams._fields))
+
   def config(self) -> dict:
-    """Everything that determines the results, JSON-ready (the text's comments excluded)."""
+    """Everything that determines the results, JSON-ready (the text's comments excluded):
+    with the profile and every physical value of every cell ([fixed] and [grid])."""
     return json.loads(json.dumps({
         "terrain": self.terrain, "n_cycles": self.n_cycles, "work": self.work,
-        "n_ic": self.n_ic, "seed": self.seed, "ranges": dataclasses.asdict(self.ranges),
-        "fixed": self.fixed, "omega": self.omega,
+        "profile": self.profile, "n_ic": self.n_ic, "seed": self.seed,
+        "ranges": dataclasses.asdict(self.ranges), "fixed": self.fixed, "omega": self.omega,
         "dims": [[d.name, d.values] for d in self.dims]}))
 
 
@@ -126,6 +166,17 @@ def _number(key: str, value) -> float:
   if isinstance(value, bool) or not isinstance(value, (int, float)):
     raise ValueError(f"{key} must be a number, got {value!r}")
   return float(value)
+
+
+def _param(key: str, name: str, value) -> float:
+  """`value` of parameter `name` as a float, checked against its PARAMS range."""
+  x = _number(key, value)
+  _, units, low, high, low_inclusive, _ = PARAMS[name]
+  if not (math.isfinite(x) and (x >= low if low_inclusive else x > low) and x <= high):
+    unit = "" if units == "1" else f" {units}"
+    raise ValueError(f"{key} = {x:g} is outside the allowed range {'[' if low_inclusive else '('}"
+                     f"{low:g}, {high:g}]{unit}")
+  return x
 
 
 def _param_values(key: str, name: str, spec) -> tuple[float, ...]:
@@ -146,9 +197,7 @@ def _param_values(key: str, name: str, spec) -> tuple[float, ...]:
   else:
     raise ValueError(f"{key} must be a non-empty list of numbers or a {{start, stop, step}} "
                      f"table, got {spec!r}")
-  _, _, low, high, low_inclusive, _ = PARAMS[name]
-  for i, v in enumerate(values):
-    check_range(f"{key}[{i}]", v, low, high, low_inclusive=low_inclusive)
+  values = [_param(f"{key}[{i}]", name, v) for i, v in enumerate(values)]
   if len(set(values)) != len(values):
     raise ValueError(f"{key} repeats a value: {values}")
   return tuple(values)
@@ -183,8 +232,31 @@ def _grid(grid: dict, terrain: str) -> tuple[Dim, ...]:
   return tuple(dims)
 
 
-def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None) -> Sweep:
-  """Parses and validates sweep-file text; `n_ic` replaces initial_conditions.n."""
+def _grid_key(dims: tuple[Dim, ...], name: str) -> str:
+  """The [grid] key that sweeps `name`."""
+  dim = next(d for d in dims if name in d.values)
+  return f"grid.{name}" if dim.name == name else f"grid.{dim.name}.{name}"
+
+
+def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[str, float]:
+  """The --set values: physical parameters in range, none of them swept in [grid]."""
+  out = {}
+  for name, value in physical.items():
+    if name not in physics.PARAMETERS:
+      raise ValueError(f"--set {name}: unknown physical parameter (known: {', '.join(PHYSICAL)})")
+    out[name] = _param(f"--set {name}", name, value)
+    if any(name in d.values for d in dims):
+      raise ValueError(f"--set {name}: '{name}' is swept in [grid] ({_grid_key(dims, name)}); "
+                       "--set replaces fixed values only")
+  return out
+
+
+def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
+                physical: Mapping[str, float] | None = None, profile: str | None = None
+                ) -> Sweep:
+  """Parses and validates sweep-file text. Command-line replacements (recorded in
+  `Sweep.overrides`): `n_ic` of initial_conditions.n, `physical` ({name: value}, --set) of
+  fixed physical values, `profile` (--profile) of the file's profile."""
   try:
     raw = tomllib.loads(text)
   except tomllib.TOMLDecodeError as err:
@@ -205,30 +277,43 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None) -> 
                            work=raw.get("work", "absolute"))
     if "spacing" in fixed and exp.terrain != "posts":
       raise ValueError("fixed.spacing: 'spacing' applies to terrain 'posts' only")
+    if profile is None:
+      name = check_choice("profile", raw.get("profile", physics.DEFAULT_PROFILE),
+                          tuple(physics.PROFILES))
+    else:
+      name = check_choice("--profile", profile, tuple(physics.PROFILES))
     dims = _grid(raw.get("grid", {}), exp.terrain)
-    overrides = {} if n_ic is None else {"initial_conditions.n": n_ic}
+    set_values = _set_values(physical or {}, dims)
+    overrides = {k: v for k, v in (("initial_conditions.n", n_ic), ("profile", profile))
+                 if v is not None}
+    overrides.update({f"fixed.{k}": v for k, v in set_values.items()})
     n = check_int_range("initial_conditions.n", ic.get("n") if n_ic is None else n_ic, 1, MAX_IC)
     seed = check_int_range("initial_conditions.seed", ic.get("seed", 0), 0, 2**32 - 1)
     ranges = {}
-    for name in _RANGES:
-      if name in ic:
-        pair = ic[name]
+    for key in _RANGES:
+      if key in ic:
+        pair = ic[key]
         if not (isinstance(pair, list) and len(pair) == 2):
-          raise ValueError(f"initial_conditions.{name} must be [low, high], got {pair!r}")
-        ranges[name] = tuple(_number(f"initial_conditions.{name}[{i}]", v)
-                             for i, v in enumerate(pair))
+          raise ValueError(f"initial_conditions.{key} must be [low, high], got {pair!r}")
+        ranges[key] = tuple(_number(f"initial_conditions.{key}[{i}]", v)
+                            for i, v in enumerate(pair))
     try:
       ranges = InitialConditionRanges(**ranges)
     except ValueError as err:
       raise ValueError(f"initial_conditions.{err}") from None
     swept = {p for d in dims for p in d.values}
+    base = physics.profile(name)
     values = {}
-    for name, (_, _, low, high, low_inclusive, default) in PARAMS.items():
-      if name in fixed and name in swept:
-        raise ValueError(f"fixed.{name}: '{name}' is also in [grid]")
-      if name not in swept and (name != "spacing" or exp.terrain == "posts"):
-        values[name] = check_range(f"fixed.{name}", fixed.get(name, default), low, high,
-                                   low_inclusive=low_inclusive)
+    for key, (_, _, _, _, _, default) in PARAMS.items():
+      if key in fixed and key in swept:
+        raise ValueError(f"fixed.{key}: '{key}' is also in [grid]")
+      if key in swept or (key == "spacing" and exp.terrain != "posts"):
+        continue
+      if key in set_values:
+        values[key] = set_values[key]
+      else:
+        default = getattr(base, key) if default is None else default
+        values[key] = _param(f"fixed.{key}", key, fixed.get(key, default))
     omega = fixed.get(OMEGA_KEY)
     if omega is not None:
       omega = check_range(f"fixed.{OMEGA_KEY}", omega, 0.0, FREQUENCY_MAX_HZ,
@@ -236,18 +321,31 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None) -> 
     description = raw.get("description", "")
     if not isinstance(description, str):
       raise ValueError(f"description must be a string, got {description!r}")
+    sweep = Sweep(source=source, text=text, description=description, terrain=exp.terrain,
+                  n_cycles=exp.n_cycles, work=exp.work, profile=name, n_ic=n, seed=seed,
+                  ranges=ranges, fixed=values, omega=omega, dims=dims, overrides=overrides)
+    # Ranges hold; what remains is geometry (anchors inside the module) and time constants
+    # the step resolves, over every cell.
+    physics.validate(sweep.physical(), RobotParams(), SimConfig().dt)
   except ValueError as err:
     raise ValueError(f"{source}: {err}") from None
-  return Sweep(source=source, text=text, description=description, terrain=exp.terrain,
-               n_cycles=exp.n_cycles, work=exp.work, n_ic=n, seed=seed, ranges=ranges,
-               fixed=values, omega=omega, dims=dims, overrides=overrides)
+  return sweep
 
 
-def load_sweep(path, n_ic: int | None = None) -> Sweep:
-  """Reads and validates a sweep file; `n_ic` replaces its initial_conditions.n."""
+def parse_recorded(text: str, source: str, overrides: Mapping) -> Sweep:
+  """The sweep of a manifest: its file text with its `Sweep.overrides` applied again."""
+  physical = {k.removeprefix("fixed."): v for k, v in overrides.items() if k.startswith("fixed.")}
+  return parse_sweep(text, source, overrides.get("initial_conditions.n"), physical,
+                     overrides.get("profile"))
+
+
+def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | None = None,
+               profile: str | None = None) -> Sweep:
+  """Reads and validates a sweep file; `n_ic`, `physical` ({name: value}) and `profile`
+  replace its initial_conditions.n, fixed physical values and profile (`parse_sweep`)."""
   path = pathlib.Path(path)
   try:
     text = path.read_text()
   except OSError as err:
     raise ValueError(f"cannot read sweep file {path}: {err.strerror}") from None
-  return parse_sweep(text, path.name, n_ic)
+  return parse_sweep(text, path.name, n_ic, physical, profile)

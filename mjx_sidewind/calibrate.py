@@ -1,0 +1,496 @@
+"""`mjx-sidewind calibrate`: the unknown physical parameters identified from the source's
+flat-ground measurements (SPEC §7).
+
+Data (the source robot on flat hard ground, mu ~ 0.7, reference gait, 3 trials of 2
+cycles per G; `TARGETS`): speed 0.476 / 0.400 / 0.351 m/cycle at G = 0 / 1 / 1.5; the
+mechanical cost of transport falls from G = 0 to a local minimum at G = 1 and rises
+beyond; the body's wavelength 0.79 / 0.91 / 1.04 m at (A_H, xi_H) = (82.5 deg, 1.1),
+(75 deg, 1.0), (67.5 deg, 0.9). The source gives no spread; `TARGETS` states the
+error assumed for each. Post-row and wavelength traverse outcomes are never used here:
+they are the calibrated model's predictions.
+
+Unknowns (`UNKNOWNS`): each with a plausible range and the reason for it. Values the
+source or a datasheet gives (friction 0.7, l0, reel speed, the template, the servo's
+stall tension as the upper bound of the tension limit) stay fixed.
+
+Method:
+  1. A scrambled Sobol design over the unknowns (scipy.stats.qmc), every point run
+     at every condition (`CONDITIONS`: 5 values of G at the reference gait and the two
+     other waves at G = 0) from the same initial conditions (common random numbers),
+     all in one batch per chunk of points on the device. Each point's misfit is the
+     sum of squared residuals (`residuals`), each residual a model-minus-source
+     difference over the assumed error; the cost-of-transport shape enters as
+     one-sided residuals (a rise where the source falls); an unstable episode is a
+     misfit (the unstable fraction over 5 % is one unit), never missing data.
+  2. Local refinement from the best design point by bounded Levenberg-Marquardt
+     least squares (`mujoco.minimize.least_squares`), whose finite-difference
+     Jacobian of the vectorized residual is one batch of n + 1 parameter sets. The
+     difference step is large (`CalibrationConfig.fd_step` of each range): contact
+     dynamics make the residuals piecewise smooth at best, and a small step measures
+     their chaos, not their slope.
+  3. Uncertainty two ways: the design points whose misfit is within the data's error
+     of the best (chi-squared of the number of unknowns at 68 %) give each parameter's
+     plausible interval; the Jacobian at the optimum gives a linearized standard error
+     with the residuals' assumed errors (no rescaling by the misfit). A parameter
+     whose plausible interval spans over half its range is reported as not pinned
+     down by the data.
+
+`mujoco.sysid` (MuJoCo 4's identification toolbox) was read and not used: its
+residuals are time series of sensor signals from models it rebuilds through MjSpec
+modifiers per parameter set, one rollout at a time; here the residual is of summary
+metrics of thousands of batched episodes whose parameters are traced values, and its
+optimizer is `mujoco.minimize.least_squares`, which this module calls directly. Its
+extra (`mujoco[sysid]`) would add plotly, imageio and ffmpeg for a report we draw with
+matplotlib.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import pathlib
+import sys
+import time
+import warnings
+from typing import NamedTuple
+
+import jax
+import numpy as np
+from scipy import stats
+from scipy.stats import qmc
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
+from mjx_sidewind.gait import trackable_frequency
+from mjx_sidewind.params import (REEL_SPEED_MARGIN, REFERENCE_AMP_V_DEG, REFERENCE_XI_V,
+                                  GaitParams, RobotParams, SimConfig)
+from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_description,
+                                  flat_initial_conditions)
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+
+class Unknown(NamedTuple):
+  """A parameter to identify: its plausible range and why."""
+
+  name: str  # a field of PhysicalParams
+  low: float
+  high: float
+  reason: str
+
+
+UNKNOWNS = (
+    Unknown("yaw_limit_deg", 30.0, 83.0,
+            "the bend at which two modules' ends meet: a property of CAD the source does not "
+            "give (two plain 100 mm cylinders 75 mm wide on a 109 mm pitch meet at about 14 "
+            "deg, so the ends are shaped). Upper: the uncalibrated stop, above every command "
+            "(82.5 deg); lower: 40 % of the 75-deg command, wide so that the data decide. "
+            "The pitch joints are the same hinge turned 90 deg: their limit is tied to it"),
+    Unknown("stop_timeconst", 0.004, 0.05,
+            "stiffness of the stop (MuJoCo solref time constant, s): lower 2 dt, the stiffest "
+            "the 2 ms step resolves; upper 10x the uncalibrated 5 ms, printed end faces with "
+            "the skin between them, soft but still a stop"),
+    Unknown("joint_friction", 0.0, 0.2,
+            "dry friction of a passive printed hinge, N m: up to 10 % of the 2.2 N m that a "
+            "stalled outside cable (295 N x 7.6 mm) exerts at 75 deg"),
+    Unknown("joint_stiffness", 0.0, 0.3,
+            "bending stiffness of the mesh skin over a hinge, N m/rad: up to 0.4 N m at 75 "
+            "deg, 18 % of the stalled cable's torque"),
+    Unknown("anchor_angle_deg", 41.25, 48.75,
+            "SPEC §3's bounds: the inside cable keeps a length and the outside one a moment "
+            "arm at the largest command, 82.5 deg"),
+    Unknown("cable_stiffness", 4.0e4, 2.5e5,
+            "axial stiffness of a cable, N/m: upper the servo loop at its default gain "
+            "(228.5 kN/m) + 10 %; lower the same loop in series with a stretchy braid (EA "
+            "5 kN over the 83 mm free length: 47 kN/m)"),
+    Unknown("max_tension", 100.0, physics.STALL_TENSION_N,
+            "tension limit, N: upper the stall tension (datasheet: 1.4 N m / 4.75 mm); a "
+            "current or PWM limit in the servo's control table can only lower it; lower: "
+            "below 100 N the uncalibrated model's reference gait (peak 114 N) stalls"),
+    Unknown("module_mass", 0.15, 0.23,
+            "kg: servo 98.2 g (datasheet) + a PLA case of 1-2.5 mm wall (40-100 g) + "
+            "hardware and skin (10-35 g); the uncalibrated estimate is 178.5 g"),
+)
+# Parameters tied to an unknown: the pitch hinge is the yaw hinge turned 90 deg.
+TIED = {"pitch_limit_deg": "yaw_limit_deg"}
+
+
+class Condition(NamedTuple):
+  """One gait of the calibration set (flat ground)."""
+
+  name: str
+  amp_h_deg: float
+  xi_h: float
+  G: float
+
+
+REFERENCE_G = (0.0, 0.5, 1.0, 1.25, 1.5)
+WAVES = ((82.5, 1.1), (67.5, 0.9))  # with the reference (75, 1.0): SPEC §5.3's three
+CONDITIONS = tuple(Condition(f"ref_G{G:g}", 75.0, 1.0, G) for G in REFERENCE_G) + tuple(
+    Condition(f"wave_{a:g}_{x:g}", a, x, 0.0) for a, x in WAVES)
+
+
+class Target(NamedTuple):
+  """A measurement of the source and the error assumed for it."""
+
+  name: str
+  kind: str  # "speed" (m/cycle), "wavelength" (m) or "cot_fall" / "cot_rise" (log ratio)
+  conditions: tuple[str, ...]  # one condition, or the pair (from, to) of a c_mt ratio
+  source: float
+  sigma: float
+  note: str
+
+
+# Assumed errors. Speed: 0.05 m/cycle, about 10 % of 0.476, for 3 trials of 2 cycles with
+# no spread given (a trial's speed varies with its start; 10 % is a typical trial-to-trial
+# spread of a sidewinding robot). Wavelength: 0.05 m, about 5 % (a fit of the body's shape
+# from 13 markers). c_mt ratio: 10 % (one-sided: only a rise where the source falls, or a
+# fall where it rises, is a misfit).
+SPEED_SIGMA, WAVELENGTH_SIGMA, COT_RATIO_SIGMA = 0.05, 0.05, 0.10
+TARGETS = (
+    Target("speed at G = 0", "speed", ("ref_G0",), 0.476, SPEED_SIGMA, "m/cycle"),
+    Target("speed at G = 1", "speed", ("ref_G1",), 0.400, SPEED_SIGMA, "m/cycle"),
+    Target("speed at G = 1.5", "speed", ("ref_G1.5",), 0.351, SPEED_SIGMA, "m/cycle"),
+    Target("c_mt falls from G = 0 to 0.5", "cot_fall", ("ref_G0", "ref_G0.5"), 0.0,
+           COT_RATIO_SIGMA, "log c_mt(0.5)/c_mt(0) <= 0"),
+    Target("c_mt falls from G = 0.5 to 1", "cot_fall", ("ref_G0.5", "ref_G1"), 0.0,
+           COT_RATIO_SIGMA, "log c_mt(1)/c_mt(0.5) <= 0"),
+    Target("c_mt rises from G = 1 to 1.25", "cot_rise", ("ref_G1", "ref_G1.25"), 0.0,
+           COT_RATIO_SIGMA, "log c_mt(1.25)/c_mt(1) >= 0 (local minimum at G = 1)"),
+    Target("wavelength at (82.5 deg, 1.1)", "wavelength", ("wave_82.5_1.1",), 0.79,
+           WAVELENGTH_SIGMA, "m, G = 0"),
+    Target("wavelength at (75 deg, 1.0)", "wavelength", ("ref_G0",), 0.91, WAVELENGTH_SIGMA,
+           "m, G = 0"),
+    Target("wavelength at (67.5 deg, 0.9)", "wavelength", ("wave_67.5_0.9",), 1.04,
+           WAVELENGTH_SIGMA, "m, G = 0"),
+)
+UNSTABLE_TOLERANCE = 0.05  # unstable fraction of a condition's episodes that counts one unit
+MISSING_RESIDUAL = 10.0  # a metric with no stable episode to measure it
+
+
+@dataclasses.dataclass(frozen=True)
+class CalibrationConfig:
+  """Sizes and settings of a calibration run."""
+
+  n_design: int = 256  # Sobol points (a power of 2 keeps the sequence balanced)
+  n_ic: int = 16  # initial conditions per (parameter set, condition), shared by all
+  n_cycles: int = 3  # cycle 1 settles, cycles 2-3 are measured: the source's 2 cycles
+  refine_iterations: int = 3  # Levenberg-Marquardt iterations (0: design only)
+  fd_step: float = 0.04  # finite-difference step, fraction of each unknown's range
+  points_per_batch: int = 64  # parameter sets per device batch
+  seed: int = 0
+  backend: str = "auto"
+  profile: str = "uncalibrated"  # the values of everything that is not identified
+
+  def __post_init__(self):
+    check_int_range("n_design", self.n_design, 1, 1 << 16)
+    check_int_range("n_ic", self.n_ic, 1, 4096)
+    check_int_range("n_cycles", self.n_cycles, 2, 20)
+    check_int_range("refine_iterations", self.refine_iterations, 0, 100)
+    check_range("fd_step", self.fd_step, 1e-4, 0.5)
+    check_int_range("points_per_batch", self.points_per_batch, 1, 1 << 16)
+    check_int_range("seed", self.seed, 0, 2**32 - 1)
+    check_choice("backend", self.backend, ("auto", *BACKENDS))
+    check_choice("profile", self.profile, tuple(physics.PROFILES))
+
+
+QUICK = dict(n_design=4, n_ic=1, n_cycles=2, refine_iterations=1, points_per_batch=16)
+
+
+class Calibration:
+  """The calibration problem: unknowns in the unit cube -> residuals, on one backend."""
+
+  def __init__(self, cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False):
+    self.cfg, self.quiet = cfg, quiet
+    self.backend = default_backend() if cfg.backend == "auto" else cfg.backend
+    self.base = physics.profile(cfg.profile)
+    self.sim = Simulator(RobotParams(), SimConfig(), "flat", self.base)
+    self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(terrain="flat",
+                                                           n_cycles=cfg.n_cycles))
+    gaits = [self._gait(c, 1.0) for c in CONDITIONS]
+    # One frequency for every condition (one horizon, one compile): the smallest the servo
+    # tracks over the three waves, as the SPEC §5.3 sweep runs them. At a cycle of 15-17 s
+    # the motion is quasi-static, so per-cycle metrics barely depend on it.
+    self.omega = min(trackable_frequency(self.base, g, REEL_SPEED_MARGIN) for g in gaits)
+    self.horizon = self.exp.horizon(self._gait(CONDITIONS[0], self.omega))
+    rng = np.random.default_rng(cfg.seed)
+    self.phase0 = (np.arange(cfg.n_ic) + rng.uniform()) * 2 * math.pi / cfg.n_ic
+    self.headings = rng.uniform(-math.pi, math.pi, cfg.n_ic)
+    self.low = np.array([u.low for u in UNKNOWNS])
+    self.high = np.array([u.high for u in UNKNOWNS])
+    self.n_evaluations = 0  # parameter sets run
+    self.n_episodes = 0
+    self.n_unstable = 0
+
+  def _gait(self, c: Condition, omega: float) -> GaitParams:
+    return GaitParams(amp_h=math.radians(c.amp_h_deg), xi_h=c.xi_h,
+                      amp_v=math.radians(REFERENCE_AMP_V_DEG), xi_v=REFERENCE_XI_V,
+                      omega=omega, G=c.G, G_v=0.0)
+
+  def values(self, unit: np.ndarray) -> dict[str, float]:
+    """Unknowns (and the parameters tied to them) at a point of the unit cube."""
+    x = self.low + np.clip(unit, 0.0, 1.0) * (self.high - self.low)
+    out = {u.name: float(v) for u, v in zip(UNKNOWNS, x)}
+    out.update({tied: out[source] for tied, source in TIED.items()})
+    return out
+
+  def physical(self, unit: np.ndarray) -> PhysicalParams:
+    return self.base._replace(**self.values(unit))
+
+  def run(self, units: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-condition summaries of parameter sets (K, n_unknowns) in the unit cube:
+    {speed, cot, wavelength, unstable}, each (K, n_conditions)."""
+    units = np.atleast_2d(units)
+    out = {k: [] for k in ("speed", "cot", "wavelength", "unstable")}
+    per = self.cfg.points_per_batch
+    for first in range(0, len(units), per):
+      part = self._run_batch(units[first:first + per])
+      for k in out:
+        out[k].append(part[k])
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+  def _run_batch(self, units: np.ndarray) -> dict[str, np.ndarray]:
+    k, c, n = len(units), len(CONDITIONS), self.cfg.n_ic
+    sets = [self.physical(u) for u in units]
+    gaits = [self._gait(cond, self.omega) for cond in CONDITIONS]
+    # Episode order: parameter set, condition, initial condition.
+    gait = GaitParams(*(np.tile(np.repeat([float(getattr(g, f)) for g in gaits], n), k)
+                        for f in GaitParams._fields[:-1]),
+                      phase0=np.tile(self.phase0, k * c))
+    phys = physics.stack([s for s in sets for _ in range(c * n)])
+    ic = flat_initial_conditions(np.tile(self.headings, k * c))
+    start = time.perf_counter()
+    m = self.exp.run(jax.tree.map(np.asarray, gait), ic, self.backend, self.horizon, phys)
+    self.n_evaluations += k
+    self.n_episodes += k * c * n
+    self.n_unstable += int(m.unstable.sum())
+    if not self.quiet:
+      print(f"  {k} parameter sets x {c} conditions x {n} ICs on {self.backend}: "
+            f"{time.perf_counter() - start:.1f} s, {int(m.unstable.sum())} unstable",
+            file=sys.stderr, flush=True)
+    stable = ~m.unstable.reshape(k, c, n)
+
+    def mean(x):  # over the stable episodes; NaN where none (a missing metric)
+      x = np.where(stable, x.reshape(k, c, n), np.nan)
+      with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices
+        return np.nanmean(x, axis=2)
+    return {"speed": mean(m.speed_m_per_cycle), "cot": mean(m.cost_of_transport),
+            "wavelength": mean(m.wavelength_m), "unstable": 1.0 - stable.mean(axis=2)}
+
+
+def model_values(summary: dict[str, np.ndarray]) -> np.ndarray:
+  """Each target's model value (K, n_targets) from per-condition summaries."""
+  index = {c.name: i for i, c in enumerate(CONDITIONS)}
+  cols = []
+  for t in TARGETS:
+    if t.kind in ("speed", "wavelength"):
+      cols.append(summary[t.kind][:, index[t.conditions[0]]])
+    else:
+      a, b = (summary["cot"][:, index[name]] for name in t.conditions)
+      with np.errstate(invalid="ignore", divide="ignore"):
+        cols.append(np.log(b / a))
+  return np.stack(cols, axis=1)
+
+
+def residuals(summary: dict[str, np.ndarray]) -> np.ndarray:
+  """Residuals (K, n_targets + n_conditions): targets over their errors, then each
+  condition's unstable fraction over UNSTABLE_TOLERANCE; a missing metric counts
+  MISSING_RESIDUAL."""
+  model = model_values(summary)
+  cols = []
+  for j, t in enumerate(TARGETS):
+    diff = model[:, j] - t.source
+    if t.kind == "cot_fall":
+      diff = np.maximum(diff, 0.0)
+    elif t.kind == "cot_rise":
+      diff = np.minimum(diff, 0.0)
+    cols.append(np.where(np.isfinite(diff), diff / t.sigma, MISSING_RESIDUAL))
+  cols += list((summary["unstable"] / UNSTABLE_TOLERANCE).T)
+  return np.stack(cols, axis=1)
+
+
+def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
+              figure: str | None = None) -> dict:
+  """Runs the calibration; returns the JSON-ready result (see module docstring)."""
+  started = time.perf_counter()
+  problem = Calibration(cfg, quiet)
+  d = len(UNKNOWNS)
+  if not quiet:
+    print(f"calibrating {d} unknowns on {problem.backend} ({device_description(problem.backend)}):"
+          f" {cfg.n_design} design points x {len(CONDITIONS)} conditions x {cfg.n_ic} ICs, "
+          f"{cfg.n_cycles} cycles at {problem.omega:.4f} Hz", file=sys.stderr, flush=True)
+  design = qmc.Sobol(d, scramble=True, seed=cfg.seed).random(cfg.n_design)
+  summaries = problem.run(design)
+  r_design = residuals(summaries)
+  chi2_design = np.sum(r_design**2, axis=1)
+  best = int(np.argmin(chi2_design))
+
+  def residual_fn(x):  # (d, k) columns of unit-cube points -> (m, k)
+    return residuals(problem.run(np.asarray(x).T)).T
+
+  x_best, chi2_best, trace = design[best], float(chi2_design[best]), []
+  refined = {"method": "none"}
+  if cfg.refine_iterations:
+    from mujoco import minimize  # noqa: PLC0415
+
+    # FULLITER keeps each iteration's Jacobian (and computes one at the end: the
+    # linearized errors below).
+    x_opt, trace = minimize.least_squares(
+        x_best.copy(), residual_fn, bounds=(np.zeros(d), np.ones(d)), eps=cfg.fd_step,
+        max_iter=cfg.refine_iterations, verbose=minimize.Verbosity.FULLITER,
+        output=io.StringIO() if quiet else sys.stderr)
+    r_opt = residual_fn(x_opt[:, None])[:, 0]
+    chi2_opt = float(np.sum(r_opt**2))
+    refined = {"method": "Levenberg-Marquardt (mujoco.minimize.least_squares), "
+                         f"finite-difference step {cfg.fd_step:g} of each range",
+               "iterations": len(trace), "objective_start": chi2_best,
+               "objective_end": chi2_opt, "accepted": chi2_opt < chi2_best}
+    if chi2_opt < chi2_best:
+      x_best, chi2_best = x_opt, chi2_opt
+  final = problem.run(x_best[None])
+  r_final = residuals(final)[0]
+  chi2_best = float(np.sum(r_final**2))
+  model = model_values(final)[0]
+
+  # Uncertainty 1: the design points within the data's error of the best.
+  delta = float(stats.chi2.ppf(0.68, d))
+  accepted = chi2_design <= chi2_best + delta
+  values_design = problem.low + design * (problem.high - problem.low)
+  # Uncertainty 2: the linearized standard error from the Jacobian at the optimum.
+  jac = trace[-1].jacobian if trace and trace[-1].jacobian is not None else None
+  stderr = np.full(d, np.nan)
+  if jac is not None:
+    cov = np.linalg.pinv(jac.T @ jac)
+    stderr = np.sqrt(np.maximum(np.diag(cov), 0.0)) * (problem.high - problem.low)
+  identified = problem.values(x_best)
+  unknowns = []
+  for i, u in enumerate(UNKNOWNS):
+    if accepted.any():
+      lo, hi = float(values_design[accepted, i].min()), float(values_design[accepted, i].max())
+    else:
+      lo = hi = float("nan")
+    spread = (hi - lo) / (u.high - u.low) if accepted.sum() > 1 else float("nan")
+    unknowns.append({"name": u.name, "value": identified[u.name], "range": [u.low, u.high],
+                     "reason": u.reason, "plausible_interval": [lo, hi],
+                     "linearized_stderr": float(stderr[i]),
+                     "pinned_down": bool(np.isfinite(spread) and spread <= 0.5)})
+  targets = [{"name": t.name, "source": t.source, "model": float(model[j]),
+              "residual": float(r_final[j]), "sigma": t.sigma, "note": t.note}
+             for j, t in enumerate(TARGETS)]
+  conditions = [{"name": c.name, "amp_h_deg": c.amp_h_deg, "xi_h": c.xi_h, "G": c.G,
+                 "speed_m_per_cycle": float(final["speed"][0, i]),
+                 "cost_of_transport": float(final["cot"][0, i]),
+                 "wavelength_m": float(final["wavelength"][0, i]),
+                 "unstable_fraction": float(final["unstable"][0, i])}
+                for i, c in enumerate(CONDITIONS)]
+  result = {
+      "parameters": {k: float(v) for k, v in identified.items()},
+      "targets": targets, "objective": chi2_best, "n_evaluations": problem.n_evaluations,
+      "n_episodes": problem.n_episodes, "n_unstable_episodes": problem.n_unstable,
+      "unknowns": unknowns, "conditions": conditions,
+      "fixed": {k: v for k, v in physics.as_dict(problem.base).items()
+                if k not in identified},
+      "design": {"n_points": cfg.n_design, "objective_best": float(chi2_design.min()),
+                 "objective_median": float(np.median(chi2_design)),
+                 "n_within_error": int(accepted.sum()), "delta_chi2": delta,
+                 "unstable_points": int(np.sum(summaries["unstable"].max(axis=1) > 0))},
+      "refinement": refined,
+      "config": dataclasses.asdict(cfg), "backend": problem.backend,
+      "device": device_description(problem.backend), "omega_hz": problem.omega,
+      "dt_s": problem.sim.sim.dt, "wall_s": time.perf_counter() - started,
+      "design_points": {"unknowns": [u.name for u in UNKNOWNS],
+                        "values": values_design.tolist(), "objective": chi2_design.tolist()},
+  }
+  if figure:
+    plot(result, figure)
+  return result
+
+
+def plot(result: dict, path) -> None:
+  """Model vs source for every target, and each unknown's misfit over the design."""
+  from matplotlib.figure import Figure  # noqa: PLC0415 (no backend switching)
+
+  unknowns = result["unknowns"]
+  n = len(unknowns)
+  fig = Figure(figsize=(4 * 4, 3.2 * (1 + math.ceil(n / 4))), layout="constrained")
+  grid = fig.add_gridspec(1 + math.ceil(n / 4), 4)
+  ax = fig.add_subplot(grid[0, :2])
+  speeds = [t for t in result["targets"] if t["note"] == "m/cycle"]
+  g = [float(t["name"].split("= ")[1]) for t in speeds]
+  ax.errorbar(g, [t["source"] for t in speeds], yerr=[t["sigma"] for t in speeds], fmt="ko",
+              capsize=3, label="source (assumed error)")
+  ref = [c for c in result["conditions"] if c["name"].startswith("ref_")]
+  ax.plot([c["G"] for c in ref], [c["speed_m_per_cycle"] for c in ref], "C0s-", label="model")
+  ax.set(xlabel="G", ylabel="speed, m/cycle", title="flat ground, reference gait")
+  ax.legend()
+  ax2 = ax.twinx()
+  ax2.plot([c["G"] for c in ref], [c["cost_of_transport"] for c in ref], "C1^--")
+  ax2.set_ylabel("model c_mt (source: falls to a minimum at G = 1)", color="C1")
+  ax = fig.add_subplot(grid[0, 2:])
+  waves = [t for t in result["targets"] if t["name"].startswith("wavelength")]
+  labels = [t["name"].removeprefix("wavelength at ") for t in waves]
+  x = np.arange(len(waves))
+  ax.errorbar(x, [t["source"] for t in waves], yerr=[t["sigma"] for t in waves], fmt="ko",
+              capsize=3, label="source")
+  ax.plot(x, [t["model"] for t in waves], "C0s", label="model")
+  ax.set(xticks=x, xticklabels=labels, ylabel="body wavelength, m", title="G = 0")
+  ax.legend()
+  pts = result["design_points"]
+  values, objective = np.array(pts["values"]), np.array(pts["objective"])
+  for i, u in enumerate(unknowns):
+    ax = fig.add_subplot(grid[1 + i // 4, i % 4])
+    ax.semilogy(values[:, i], objective, ".", color="0.5", ms=3)
+    ax.axvline(u["value"], color="C3")
+    lo, hi = u["plausible_interval"]
+    if np.isfinite(lo):
+      ax.axvspan(lo, hi, color="C3", alpha=0.15)
+    ax.set(xlabel=u["name"], ylabel="misfit (design)", xlim=u["range"])
+  fig.suptitle(f"calibration: misfit {result['objective']:.2f} over "
+               f"{result['n_evaluations']} parameter sets ({result['device']})")
+  fig.savefig(path)
+
+
+def check_figure_path(path) -> None:
+  """Refuses a figure destination that cannot be written, before the run starts."""
+  if path is None:
+    return
+  parent = pathlib.Path(path).absolute().parent
+  if not parent.is_dir():
+    raise ValueError(f"--figure {path}: folder {parent} does not exist")
+  if pathlib.Path(path).suffix.lower() not in (".png", ".svg", ".pdf"):
+    raise ValueError(f"--figure {path}: the name must end in .png, .svg or .pdf")
+
+
+def as_profile(result: dict, base: PhysicalParams = physics.UNCALIBRATED) -> PhysicalParams:
+  """The base profile with a calibration result's identified values."""
+  return physics.with_values(base, result["parameters"])
+
+
+def print_summary(result: dict) -> None:
+  """A human-readable table of a calibration result."""
+  print(f"calibration on {result['device']}: {result['n_evaluations']} parameter sets, "
+        f"{result['n_episodes']} episodes ({result['n_unstable_episodes']} unstable), "
+        f"misfit {result['objective']:.3f}, {result['wall_s']:.0f} s")
+  print(f"  {'target':32s} {'source':>8s} {'model':>8s} {'residual':>9s}")
+  for t in result["targets"]:
+    print(f"  {t['name']:32s} {t['source']:8.3f} {t['model']:8.3f} {t['residual']:9.2f}")
+  print(f"  {'unknown':18s} {'value':>10s}  plausible interval    pinned down")
+  for u in result["unknowns"]:
+    lo, hi = u["plausible_interval"]
+    print(f"  {u['name']:18s} {u['value']:10.4g}  [{lo:9.4g}, {hi:9.4g}]  {u['pinned_down']}")
+
+
+def to_json(result: dict) -> str:
+  """The result as strict JSON: NaN and infinities become null."""
+  def clean(x):
+    if isinstance(x, float) and not math.isfinite(x):
+      return None
+    if isinstance(x, dict):
+      return {k: clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+      return [clean(v) for v in x]
+    return x
+  return json.dumps(clean(result), indent=1, allow_nan=False)
