@@ -25,7 +25,7 @@ import time
 from tqdm import tqdm
 
 from mjx_sidewind import sweep as sw
-from mjx_sidewind.sweep_file import load_sweep, parse_sweep
+from mjx_sidewind.sweep_file import load_sweep, parse_recorded
 from mjx_sidewind.validate import check_int_range
 
 MAX_RETRIES = 3  # reruns of a shard whose worker or node died
@@ -41,24 +41,28 @@ def _import_ray():
   return ray
 
 
-def _run_shard(text: str, source: str, n_ic: int | None, out_dir: str, backend: str,
+def _run_shard(text: str, source: str, overrides: dict, out_dir: str, backend: str,
                batch_size: int | None, shard: tuple[int, int]) -> None:
-  """A Ray task: shard (I, N) of the sweep file's text into out_dir."""
-  sweep = parse_sweep(text, source, n_ic)
+  """A Ray task: shard (I, N) of the sweep file's text, with the driver's command-line
+  overrides (`Sweep.overrides`), into out_dir."""
+  sweep = parse_recorded(text, source, overrides)
   sw.SweepRun(sweep, out_dir, backend, batch_size, quiet=True).run(shard)
 
 
 def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int | None = None,
-            n_ic: int | None = None, n_shards: int | None = None, quiet: bool = False):
+            n_ic: int | None = None, n_shards: int | None = None, quiet: bool = False,
+            physical: dict[str, float] | None = None, profile: str | None = None):
   """Runs the sweep file at `path` into `out_dir` as shards on the Ray cluster at `address`.
 
   Each shard is a task claiming one GPU (one CPU where the cluster has no GPU);
-  n_shards defaults to the cluster's GPUs, else its CPUs. Returns the dataset.
+  n_shards defaults to the cluster's GPUs, else its CPUs. `n_ic`, `physical` ({name:
+  value}) and `profile` replace the file's settings (`sweep_file.parse_sweep`), in every
+  shard alike. Returns the dataset.
   """
   if n_shards is not None:
     check_int_range("--shards", n_shards, 1, sw.MAX_SHARDS)
   ray = _import_ray()
-  sweep = load_sweep(path, n_ic)  # refuse a bad file before touching the cluster
+  sweep = load_sweep(path, n_ic, physical, profile)  # refuse bad input before the cluster
   out = sw.results_dir(out_dir)
   n_episodes = len(sweep.cells()) * sweep.n_ic
   ray.init(address=address, logging_level=logging.WARNING)
@@ -68,7 +72,8 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
     if not n:
       raise ValueError(f"the Ray cluster at {address} has no GPU or CPU to run shards on")
     task = ray.remote(_run_shard).options(num_gpus=1 if gpus else 0, max_retries=MAX_RETRIES)
-    refs = [task.remote(sweep.text, sweep.source, n_ic, str(out), backend, batch_size, (i, n))
+    refs = [task.remote(sweep.text, sweep.source, sweep.overrides, str(out), backend,
+                        batch_size, (i, n))
             for i in range(n)]
     start, waiting = time.perf_counter(), refs
     with tqdm(total=n_episodes, unit="ep", disable=quiet, dynamic_ncols=True,

@@ -44,7 +44,7 @@ from mjx_sidewind import physics
 from mjx_sidewind.rollout import device_description
 from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
                                 default_batch_size)
-from mjx_sidewind.sweep_file import parse_sweep
+from mjx_sidewind.sweep_file import parse_recorded
 from mjx_sidewind.validate import check_int_range
 
 OUTCOMES = ("success", "jammed", "unstable")
@@ -180,7 +180,7 @@ def parse_overrides(items: list[str] | None) -> dict:
   try:
     return physics.parse_assignments(items or ())
   except ValueError as err:
-    raise ValueError(str(err).replace("--set", "--override", 1)) from None
+    raise ValueError(str(err).replace("--set", "--override")) from None
 
 
 def swept_values(run: SweepRun) -> list[dict]:
@@ -223,8 +223,7 @@ def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
                      "`mjx-sidewind sweep` command to complete it")
   try:
     manifest = json.loads((out_dir / MANIFEST).read_text())
-    sweep = parse_sweep(manifest["text"], manifest["source"],
-                        manifest["overrides"].get("initial_conditions.n"))
+    sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
   except (json.JSONDecodeError, KeyError, AttributeError) as err:
     raise ValueError(f"{out_dir / MANIFEST} is not a sweep manifest ({err!r})") from None
   with warnings.catch_warnings():  # the reference's software is reported instead
@@ -248,15 +247,16 @@ def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
   """The given episodes of `run` on `backend`, with the physical values `overrides`
   replaced (name -> value), in batches (the last one padded)."""
   exp = run.exp
-  physical = run.physical._replace(**{k: np.full_like(np.asarray(getattr(run.physical, k)), v)
+  physical = run.physical._replace(**{k: np.full_like(getattr(run.physical, k), v)
                                       for k, v in overrides.items()})
   parts = []
   for first in range(0, len(episodes), batch_size):
     chunk = episodes[first:first + batch_size]
     idx = np.pad(chunk, (0, batch_size - len(chunk)), mode="edge")
     take = lambda a: jnp.asarray(a[idx])  # noqa: E731
+    # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
     m = exp.run(jax.tree.map(take, run.gait), jax.tree.map(take, run.ic), backend, run.horizon,
-                jax.tree.map(take, physical))
+                jax.tree.map(lambda a: a[idx], physical))
     parts.append([x[:len(chunk)] for x in m])
     if not quiet:
       print(f"  {first + len(chunk)}/{len(episodes)} episodes on {backend}", file=sys.stderr)

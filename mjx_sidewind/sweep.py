@@ -5,10 +5,13 @@ out as episodes in C order (cell-major, then IC). Episode inputs depend only on
 (seed, cell index, IC index), never on batching: cell c draws its ICs with
 seed SeedSequence([seed, c]). Every episode of a sweep shares one gait
 frequency (the file's `omega`, else the smallest trackable one over the
-sweep's gaits), hence one horizon, so batch k (episodes k*B .. k*B+B-1, the
-last one padded by repeating the final episode) always goes through the same
-compiled function: the sweep compiles once. On the device backends (MJX, MuJoCo
-Warp) each batch is split over every device along its batch axis
+sweep's gaits at its profile's values), hence one horizon, so batch k
+(episodes k*B .. k*B+B-1, the last one padded by repeating the final episode)
+always goes through the same compiled function: the sweep compiles once.
+Physical values (`physics.PhysicalParams`) are inputs of that function like
+the gait: each episode carries its cell's, so a physical parameter in [grid]
+compiles nothing more. On the device backends (MJX, MuJoCo Warp) each batch is
+split over every device along its batch axis
 (`SweepRun._device_batch_fn`).
 
 Results are bitwise reproducible for a given backend, batch size and device
@@ -18,8 +21,10 @@ episodes (the statistics agree; single episodes do not). A resumed sweep
 therefore keeps the recorded backend, batch size and device count.
 
 DIR holds:
-  manifest.json        the sweep (file text, parsed settings), backend, batch size,
-                       devices, software versions and travel-direction calibration;
+  manifest.json        the sweep (file text, command-line overrides, parsed settings with
+                       every cell's physical values), backend, batch size, devices,
+                       software versions, the profile's values and the travel-direction
+                       calibration;
                        written first, once: the first writer wins (`_atomic_write`)
   batches/batch_K.npz  per-episode metrics of batch K, each written atomically
   results.nc           the labeled dataset (`SweepRun.dataset`), written once every
@@ -66,9 +71,10 @@ from mjx_sidewind import physics
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   validate_gait)
+from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, InitialCondition,
                                    Simulator, default_backend, device_description, real_dtype)
-from mjx_sidewind.sweep_file import PARAMS, Sweep, load_sweep
+from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
 IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
@@ -172,12 +178,25 @@ def _software() -> dict:
   return dict(out, git_revision=_git_revision())
 
 
-def _physics() -> dict:
-  """The model and solver settings sweeps run with (this version's defaults), JSON-ready."""
+def _physics(profile: str) -> dict:
+  """The model and solver settings sweeps run with (this version's defaults) and the named
+  physical profile's values (the compiled model's), JSON-ready."""
   return json.loads(json.dumps({"robot": dataclasses.asdict(RobotParams()),
                                 "sim": dataclasses.asdict(SimConfig()),
-                                "physical": physics.as_dict(physics.profile()),
-                                "profile": {"name": physics.DEFAULT_PROFILE}}))
+                                "physical": physics.as_dict(physics.profile(profile)),
+                                "profile": {"name": profile}}))
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+  """Keys whose values differ, `key.sub` where both values are tables."""
+  out = []
+  for k in sorted({*old, *new}):
+    a, b = old.get(k), new.get(k)
+    if isinstance(a, dict) and isinstance(b, dict):
+      out += [f"{k}.{sub}" for sub in sorted({*a, *b}) if a.get(sub) != b.get(sub)]
+    elif a != b:
+      out.append(k)
+  return out
 
 
 def results_dir(out_dir) -> pathlib.Path:
@@ -217,10 +236,11 @@ class SweepRun:
     check_choice("--backend", backend, ("auto", *BACKENDS))
     self.sweep, self.dir, self.quiet = sweep, results_dir(out_dir), quiet
     manifest = self._check_manifest(backend, batch_size)
-    self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain)
+    self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain,
+                         physics.profile(sweep.profile))
     self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(
         terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
-    cells = sweep.cells()
+    cells, physical = sweep.cells(), sweep.physical()
     for cell in cells:  # amplitudes first: the frequency divides by them
       validate_gait(_host_gait(cell, 1.0))
     self.omega = sweep.omega or min(trackable_frequency(
@@ -230,7 +250,7 @@ class SweepRun:
     self.n_episodes = len(cells) * sweep.n_ic
     software = _software()
     if manifest is None:
-      manifest = self._publish_manifest(backend, batch_size, gaits, software)
+      manifest = self._publish_manifest(backend, batch_size, gaits, physical, software)
     self.manifest = manifest
     self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
         "backend", "batch_size", "n_devices", "travel_offset_rad"))
@@ -239,7 +259,7 @@ class SweepRun:
       warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
                     f"{software}")
     self._check_physics()
-    self._inputs(cells, gaits)
+    self._inputs(cells, gaits, physical)
     self._device_fn = None  # built on the first device batch: opening a sweep needs no GPU
 
   def _device_batch_fn(self):
@@ -266,14 +286,15 @@ class SweepRun:
                                  check_vma=False))
 
   def _check_physics(self) -> None:
-    """Refuses to add batches under other model/solver settings; warns for a finished sweep."""
-    recorded, here = self.manifest["physics"], _physics()
-    diff = sorted(f"{part}.{k}" for part in here for k in here[part]
-                  if recorded.get(part, {}).get(k) != here[part][k])
+    """Refuses to add batches under other model/solver settings or profile values; warns
+    for a finished sweep. Parts an older manifest lacks are not compared."""
+    recorded, here = self.manifest["physics"], _physics(self.sweep.profile)
+    diff = [f"{part}.{k}" for part in here if part in recorded
+            for k in _differences(recorded[part], here[part])]
     if not diff:
       return
     msg = (f"{self.dir} was run with other model or solver settings than this version's "
-           f"defaults ({', '.join(diff)})")
+           f"defaults, or other values of profile {self.sweep.profile!r} ({', '.join(diff)})")
     if self.pending():
       raise ValueError(msg + ": new batches would not match its others; use another --out "
                        "directory")
@@ -286,12 +307,14 @@ class SweepRun:
       return None
     manifest = json.loads(path.read_text())
     if manifest.get("format") != MANIFEST_FORMAT or manifest["config"] != self.sweep.config():
-      old = manifest.get("config", {})
-      keys = sorted(k for k in {*old, *self.sweep.config()}
-                    if old.get(k) != self.sweep.config().get(k))
+      keys = _differences(manifest.get("config", {}), self.sweep.config())
+      started = manifest.get("overrides", {})
+      note = ("" if started == self.sweep.overrides else
+              f", started with command-line overrides {json.dumps(started)}, now "
+              f"{json.dumps(self.sweep.overrides)}")
       raise ValueError(f"{self.dir} holds a different sweep ({manifest.get('source')}; settings "
-                       f"differ in {', '.join(keys) or 'format'}): use another --out directory "
-                       f"or remove this one")
+                       f"differ in {', '.join(keys) or 'format'}{note}): use another --out "
+                       f"directory or remove this one")
     for name, asked, recorded in (("--backend", backend, manifest["backend"]),
                                   ("--batch-size", batch_size, manifest["batch_size"])):
       if asked not in (None, "auto", recorded):
@@ -300,7 +323,7 @@ class SweepRun:
     return manifest
 
   def _publish_manifest(self, backend: str, batch_size: int | None, gaits: list[GaitParams],
-                        software: dict) -> dict:
+                        physical: PhysicalParams, software: dict) -> dict:
     """Calibrates and writes the manifest of a new sweep; returns the one on disk.
 
     A shard started at the same time may have written it first: then its manifest
@@ -317,8 +340,8 @@ class SweepRun:
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": chosen,
                 "batch_size": size, "n_devices": n_devices, "device": device_description(chosen),
-                "software": software, "physics": _physics(),
-                "travel_offset_rad": self._calibrate(gaits)}
+                "software": software, "physics": _physics(s.profile),
+                "travel_offset_rad": self._calibrate(gaits, physical)}
     (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                             .encode()), first_wins=True):
@@ -342,17 +365,22 @@ class SweepRun:
     return [k for k in range(i, self.n_batches, n) if not self._batch_path(k).exists()]
 
   # --- inputs ---------------------------------------------------------------
-  def _calibrate(self, gaits: list[GaitParams]) -> list[float]:
-    """Per cell: travel direction minus heading (rad), so post-row ICs head at the row."""
+  def _calibrate(self, gaits: list[GaitParams], physical: PhysicalParams) -> list[float]:
+    """Per cell: travel direction minus heading (rad), so post-row ICs head at the row;
+    measured once per distinct (gait, physical values) of the cells (`physical`: per cell)."""
     if self.sweep.terrain != "posts":
       return [0.0] * len(gaits)
+    points = [(g, PhysicalParams(*(float(x[c]) for x in physical)))
+              for c, g in enumerate(gaits)]
     if not self.quiet:
-      print(f"calibrating the travel direction of {len(set(gaits))} gaits (CPU MuJoCo)",
-            file=sys.stderr)
-    return [self.exp.travel_offset(g) for g in gaits]
+      print(f"calibrating the travel direction of {len(set(points))} gaits and physical "
+            "values (CPU MuJoCo)", file=sys.stderr)
+    return [self.exp.travel_offset(g, p) for g, p in points]
 
-  def _inputs(self, cells: list[dict], gaits: list[GaitParams]) -> None:
-    """Every episode's gait and IC (host arrays, leading episode axis) and the IC draws."""
+  def _inputs(self, cells: list[dict], gaits: list[GaitParams], physical: PhysicalParams
+              ) -> None:
+    """Every episode's gait, IC and physical values (host arrays, leading episode axis;
+    physical values float64) and the IC draws; `physical`: per cell."""
     n, ics, phases, draws = self.sweep.n_ic, [], [], []
     for c, cell in enumerate(cells):
       ic, phase0, draw = ex.sample_initial_conditions(
@@ -365,7 +393,7 @@ class SweepRun:
               for f in GaitParams._fields[:-1]}
     self.gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
     self.draws = {k: np.stack([d[k] for d in draws]) for k in _DRAWS}  # (cells, n_ic)
-    self.physical = physics.batch(self.sim.physical, len(cells) * n)
+    self.physical = PhysicalParams(*(np.repeat(x, n) for x in physical))
 
   # --- running ----------------------------------------------------------------
   def episodes(self, k: int) -> np.ndarray:
@@ -394,8 +422,9 @@ class SweepRun:
             f"{max(self.n_devices, self.batch_size // 4 // self.n_devices * self.n_devices)} "
             f"({self.dir} keeps the batch size it was started with)") from err
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
+    # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon, jax.tree.map(take, self.physical))
+                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical))
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -448,7 +477,11 @@ class SweepRun:
     return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
 
   def _attrs(self) -> dict:
-    """Dataset attributes; device and software as recorded when the sweep started."""
+    """Dataset attributes; device and software as recorded when the sweep started.
+
+    physical_params: JSON of the physical values every cell shares (the profile's, with the
+    file's [fixed] and --set values applied); swept ones are coordinates instead.
+    """
     manifest, s = self.manifest, self.sweep
     attrs = {
         "title": s.description, "sweep_file": manifest["text"], "sweep_source": s.source,
@@ -459,8 +492,10 @@ class SweepRun:
         "n_samples": self.horizon[0], "sample_every": self.horizon[1], "dt_s": self.sim.sim.dt,
         "backend": self.backend, "batch_size": self.batch_size, "device": manifest["device"],
         "n_devices": self.n_devices, "robot_params": json.dumps(manifest["physics"]["robot"]),
-        "sim_config": json.dumps(manifest["physics"]["sim"]), **manifest["software"]}
-    return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items()})
+        "sim_config": json.dumps(manifest["physics"]["sim"]), "physical_profile": s.profile,
+        "physical_params": json.dumps({p: s.fixed[p] for p in PHYSICAL if p in s.fixed}),
+        **manifest["software"]}
+    return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
@@ -497,12 +532,16 @@ class SweepRun:
 
 def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
               n_ic: int | None = None, quiet: bool = False,
-              shard: tuple[int, int] | None = None) -> xr.Dataset | None:
+              shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
+              profile: str | None = None) -> xr.Dataset | None:
   """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
 
-  Returns the dataset, or None while other shards' batches are missing.
+  `n_ic`, `physical` ({name: value}) and `profile` replace the file's initial_conditions.n,
+  fixed physical values and profile (`sweep_file.parse_sweep`). Returns the dataset, or
+  None while other shards' batches are missing.
   """
-  return SweepRun(load_sweep(path, n_ic), out_dir, backend, batch_size, quiet).run(shard)
+  return SweepRun(load_sweep(path, n_ic, physical, profile), out_dir, backend, batch_size,
+                  quiet).run(shard)
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -539,6 +578,13 @@ def add_parser(sub) -> None:
                  help="episodes per compiled batch (default: from the device)")
   p.add_argument("--n-ic", type=int, default=None,
                  help="initial conditions per cell, replacing the file's initial_conditions.n")
+  p.add_argument("--set", dest="set_values", action="append", default=[], metavar="NAME=VALUE",
+                 help="replace a fixed physical value, e.g. --set ground_friction=0.5 "
+                 "(repeatable; names, units and ranges: physics.PARAMETERS; not of a "
+                 "parameter in [grid])")
+  p.add_argument("--profile", default=None,
+                 help=f"physical profile of the values not named ({', '.join(physics.PROFILES)}),"
+                 f" replacing the file's (default: the file's, else {physics.DEFAULT_PROFILE})")
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
   p.add_argument("--shard", default=None, metavar="I/N",
                  help="run only batches k with k %% N == I (0 <= I < N) into the shared DIR, "
@@ -553,17 +599,19 @@ def add_parser(sub) -> None:
 
 def run_cli(args) -> int:
   try:
+    physical = physics.parse_assignments(args.set_values)
     if args.ray is not None:
       if args.shard is not None:
         raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
       from mjx_sidewind import cluster
       cluster.run_ray(args.file, args.out, args.ray, args.backend, args.batch_size, args.n_ic,
-                      args.shards, args.quiet)
+                      args.shards, args.quiet, physical, args.profile)
     elif args.shards is not None:
       raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
     else:
       shard = None if args.shard is None else parse_shard(args.shard)
-      run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard)
+      run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
+                physical, args.profile)
   except KeyboardInterrupt:
     print("interrupted: rerun the same command to resume", file=sys.stderr)
     return 130

@@ -29,7 +29,9 @@ Parameters (PARAMS: gait and scene, and the physical ones of physics.PARAMETERS,
 units and allowed ranges) may appear in [fixed] or [grid] (once); `spacing` only for
 posts. The command line may replace initial_conditions.n (--n-ic), the profile
 (--profile) and fixed physical values (--set NAME=VALUE, not of a parameter in [grid]);
-`Sweep.overrides` records them. Every error names the offending key.
+`Sweep.overrides` records them. A derived omega uses the profile's values (reel
+speed, anchors), whatever [fixed], [grid] or --set give: one horizon per sweep.
+Every error names the offending key.
 """
 
 from __future__ import annotations
@@ -117,11 +119,6 @@ class Sweep:
   def dim_names(self) -> tuple[str, ...]:
     return tuple(d.name for d in self.dims)
 
-  @property
-  def swept(self) -> tuple[str, ...]:
-    """The parameters along the grid's dimensions, in file order."""
-    return tuple(p for d in self.dims for p in d.values)
-
   def cells(self) -> list[dict[str, float]]:
     """Every cell's parameter values (fixed and swept), in C order over the grid."""
     out = []
@@ -138,7 +135,7 @@ class Sweep:
       if name in d.values:
         along = [-1 if a == axis else 1 for a in range(len(self.dims))]
         v = np.asarray(d.values[name], np.float64).reshape(along)
-        return np.broadcast_to(v, self.shape).reshape(-1)
+        return np.broadcast_to(v, self.shape).reshape(-1).copy()
     return np.full(math.prod(self.shape), self.fixed[name], np.float64)
 
   def physical(self) -> PhysicalParams:

@@ -142,10 +142,12 @@ def test_crosscheck_of_one_cell(mjx_sweep, capsys):
     (["--cell", "G"], "expected NAME=VALUE"),
     (["--samples", "0"], "--samples = 0 is outside the allowed range [1, 4]"),
     (["--samples", "5"], "--samples = 5 is outside the allowed range [1, 4]"),
-    (["--override", "friction=0.3"], "NAME one of"),
+    (["--override", "friction=0.3"], "--override friction: unknown physical parameter (known: "),
     (["--override", "ground_friction"], "expected NAME=VALUE"),
-    (["--override", "ground_friction=slippery"], "ground_friction must be a number"),
-    (["--override", "ground_friction=20"], "ground_friction = 20.0 is outside the allowed range"),
+    (["--override", "ground_friction=slippery"],
+     "--override ground_friction='slippery': the value must be a number"),
+    (["--override", "ground_friction=20"],
+     "--override ground_friction = 20.0 is outside the allowed range [0, 10]"),
     (["--seed", "-1"], "--seed = -1 is outside"),
 ])
 def test_bad_input_exits_2_naming_the_field(mjx_sweep, args, message, capsys):

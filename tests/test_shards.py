@@ -2,7 +2,8 @@
 
 A tiny post-row sweep (2 G x 2 spacings x 2 ICs, 3 cycles of a 0.25 Hz gait)
 on CPU MuJoCo in batches of 1, so that every shard owns several batches and
-can be killed between two of them.
+can be killed between two of them. Every run sets a physical value on the command
+line (--set): a shard, or a Ray task, without it would be refused as another sweep.
 """
 
 import json
@@ -31,7 +32,8 @@ G = [0.0, 1.0]
 spacing = [0.60, 0.80]
 """
 N_BATCHES = 8  # 8 episodes in batches of 1
-RUN = ("--batch-size", "1", "--backend", "mujoco", "--quiet")
+SET = ("--set", "ground_friction=0.6")
+RUN = ("--batch-size", "1", "--backend", "mujoco", "--quiet", *SET)
 LOOPBACK = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}  # Ray: this host's loopback address only
 
 
@@ -73,7 +75,9 @@ def single(tiny):
   """The tiny sweep in one process: the dataset every sharded run must reproduce."""
   out = tiny.parent / "single"
   assert cli.main(["sweep", str(tiny), "--out", str(out), *RUN]) == 0
-  return xr.load_dataset(out / sweep.RESULTS)
+  ds = xr.load_dataset(out / sweep.RESULTS)
+  assert json.loads(ds.attrs["physical_params"])["ground_friction"] == 0.6
+  return ds
 
 
 def test_shard_option_is_validated(tiny, tmp_path, capsys):
@@ -114,8 +118,10 @@ def test_three_concurrent_shards_one_killed_match_single_process(tiny, single, t
 def test_other_settings_into_a_shard_dir_are_refused(tiny, single, capsys):
   out = tiny.parent / "single"
   assert cli.main(["sweep", str(tiny), "--out", str(out), "--batch-size", "2",
-                   "--shard", "1/2"]) == 2
+                   "--shard", "1/2", *SET]) == 2
   assert "--batch-size 1" in capsys.readouterr().err
+  assert cli.main(["sweep", str(tiny), "--out", str(out), "--shard", "1/2"]) == 2  # no --set
+  assert "settings differ in fixed.ground_friction" in capsys.readouterr().err
 
 
 def test_mjx_batches_on_other_devices_are_refused(tmp_path):

@@ -2,7 +2,8 @@
 
 Small on purpose: the posts CI sweep (2 G x 2 spacings x 2 ICs, 3 cycles) on CPU
 MuJoCo, and a flat sweep on MJX with a 2 Hz gait (2 cycles of 240 steps) whose
-cost is the compile.
+cost is the compile; its cells zip G with the ground friction, so that one
+compile serves episodes of other physical values too.
 """
 
 import json
@@ -36,7 +37,7 @@ n = 3
 [fixed]
 omega = 2.0
 [grid]
-G = [0.0, 0.5, 1.0]
+cell = {G = [0.0, 0.5, 1.0], ground_friction = [0.7, 0.6, 0.5]}
 """
 # On two host devices (XLA CPU pool enlarged, see SweepRun._device_batch_fn): compiles per
 # batch, then batch 0 again with the two devices' halves swapped, which must give each
@@ -224,7 +225,7 @@ def test_batch_out_of_device_memory_names_batch_size(tmp_path, capsys, monkeypat
 
   def out_of_memory(self):
     build(self)  # its sharding; the jitted function is never called
-    def batch(gaits, ics):
+    def batch(gaits, ics, physical):
       raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to "
                                        "allocate 158.59GiB")
     return batch
