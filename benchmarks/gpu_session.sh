@@ -47,6 +47,7 @@ case "${1:-}" in
   calibrate)
     shift
     python3 -m mjx_sidewind.cli calibrate --backend warp --out "$OUT/calibration.json" \
+      --checkpoint /tmp/calibration_design.json \
       --figure "$OUT/calibration.png" "$@" 2>&1 | tee "$OUT/calibration.log"
     cp "$OUT/calibration.json" /tmp/calibration.json ;;
   predict)

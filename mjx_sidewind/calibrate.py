@@ -82,12 +82,13 @@ class Unknown(NamedTuple):
 
 
 UNKNOWNS = (
-    Unknown("yaw_limit_deg", 30.0, 83.0,
+    Unknown("yaw_limit_deg", 25.0, 83.0,
             "the bend at which two modules' ends meet: a property of CAD the source does not "
             "give (two plain 100 mm cylinders 75 mm wide on a 109 mm pitch meet at about 14 "
             "deg, so the ends are shaped). Upper: the uncalibrated stop, above every command "
-            "(82.5 deg); lower: 40 % of the 75-deg command, wide so that the data decide. "
-            "The pitch joints are the same hinge turned 90 deg: their limit is tied to it"),
+            "(82.5 deg). The pitch joints are the same hinge turned 90 deg (their limit is "
+            "tied to it), and the source's vertical wave of 25 deg lifts segments off the "
+            "ground: lower 25 deg"),
     Unknown("stop_timeconst", 0.004, 0.05,
             "stiffness of the stop (MuJoCo solref time constant, s): lower 2 dt, the stiffest "
             "the 2 ms step resolves; upper 10x the uncalibrated 5 ms, printed end faces with "
@@ -281,6 +282,26 @@ class Calibration:
             "wavelength": mean(m.wavelength_m), "unstable": 1.0 - stable.mean(axis=2)}
 
 
+def _design_summaries(problem: Calibration, design: np.ndarray, checkpoint) -> dict:
+  """The design stage's per-condition summaries, from `checkpoint` if it holds this
+  configuration's, else run (and written there)."""
+  key = {"config": dataclasses.asdict(problem.cfg), "backend": problem.backend,
+         "unknowns": [u._asdict() for u in UNKNOWNS], "conditions": list(CONDITIONS)}
+  key = json.loads(json.dumps(key))
+  path = pathlib.Path(checkpoint) if checkpoint is not None else None
+  if path is not None and path.exists():
+    saved = json.loads(path.read_text())
+    if saved.get("key") == key:
+      if not problem.quiet:
+        print(f"design stage from {path}", file=sys.stderr)
+      return {k: np.array(v, dtype=float) for k, v in saved["summaries"].items()}
+  summaries = problem.run(design)
+  if path is not None:
+    path.write_text(to_json({"key": key, "summaries": {k: v.tolist()
+                                                       for k, v in summaries.items()}}))
+  return summaries
+
+
 def model_values(summary: dict[str, np.ndarray]) -> np.ndarray:
   """Each target's model value (K, n_targets) from per-condition summaries."""
   index = {c.name: i for i, c in enumerate(CONDITIONS)}
@@ -313,8 +334,12 @@ def residuals(summary: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
-              figure: str | None = None) -> dict:
-  """Runs the calibration; returns the JSON-ready result (see module docstring)."""
+              figure: str | None = None, checkpoint=None) -> dict:
+  """Runs the calibration; returns the JSON-ready result (see module docstring).
+
+  `checkpoint`: a file where the design stage's summaries are kept; a rerun with the
+  same configuration resumes from it instead of running the design again.
+  """
   started = time.perf_counter()
   problem = Calibration(cfg, quiet)
   d = len(UNKNOWNS)
@@ -323,7 +348,7 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
           f" {cfg.n_design} design points x {len(CONDITIONS)} conditions x {cfg.n_ic} ICs, "
           f"{cfg.n_cycles} cycles at {problem.omega:.4f} Hz", file=sys.stderr, flush=True)
   design = qmc.Sobol(d, scramble=True, seed=cfg.seed).random(cfg.n_design)
-  summaries = problem.run(design)
+  summaries = _design_summaries(problem, design, checkpoint)
   r_design = residuals(summaries)
   chi2_design = np.sum(r_design**2, axis=1)
   best = int(np.argmin(chi2_design))

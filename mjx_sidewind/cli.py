@@ -263,6 +263,8 @@ def _add_calibrate_parser(sub) -> None:
                  help="exit 1 if the best misfit (sum of squared residuals) is larger")
   p.add_argument("--figure", default=None, help="model vs source figure (.png/.svg/.pdf)")
   p.add_argument("--out", default=None, help="write the full result (JSON) here")
+  p.add_argument("--checkpoint", default=None,
+                 help="keep the design stage here; a rerun with the same settings resumes")
   p.add_argument("--quiet", action="store_true", help="no progress messages")
   p.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -284,7 +286,7 @@ def _calibrate(args) -> int:
   calibrate.check_figure_path(args.figure)
   if args.out is not None and not pathlib.Path(args.out).absolute().parent.is_dir():
     raise ValueError(f"--out {args.out}: folder {pathlib.Path(args.out).parent} does not exist")
-  result = calibrate.calibrate(cfg, quiet=args.quiet)
+  result = calibrate.calibrate(cfg, quiet=args.quiet, checkpoint=args.checkpoint)
   text = calibrate.to_json(result)
   if args.json:
     print(text)

@@ -1,0 +1,93 @@
+"""Calibration: residuals of hand-made summaries, the unit-cube map, and the CLI end to end."""
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from mjx_sidewind import calibrate as cal
+from mjx_sidewind import cli, physics
+
+
+def summary_matching_source(k: int = 1) -> dict:
+  """Per-condition summaries (k, n_conditions) on which every target holds exactly."""
+  index = {c.name: i for i, c in enumerate(cal.CONDITIONS)}
+  n = len(cal.CONDITIONS)
+  out = {"speed": np.full((k, n), 0.4), "cot": np.full((k, n), 2.0),
+         "wavelength": np.full((k, n), 0.9), "unstable": np.zeros((k, n))}
+  for t in cal.TARGETS:
+    if t.kind in ("speed", "wavelength"):
+      out[t.kind][:, index[t.conditions[0]]] = t.source
+  # c_mt falls 0 -> 0.5 -> 1 and rises beyond 1, as the source reports.
+  for name, cot in (("ref_G0", 3.0), ("ref_G0.5", 2.5), ("ref_G1", 2.0), ("ref_G1.25", 2.2)):
+    out["cot"][:, index[name]] = cot
+  return out
+
+
+def test_residuals_vanish_where_the_model_matches_the_source():
+  r = cal.residuals(summary_matching_source(2))
+  assert r.shape == (2, len(cal.TARGETS) + len(cal.CONDITIONS))
+  np.testing.assert_allclose(r, 0.0, atol=1e-12)
+
+
+def test_residuals_count_each_departure():
+  index = {c.name: i for i, c in enumerate(cal.CONDITIONS)}
+  s = summary_matching_source()
+  s["speed"][0, index["ref_G0"]] = 0.476 + 0.1  # two assumed errors too fast
+  s["cot"][0, index["ref_G1"]] = 3.0  # c_mt rises from G 0.5 to 1: one-sided misfit
+  s["unstable"][0, index["ref_G1.5"]] = 0.10  # 10 % unstable: two units
+  s["wavelength"][0, index["wave_67.5_0.9"]] = np.nan  # no stable episode
+  r = dict(zip([t.name for t in cal.TARGETS], cal.residuals(s)[0]))
+  assert r["speed at G = 0"] == pytest.approx(2.0)
+  assert r["c_mt falls from G = 0.5 to 1"] == pytest.approx(np.log(3.0 / 2.5) / 0.1)
+  assert r["c_mt rises from G = 1 to 1.25"] == pytest.approx(np.log(2.2 / 3.0) / 0.1)
+  assert r["wavelength at (67.5 deg, 0.9)"] == cal.MISSING_RESIDUAL
+  unstable = cal.residuals(s)[0, len(cal.TARGETS):]
+  assert unstable[index["ref_G1.5"]] == pytest.approx(2.0)
+  assert np.count_nonzero(unstable) == 1
+
+
+def test_unknowns_map_the_unit_cube_onto_their_ranges_and_tie_the_pitch_limit():
+  problem = cal.Calibration.__new__(cal.Calibration)  # the map needs no simulator
+  problem.low = np.array([u.low for u in cal.UNKNOWNS])
+  problem.high = np.array([u.high for u in cal.UNKNOWNS])
+  for corner, attr in ((0.0, "low"), (1.0, "high")):
+    values = problem.values(np.full(len(cal.UNKNOWNS), corner))
+    assert all(values[u.name] == getattr(u, attr) for u in cal.UNKNOWNS)
+    assert values["pitch_limit_deg"] == values["yaw_limit_deg"]
+  for u in cal.UNKNOWNS:  # every range inside the parameter's allowed range, with a reason
+    spec = physics.PARAMETERS[u.name]
+    assert spec.low <= u.low < u.high <= spec.high and len(u.reason) > 40
+
+
+def test_given_values_are_not_unknowns():
+  names = {u.name for u in cal.UNKNOWNS}
+  # SPEC §7: friction on hard ground, l0, the reel speed and the template are given.
+  assert not names & {"ground_friction", "loosening_rate", "reel_speed"}
+
+
+def test_calibrate_quick_json_end_to_end(tmp_path):
+  out = io.StringIO()
+  with contextlib.redirect_stdout(out):
+    code = cli.main(["calibrate", "--quick", "--json", "--quiet", "--backend", "mujoco",
+                     "--out", str(tmp_path / "cal.json"), "--figure", str(tmp_path / "cal.png")])
+  assert code == 0
+  result = json.loads(out.getvalue())
+  assert json.loads((tmp_path / "cal.json").read_text()) == result
+  assert (tmp_path / "cal.png").stat().st_size > 10_000
+  for u in cal.UNKNOWNS:
+    assert u.low <= result["parameters"][u.name] <= u.high
+  assert [t["name"] for t in result["targets"]] == [t.name for t in cal.TARGETS]
+  for t in result["targets"]:
+    assert set(t) >= {"name", "source", "model", "residual"}
+  target_misfit = sum(t["residual"] ** 2 for t in result["targets"])
+  assert result["objective"] >= target_misfit - 1e-6  # plus the unstable fractions' terms
+  assert result["n_evaluations"] >= cal.QUICK["n_design"] + 1
+  assert result["refinement"]["iterations"] >= 1
+
+
+def test_calibrate_refuses_a_figure_it_cannot_write_before_running(tmp_path, capsys):
+  code = cli.main(["calibrate", "--quick", "--figure", str(tmp_path / "missing" / "f.png")])
+  assert code == 2 and "does not exist" in capsys.readouterr().err
