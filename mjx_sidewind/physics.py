@@ -137,7 +137,7 @@ PARAMETERS: dict[str, Parameter] = {
     "cable_stiffness": Parameter("N/m", 1e3, 1e7, "datasheet-derived: XL430 default position "
                                  "gain (640; full PWM at 177 ticks) over the 4.75 mm pulley, "
                                  "inextensible line"),
-    "cable_dampratio": Parameter("1", 0.0, 100.0, "assumption: critical damping stands for "
+    "cable_dampratio": Parameter("1", 0.01, 100.0, "assumption: critical damping stands for "
                                  "the servo's derivative action and line hysteresis"),
     "max_tension": Parameter("N", 1.0, 1000.0, "datasheet: stall torque 1.4 N m / pulley "
                              "radius 4.75 mm"),
@@ -268,6 +268,8 @@ class ModelIndex:
   base: dict  # FIELDS -> the compiled model's arrays
   base_mass: float  # module mass the model was compiled with, kg
   base_l1: float  # L1 the model was compiled with, m
+  base_stiffness: float  # cable stiffness the model was compiled with, N/m
+  base_dampratio: float  # cable damping ratio the model was compiled with
   ground_pair: np.ndarray  # (npair,) bool
   post_pair: np.ndarray
   hinge_jnt: np.ndarray  # (njnt,) bool
@@ -278,7 +280,6 @@ class ModelIndex:
   site_axial: np.ndarray  # (nsite, 3): unit direction of the L2 offset (0 for other sites)
   site_lateral: np.ndarray  # (nsite, 3): unit direction of the L1 offset
   cable_site: np.ndarray  # (nsite,) bool
-  actuator_dof: np.ndarray  # (nu,) the dof of each cable's joint
 
 
 def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> ModelIndex:
@@ -313,15 +314,13 @@ def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> 
         axial[s] = [ax, 0.0, 0.0]
         lateral[s] = sign * side_dir
         site_centre[s] = m.site_pos[s] - l2 * axial[s] - l1 * lateral[s]
-  # Actuators are cable_{k}_{side}: k, the joint they cross, is the name's second field.
-  actuator_joint = [m.joint(model_lib.joint_name(int(m.actuator(a).name.split("_")[1]))).id
-                    for a in range(m.nu)]
-  actuator_dof = m.jnt_dofadr[actuator_joint]
   return ModelIndex(base={f: np.array(getattr(m, f)) for f in FIELDS},
-                    base_mass=float(base.module_mass), base_l1=l1, ground_pair=ground,
+                    base_mass=float(base.module_mass), base_l1=l1,
+                    base_stiffness=float(base.cable_stiffness),
+                    base_dampratio=float(base.cable_dampratio), ground_pair=ground,
                     post_pair=post, hinge_jnt=hinge, yaw_jnt=yaw, hinge_dof=hinge_dof,
                     module_body=module_body, site_centre=site_centre, site_axial=axial,
-                    site_lateral=lateral, cable_site=cable_site, actuator_dof=actuator_dof)
+                    site_lateral=lateral, cable_site=cable_site)
 
 
 def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
@@ -329,8 +328,9 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
 
   `xp` is numpy (CPU MuJoCo models) or jax.numpy (MJX, traced and batched under vmap).
   Derived constants follow MuJoCo's compiler: inverse weights scale as 1 / mass (masses
-  and inertias scale together), a tendon's as L1^2 / mass, and the cable damping is
+  and inertias scale together), a tendon's as L1^2 / mass, and the cable damping
   2 dampratio sqrt(kp m_eff) with m_eff = 1 / (L1^2 dof_invweight0) of the cable's joint.
+  Every derived value is the compiled one times ratios of new to compiled values.
   """
   b = idx.base
   f = lambda x: xp.asarray(x, dtype=xp.asarray(p.module_mass).dtype)  # noqa: E731
@@ -358,9 +358,12 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
   mass_ratio = p.module_mass / idx.base_mass
   l1_ratio2 = (l1 / idx.base_l1) ** 2
   kp = p.cable_stiffness * xp.ones(b["actuator_gainprm"].shape[0])
-  invweight = f(b["dof_invweight0"][idx.actuator_dof]) / mass_ratio
-  kv = 2 * p.cable_dampratio * xp.sqrt(kp / (l1**2 * invweight))
   gain, bias = f(b["actuator_gainprm"]), f(b["actuator_biasprm"])
+  # MuJoCo compiled kv = 2 dampratio sqrt(kp m_eff), m_eff = 1 / (L1^2 dof_invweight0) and
+  # dof_invweight0 ~ 1 / mass: scale the compiled value by ratios, so that unchanged
+  # values reproduce it bit for bit.
+  kv = -bias[:, 2] * (p.cable_dampratio / idx.base_dampratio) * xp.sqrt(
+      (p.cable_stiffness / idx.base_stiffness) * mass_ratio / l1_ratio2)
   out["actuator_gainprm"] = xp.concatenate([kp[:, None], gain[:, 1:]], axis=-1)
   out["actuator_biasprm"] = xp.concatenate([bias[:, :1], -kp[:, None], -kv[:, None],
                                             bias[:, 3:]], axis=-1)
