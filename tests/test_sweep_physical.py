@@ -120,13 +120,7 @@ def test_each_episode_equals_it_run_alone(yaw_run, experiments):
       np.testing.assert_array_equal(a[0], b, err_msg=f"episode {e}: {name}")
 
 
-@pytest.mark.parametrize("yaw", [
-    83.0,
-    pytest.param(50.0, marks=pytest.mark.xfail(strict=True, reason=(
-        "physics.model_fields recomputes the cable damping kv = 2 dampratio sqrt(kp m_eff) "
-        "in another order than MuJoCo's compiler: actuator_biasprm differs by 4.5e-13 from "
-        "a model compiled with the same values, and contact dynamics grow it"))),
-])
+@pytest.mark.parametrize("yaw", [83.0, 50.0])
 def test_each_episode_equals_a_simulator_compiled_with_its_values(yaw_run, experiments, yaw):
   """The cell's episodes on a simulator compiled with the cell's values (no per-episode
   values): bit for bit."""
