@@ -25,13 +25,15 @@ COMPILE_SNIPPET = r"""
 import json, time, numpy as np, jax
 import mjx_sidewind as ms
 from mujoco import mjx
+from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 sim = ms.Simulator()
 d = mjx.make_data(sim.mjx_model)
 t0 = time.perf_counter(); jax.jit(mjx.step).lower(sim.mjx_model, d).compile(); step_s = time.perf_counter() - t0
 g = batch_gait(ms.reference_gait(), 8); ic = flat_initial_conditions(np.zeros(8))
 with jax.default_matmul_precision("highest"):
-  t0 = time.perf_counter(); sim.batch_rollout(4, 50).lower(g, ic).compile(); roll_s = time.perf_counter() - t0
+  p = physics.batch(sim.physical, 8)
+  t0 = time.perf_counter(); sim.batch_rollout(4, 50).lower(g, ic, p).compile(); roll_s = time.perf_counter() - t0
 print(json.dumps({"jit_mjx_step_s": step_s, "batch_rollout_s": roll_s}))
 """
 

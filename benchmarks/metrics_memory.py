@@ -20,6 +20,7 @@ import numpy as np
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
 from mjx_sidewind.rollout import Trajectory
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -48,12 +49,13 @@ def main():
       cable_work_abs=jnp.zeros((b, s)), cable_work_signed=jnp.zeros((b, s)),
       max_speed=jnp.zeros((b,)), unstable=jnp.zeros((b,), bool))
   t0 = time.perf_counter()
-  compiled = jax.jit(jax.vmap(exp.episode_reduce)).lower(traj, gaits, ic).compile()
+  physical = physics.batch(sim.physical, b, np.float32)
+  compiled = jax.jit(jax.vmap(exp.episode_reduce)).lower(traj, gaits, ic, physical).compile()
   compile_s = time.perf_counter() - t0
   analysis = compiled.memory_analysis()
   temp = analysis.temp_size_in_bytes if analysis is not None else None
   t0 = time.perf_counter()
-  jax.block_until_ready(compiled(traj, gaits, ic))
+  jax.block_until_ready(compiled(traj, gaits, ic, physical))
   run_s = time.perf_counter() - t0
   device = jax.devices()[0]
   peak = (device.memory_stats() or {}).get("peak_bytes_in_use")

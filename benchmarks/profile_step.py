@@ -30,6 +30,7 @@ from mujoco.mjx._src import collision_driver, constraint, forward, sensor, smoot
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from throughput import compile_and_time, new_result, results_path  # noqa: E402
@@ -63,18 +64,24 @@ def timed(fn, args, repeats):
   return compile_and_time(fn, args, repeats)[1:3]
 
 
+def stepped_model(sim):
+  """The mjx.Model a rollout steps: the simulator's, carrying its physical values
+  (`sim.mjx_model` holds placeholders where episodes write theirs)."""
+  return physics.mjx_model_with(sim.mjx_model, sim.index, sim.physical)
+
+
 def settled_states(sim, batch, settle):
   """MJX data of `batch` reference-gait episodes after `settle` steps (forward() applied)."""
   ic, phase0, _ = ex.sample_initial_conditions(0, batch, 0.7, sim.n_posts, -1.0)
   gaits = ex.gait_batch(ms.reference_gait(), phase0)
-  m = sim.mjx_model
+  m = stepped_model(sim)
 
   def settle_one(g, c):
     def body(i, carry):
       d, spool = carry
       spool = sim.spool_update(spool, i, g)
       return mjx.step(m, d.replace(ctrl=spool)), spool
-    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c), sim.cable_targets(0., g)))
+    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c, m), sim.cable_targets(0., g)))
     return mjx.forward(m, d)
   return jax.jit(jax.vmap(settle_one))(gaits, ic)
 
@@ -82,6 +89,7 @@ def settled_states(sim, batch, settle):
 def profile(scene, batch, settle, repeats, variants, save):
   """Times the stages; `save(partial_result)` after every row, so a time-out keeps them."""
   base = ms.Simulator(terrain=scene)
+  base_model = stepped_model(base)
   with jax.default_matmul_precision(base.sim.matmul_precision):
     t0 = time.perf_counter()
     d = jax.block_until_ready(settled_states(base, batch, settle))
@@ -92,14 +100,15 @@ def profile(scene, batch, settle, repeats, variants, save):
               "ncon_default": int(d._impl.contact.dist.shape[-1]), "settle_s": settle_s,
               "rows": rows}
     for name, f in stages.items():
-      compile_s, run_s = timed(jax.vmap(lambda dd, f=f: f(base.mjx_model, dd)), (d,), repeats)
+      compile_s, run_s = timed(jax.vmap(lambda dd, f=f: f(base_model, dd)), (d,), repeats)
       rows.append({"variant": "default", "stage": name, "compile_s": compile_s,
                    "ms_per_step": 1e3 * run_s})
       print(json.dumps(rows[-1]), flush=True)
       save(result)
 
     def qacc(sim):
-      return jax.jit(jax.vmap(lambda dd: solver.solve(sim.mjx_model, dd).qacc))(d)
+      model = stepped_model(sim)
+      return jax.jit(jax.vmap(lambda dd: solver.solve(model, dd).qacc))(d)
     converged = ms.Simulator(sim=dataclasses.replace(base.sim, iterations=50, ls_iterations=50),
                              terrain=scene)
     reference = qacc(converged)
@@ -107,9 +116,10 @@ def profile(scene, batch, settle, repeats, variants, save):
     for label, robot_kw, sim_kw in variants:
       sim = ms.Simulator(dataclasses.replace(base.robot, **robot_kw),
                          dataclasses.replace(base.sim, **sim_kw), scene)
+      sim_model = stepped_model(sim)
       changed = ["solver", "whole step"] if not robot_kw else ["whole step"]
       dv = d if not robot_kw else jax.jit(jax.vmap(
-          lambda dd: mjx.forward(sim.mjx_model, mjx.make_data(sim.mjx_model).replace(
+          lambda dd: mjx.forward(sim_model, mjx.make_data(sim_model).replace(
               qpos=dd.qpos, qvel=dd.qvel, ctrl=dd.ctrl, mocap_pos=dd.mocap_pos,
               act=dd.act))))(d)
       row_err = None
@@ -118,7 +128,7 @@ def profile(scene, batch, settle, repeats, variants, save):
         row_err = {"qacc_rel_err_median": float(jnp.median(err)),
                    "qacc_rel_err_p95": float(jnp.percentile(err, 95))}
       for name in changed:
-        compile_s, run_s = timed(jax.vmap(lambda dd, f=stages[name]: f(sim.mjx_model, dd)),
+        compile_s, run_s = timed(jax.vmap(lambda dd, f=stages[name]: f(sim_model, dd)),
                                  (dv,), repeats)
         rows.append({"variant": label, "stage": name, "compile_s": compile_s,
                      "ms_per_step": 1e3 * run_s, "nefc": int(dv._impl.efc_J.shape[-2]),

@@ -19,20 +19,21 @@ import jax.numpy as jnp
 import numpy as np
 
 import mjx_sidewind as ms
-from mjx_sidewind import metrics
+from mjx_sidewind import metrics, physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
 SPC = 20
 
 
 def run_case(dt, iterations, G, cycles):
-  robot = ms.RobotParams(joint_stop_timeconst=max(0.005, 2 * dt))
+  robot = ms.RobotParams()
+  physical = physics.profile()._replace(stop_timeconst=max(0.005, 2 * dt))
   sim_cfg = ms.SimConfig(dt=dt, iterations=iterations)
   try:
-    sim = ms.Simulator(robot, sim_cfg)
+    sim = ms.Simulator(robot, sim_cfg, physical=physical)
   except ValueError as err:
     return {"dt": dt, "iterations": iterations, "G": G, "error": str(err)}
-  ref = ms.reference_gait(robot, G=G)
+  ref = ms.reference_gait(physical, G=G)
   se = sim.steps_per_cycle(ref) // SPC
   gaits = batch_gait(ref, 2)._replace(phase0=jnp.array([0.0, 2.0]))
   ic = flat_initial_conditions(np.array([0.0, 1.0]))

@@ -26,6 +26,7 @@ import numpy as np
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
 from mjx_sidewind.rollout import mujoco_initial_states, mujoco_rollout_inputs
 
 
@@ -83,7 +84,8 @@ def time_device(sim, backend, batch, n_samples, sample_every, repeats):
   gaits, ic = episodes(sim, batch)
   rollout = sim.batch_episodes(n_samples, sample_every, backend)
   with jax.default_matmul_precision(sim.sim.matmul_precision):
-    _, compile_s, run_s, traj = compile_and_time(rollout, (gaits, ic), repeats)
+    physical = physics.batch(sim.physical, batch, np.float32)
+    _, compile_s, run_s, traj = compile_and_time(rollout, (gaits, ic, physical), repeats)
   unstable = int(np.sum(traj.unstable))
   stats = jax.devices()[0].memory_stats() or {}
   return compile_s, run_s, stats.get("peak_bytes_in_use"), unstable

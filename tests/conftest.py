@@ -1,11 +1,20 @@
 """Shared fixtures. MJX compiles are expensive on CPU, so compiled functions are session-scoped."""
 
+import contextlib
+import io
+import json
+
 import jax
 import numpy as np
 import pytest
 
 import mjx_sidewind as ms
+from mjx_sidewind import cli
 from mjx_sidewind.rollout import flat_initial_conditions, row_of_posts
+
+# `mjx-sidewind run` of one flat-ground episode, 2 cycles, CPU MuJoCo (tests/test_cli.py and
+# tests/test_physical.py compare with it).
+PLAIN_RUN = ("run", "--backend", "mujoco", "--cycles", "2", "--n-ic", "1", "--json")
 
 
 def pytest_addoption(parser):
@@ -36,6 +45,24 @@ def posts_sim():
 @pytest.fixture(scope="session")
 def reference():
   return ms.reference_gait()
+
+
+@pytest.fixture(scope="session")
+def cli_json():
+  """cli.main(args) -> its JSON output; each argument list runs once per session (a run
+  builds its own simulator, so every run compiles its controller and metrics anew)."""
+  cache = {}
+
+  def run(args):
+    key = tuple(args)
+    if key not in cache:
+      out = io.StringIO()
+      with contextlib.redirect_stdout(out):
+        code = cli.main(list(key))
+      assert code == 0, f"mjx-sidewind {' '.join(key)} exited {code}"
+      cache[key] = json.loads(out.getvalue())
+    return json.loads(json.dumps(cache[key]))  # a copy the caller may change
+  return run
 
 
 def count_compiles(fn):

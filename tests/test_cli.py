@@ -1,18 +1,13 @@
 """`mjx-sidewind run`: JSON output and clear errors with non-zero exit."""
 
-import json
-import subprocess
-import sys
-
 import pytest
 
+from conftest import PLAIN_RUN
 from mjx_sidewind import cli
 
 
-def test_run_json_cpu_mujoco(capsys):
-  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-episodes", "1",
-                   "--json"]) == 0
-  out = json.loads(capsys.readouterr().out)
+def test_run_json_cpu_mujoco(cli_json):
+  out = cli_json(PLAIN_RUN)
   for key in ("speed_m_per_cycle", "speed_bl_per_cycle", "n_episodes", "backend", "dt"):
     assert key in out
   assert out["backend"] == "mujoco" and out["n_episodes"] == 1 and out["dt"] == 0.002
@@ -26,7 +21,7 @@ def test_run_table(capsys):
 
 @pytest.mark.parametrize("args, field", [
     (["--G", "-0.5"], "gait.G"),
-    (["--amp-h", "89"], "gait.amp_h"),
+    (["--amp-h", "91"], "gait.amp_h"),
     (["--xi-h", "0"], "gait.xi_h"),
     (["--omega", "-1"], "gait.omega"),
     (["--dt", "0"], "dt"),
@@ -38,7 +33,10 @@ def test_bad_input_exits_nonzero_naming_field(args, field, capsys):
   assert field in err and "allowed range" in err
 
 
-def test_unknown_option_exits_nonzero():
-  proc = subprocess.run([sys.executable, "-m", "mjx_sidewind.cli", "run", "--no-such-flag"],
-                        capture_output=True, text=True)
-  assert proc.returncode == 2 and "unrecognized arguments" in proc.stderr
+def test_unknown_option_exits_nonzero(capsys):
+  """argparse's exit, in process (tests/test_sweep.py and test_shards.py run
+  `python -m mjx_sidewind.cli` itself)."""
+  with pytest.raises(SystemExit) as info:
+    cli.main(["run", "--no-such-flag"])
+  assert info.value.code == 2
+  assert "unrecognized arguments: --no-such-flag" in capsys.readouterr().err

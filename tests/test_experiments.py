@@ -5,6 +5,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -53,19 +54,30 @@ def posts_ic(post_xy):
 FAR_POSTS = np.array([[10.0, 0.0], [11.0, 0.0]])
 
 
+def episode_metrics(traj, ic, gait, sim, cfg, physical=None):
+  """ex.episode_metrics with the simulator's physical values unless others are given."""
+  return ex.episode_metrics(traj, ic, gait, sim, cfg,
+                            sim.physical if physical is None else physical)
+
+
 def test_translated_body_speed_and_cost_of_transport(flat_sim):
   v = 0.01  # m/s
   n = 4 * SPC
   t = (np.arange(n) + 1) * PERIOD / SPC
   markers = np.stack([straight_body((0.0, v * ti), 0.0) for ti in t])
   cfg = ex.ExperimentConfig(terrain="flat", n_cycles=4)
-  m = ex.episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg)
+  m = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg)
   assert float(m.speed_m_per_cycle) == pytest.approx(v * PERIOD, rel=1e-4)
   assert float(m.speed_bl_per_cycle) == pytest.approx(v * PERIOD / 1.31, rel=1e-4)
-  mass = flat_sim.robot.total_mass
+  mass = flat_sim.physical.total_mass(flat_sim.robot)
   assert float(m.cost_of_transport) == pytest.approx(1.0 / (mass * 9.81 * v), rel=1e-3)
-  signed = ex.episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim,
-                              ex.ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))
+  # The episode's own physical values give the mass: twice the module mass, half the c_mt.
+  heavy = flat_sim.physical._replace(module_mass=2 * flat_sim.physical.module_mass)
+  m2 = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg,
+                       heavy)
+  assert float(m2.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-5)
+  signed = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim,
+                           ex.ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))
   assert float(signed.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-3)
   np.testing.assert_allclose(m.per_cycle_displacement_m, v * PERIOD, rtol=1e-3)
 
@@ -77,7 +89,7 @@ def test_body_beyond_line_crosses_at_the_right_cycle(posts_sim):
   y0 = -0.6
   markers = np.stack([straight_body((0.0, y0 + v * ti), 0.0) for ti in t])
   cfg = ex.ExperimentConfig(terrain="posts")
-  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
+  m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
   first = t[np.argmax(y0 + v * t > 0)]
   assert bool(m.crossed) and bool(m.success) and not bool(m.jammed)
   assert float(m.cycles_to_traverse) == pytest.approx(first / PERIOD, rel=1e-5)
@@ -86,8 +98,8 @@ def test_body_beyond_line_crosses_at_the_right_cycle(posts_sim):
 
 def test_body_that_never_reaches_the_line_fails(posts_sim):
   markers = np.stack([straight_body((0.0, -0.6), 0.0)] * (10 * SPC))
-  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
-                         ex.ExperimentConfig(terrain="posts"))
+  m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
+                      ex.ExperimentConfig(terrain="posts"))
   assert not bool(m.crossed) and not bool(m.success) and math.isinf(float(m.cycles_to_traverse))
   assert not bool(m.jammed)  # stalled, but touching nothing
   assert math.isnan(float(m.reorientation_deg))
@@ -100,8 +112,8 @@ def test_body_stalled_against_a_post_is_jammed(posts_sim):
   t = (np.arange(n) + 1) * PERIOD / SPC
   y = np.minimum(-0.5 + 0.01 * t, touch_y)  # moves in, then stalls against the post at x = 0
   markers = np.stack([straight_body((0.0, yi), 0.0) for yi in y])
-  m = ex.episode_metrics(trajectory(markers), posts_ic([[0.0, 0.0], [0.7, 0.0]]), gait(),
-                         posts_sim, ex.ExperimentConfig(terrain="posts"))
+  m = episode_metrics(trajectory(markers), posts_ic([[0.0, 0.0], [0.7, 0.0]]), gait(),
+                      posts_sim, ex.ExperimentConfig(terrain="posts"))
   assert bool(m.jammed) and not bool(m.crossed) and not bool(m.success)
 
 
@@ -114,9 +126,9 @@ def test_speed_window_shorter_than_a_cycle_is_nan(posts_sim):
   y_touch = -0.6 + v * t[SPC + SPC // 2]  # centre line at 1.5 cycles
   near = posts_ic([[0.0, y_touch + posts_sim.robot.module_radius], [5.0, 0.0]])
   cfg = ex.ExperimentConfig(terrain="posts")
-  m = ex.episode_metrics(trajectory(markers), near, gait(), posts_sim, cfg)
+  m = episode_metrics(trajectory(markers), near, gait(), posts_sim, cfg)
   assert math.isnan(float(m.speed_m_per_cycle)) and math.isnan(float(m.cost_of_transport))
-  far = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
+  far = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
   assert float(far.speed_m_per_cycle) == pytest.approx(v * PERIOD, rel=1e-4)
 
 
@@ -127,8 +139,8 @@ def test_rotated_body_gives_its_reorientation(posts_sim):
   y = -0.6 + v * t
   turn = math.radians(30)  # heading 0 until the body is beyond the line, 30 deg after
   markers = np.stack([straight_body((0.0, yi), 0.0 if yi <= 0 else turn) for yi in y])
-  m = ex.episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
-                         ex.ExperimentConfig(terrain="posts"))
+  m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
+                      ex.ExperimentConfig(terrain="posts"))
   assert bool(m.crossed)
   assert float(m.reorientation_deg) == pytest.approx(30.0, abs=0.1)
 
@@ -150,11 +162,11 @@ def test_episode_wavelength_and_its_working_memory(posts_sim):
   body = sine_body(wavelength)
   markers = np.stack([body + [0.0, -3.0 + 1e-3 * k, 0.0] for k in range(n)])
   ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
-  m = ex.episode_metrics(trajectory(markers), ic, gait(), posts_sim, cfg)
+  m = episode_metrics(trajectory(markers), ic, gait(), posts_sim, cfg)
   assert float(m.wavelength_m) == pytest.approx(wavelength, rel=0.04)
   batch = 8
   trajs = jax.tree.map(lambda a: jnp.broadcast_to(a, (batch, *a.shape)), trajectory(markers))
-  metrics_fn = jax.jit(jax.vmap(lambda t: ex.episode_metrics(t, ic, gait(), posts_sim, cfg)))
+  metrics_fn = jax.jit(jax.vmap(lambda t: episode_metrics(t, ic, gait(), posts_sim, cfg)))
   memory = metrics_fn.lower(trajs).compile().memory_analysis()
   if memory is None:
     pytest.skip("this XLA backend gives no memory analysis")
@@ -175,7 +187,7 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
   np.testing.assert_allclose(axis, ref, atol=1e-5)
   traj = trajectory(np.broadcast_to(sine_body(0.6), (10 * SPC, 13, 3)))
   ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
-  jaxpr = jax.make_jaxpr(lambda t: ex.episode_metrics(t, ic, gait(), posts_sim, cfg))(traj)
+  jaxpr = jax.make_jaxpr(lambda t: episode_metrics(t, ic, gait(), posts_sim, cfg))(traj)
   assert "eigh" not in str(jaxpr)
 
 
@@ -197,14 +209,18 @@ def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
   assert not np.allclose(ic1.heading, ic3.heading)
   lo, hi = ex.InitialConditionRanges().distance
   assert np.all((d1["distance"] >= lo) & (d1["distance"] <= hi))
-  # Place the bodies and measure the clearance to the posts.
-  import jax
+  # Place the bodies (jitted: op by op, placement and MJX's kinematics took twice as long) and
+  # measure the clearance to the posts with C MuJoCo's kinematics.
   gaits = ex.gait_batch(ms.reference_gait(), ph1)
-  qpos = jax.vmap(posts_sim.initial_qpos)(gaits, ic1)
-  from mujoco import mjx
-  d = jax.vmap(lambda q: mjx.kinematics(posts_sim.mjx_model,
-                                        mjx.make_data(posts_sim.mjx_model).replace(qpos=q)))(qpos)
-  markers = d.site_xpos[:, posts_sim._marker_sites][:, None]
+  qpos = np.asarray(jax.jit(jax.vmap(posts_sim.initial_qpos))(gaits, ic1), np.float64)
+  m = posts_sim.mj_model
+  d = mujoco.MjData(m)
+  markers = []
+  for q in qpos:
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    markers.append(d.site_xpos[posts_sim._marker_sites].copy())
+  markers = jnp.asarray(np.stack(markers)[:, None], jnp.float32)
   gap = metrics.distance_to_posts(markers, ic1.post_xy)[:, 0].min(axis=-1)
   robot = posts_sim.robot
   assert float(gap.min()) > robot.module_radius + robot.post_diameter / 2 + 0.05

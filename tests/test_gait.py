@@ -9,26 +9,28 @@ import pytest
 
 import mjx_sidewind as ms
 from mjx_sidewind import gait as gl
+from mjx_sidewind import physics
 
 ROBOT = ms.RobotParams()
+PHYS = physics.profile()
 ALPHAS = jnp.linspace(-math.radians(82), math.radians(82), 165)
 
 
 def test_straight_joint_cables_are_2L2():
-  lengths = gl.geometric_lengths(jnp.zeros(()), ROBOT)
-  np.testing.assert_allclose(lengths, 2 * ROBOT.cable_axial_offset, rtol=1e-6)
+  lengths = gl.geometric_lengths(jnp.zeros(()), PHYS)
+  np.testing.assert_allclose(lengths, 2 * PHYS.cable_axial_offset, rtol=1e-6)
 
 
 def test_left_lengthens_with_positive_angle():
-  lengths = gl.geometric_lengths(ALPHAS, ROBOT)
+  lengths = gl.geometric_lengths(ALPHAS, PHYS)
   assert np.all(np.diff(lengths[:, 0]) > 0) and np.all(np.diff(lengths[:, 1]) < 0)
 
 
 def test_G0_is_exact_over_the_commanded_range():
   amp = math.radians(75)
   alpha = ALPHAS[jnp.abs(ALPHAS) <= amp]
-  cmd = gl.compliant_lengths(alpha, amp, 0.0, ROBOT)
-  np.testing.assert_allclose(cmd, gl.geometric_lengths(alpha, ROBOT), atol=1e-7)
+  cmd = gl.compliant_lengths(alpha, amp, 0.0, PHYS)
+  np.testing.assert_allclose(cmd, gl.geometric_lengths(alpha, PHYS), atol=1e-7)
 
 
 @pytest.mark.parametrize("G", [0.25, 0.5, 0.75, 1.0, 1.5])
@@ -36,15 +38,15 @@ def test_commanded_never_shorter_than_exact(G):
   """Loosening only ever adds slack: a cable is never commanded shorter than its exact length."""
   amp = math.radians(75)
   alpha = ALPHAS[jnp.abs(ALPHAS) <= amp]
-  cmd = gl.compliant_lengths(alpha, amp, G, ROBOT)
-  assert np.all(cmd >= gl.geometric_lengths(alpha, ROBOT) - 1e-7)
+  cmd = gl.compliant_lengths(alpha, amp, G, PHYS)
+  assert np.all(cmd >= gl.geometric_lengths(alpha, PHYS) - 1e-7)
 
 
 def test_G_half_loosens_only_the_outside_cable():
   amp = math.radians(75)
   alpha = jnp.linspace(0.05, amp, 20)  # positive bends: left is outside
-  cmd = gl.compliant_lengths(alpha, amp, 0.5, ROBOT)
-  exact = gl.geometric_lengths(alpha, ROBOT)
+  cmd = gl.compliant_lengths(alpha, amp, 0.5, PHYS)
+  exact = gl.geometric_lengths(alpha, PHYS)
   assert np.all(cmd[:, 0] > exact[:, 0] + 1e-5)  # outside slack: larger bend allowed
   np.testing.assert_allclose(cmd[:, 1], exact[:, 1], atol=1e-7)  # inside exact
 
@@ -52,12 +54,12 @@ def test_G_half_loosens_only_the_outside_cable():
 def test_G_one_loosens_both_cables():
   amp = math.radians(75)
   alpha = jnp.linspace(-amp + 0.2, amp - 0.2, 30)  # at +-amp the inside cable is exact
-  cmd = gl.compliant_lengths(alpha, amp, 1.0, ROBOT)
-  assert np.all(cmd > gl.geometric_lengths(alpha, ROBOT) + 1e-5)
+  cmd = gl.compliant_lengths(alpha, amp, 1.0, PHYS)
+  assert np.all(cmd > gl.geometric_lengths(alpha, PHYS) + 1e-5)
 
 
 def test_vertical_wave_lags_a_quarter_period():
-  gait = ms.reference_gait(ROBOT)._replace(xi_v=1.0, xi_h=1.0)
+  gait = ms.reference_gait(PHYS)._replace(xi_v=1.0, xi_h=1.0)
   u = gl.wave_coordinate(ROBOT, "body_position")
   t = jnp.linspace(0, 1 / gait.omega, 400)
   angles = jax.vmap(lambda s: gl.commanded_angles(s, gait, ROBOT, "body_position"))(t)
@@ -74,8 +76,8 @@ def test_plane_index_counts_within_each_plane():
 
 def test_lengths_differentiable_in_amplitude_and_G():
   def total(amp, G):
-    gait = ms.reference_gait(ROBOT)._replace(amp_h=amp, G=G)
-    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, "body_position"))
+    gait = ms.reference_gait(PHYS)._replace(amp_h=amp, G=G)
+    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, PHYS, "body_position"))
 
   amp, G, eps = math.radians(60), 0.8, 1e-3
   grad = jax.grad(total, argnums=(0, 1))(amp, G)
@@ -89,7 +91,7 @@ def test_servo_respects_reel_speed():
   sim = ms.Simulator()
   fast = ms.reference_gait()._replace(omega=0.5, G=1.0)  # 6x faster than the servo can follow
   seq = np.asarray(sim.spool_sequence(fast, 2000))
-  max_step = sim.robot.max_reel_speed * sim.sim.dt
+  max_step = sim.physical.reel_speed * sim.sim.dt
   assert np.abs(np.diff(seq, axis=0)).max() <= max_step * (1 + 1e-3)  # float32 rounding
   slow = ms.reference_gait()
   seq = np.asarray(sim.spool_sequence(slow, 500))

@@ -32,6 +32,7 @@ from mujoco import mjx
 
 from conftest import count_compiles, post_through_the_body, posts_initial_conditions
 from test_physics import assert_sidewinds
+from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
 POS_TOL, VEL_TOL, FORCE_TOL = 1e-5, 2e-3, 0.5
@@ -45,24 +46,27 @@ def _assert_close(name, mjx_value, mj_value, atol):
 
 @pytest.fixture(scope="module")
 def stepped_pair(flat_sim, reference):
-  """C MuJoCo state after 300 steps of the reference gait, plus the jitted MJX step."""
+  """C MuJoCo state after 300 steps of the reference gait, the jitted MJX step and the
+  mjx.Model it steps: the simulator's, carrying its physical values as rollouts write them
+  (`physics.mjx_model_with`)."""
   m = flat_sim.mj_model
   d = mujoco.MjData(m)
   gait = batch_gait(reference, 1)
   ic = flat_initial_conditions(np.array([0.3]))
-  d.qpos[:] = np.asarray(jax.vmap(flat_sim.initial_qpos)(gait, ic))[0]
+  d.qpos[:] = np.asarray(jax.jit(jax.vmap(flat_sim.initial_qpos))(gait, ic))[0]
   controls = np.asarray(flat_sim.spool_sequence(reference, 600), dtype=np.float64)
   for n in range(300):
     d.ctrl[:] = controls[n]
     mujoco.mj_step(m, d)
   step = jax.jit(mjx.step)
-  return m, d, controls, step
+  mx = physics.mjx_model_with(flat_sim.mjx_model, flat_sim.index, flat_sim.physical)
+  return m, d, controls, step, mx
 
 
-def test_one_step_field_by_field(stepped_pair, flat_sim):
-  m, d, controls, step = stepped_pair
+def test_one_step_field_by_field(stepped_pair):
+  m, d, controls, step, mx = stepped_pair
   d.ctrl[:] = controls[300]
-  dx = step(flat_sim.mjx_model, mjx.put_data(m, d))
+  dx = step(mx, mjx.put_data(m, d))
   d_ref = mujoco.MjData(m)
   mujoco.mj_copyData(d_ref, m, d)
   mujoco.mj_step(m, d_ref)
@@ -74,8 +78,8 @@ def test_one_step_field_by_field(stepped_pair, flat_sim):
   assert int(np.sum(np.asarray(dx._impl.contact.dist) < 0)) == int(np.sum(d_ref.contact.dist < 0))
 
 
-def test_short_horizon_step_by_step(stepped_pair, flat_sim):
-  m, d, controls, step = stepped_pair
+def test_short_horizon_step_by_step(stepped_pair):
+  m, d, controls, step, mx = stepped_pair
   d_ref = mujoco.MjData(m)
   mujoco.mj_copyData(d_ref, m, d)
   dx = mjx.put_data(m, d)
@@ -83,7 +87,7 @@ def test_short_horizon_step_by_step(stepped_pair, flat_sim):
   for n in range(300, 500):
     d_ref.ctrl[:] = controls[n]
     mujoco.mj_step(m, d_ref)
-    dx = step(flat_sim.mjx_model, dx.replace(ctrl=jnp.asarray(controls[n], jnp.float32)))
+    dx = step(mx, dx.replace(ctrl=jnp.asarray(controls[n], jnp.float32)))
     worst = max(worst, float(np.abs(np.asarray(dx.sensordata[:39]) - d_ref.sensordata[:39]).max()))
     assert worst < 1e-3, f"markers differ by {worst:.3g} m after {n - 299} steps"
 

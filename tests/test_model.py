@@ -12,8 +12,10 @@ import pytest
 import mjx_sidewind as ms
 from mjx_sidewind import gait as gl
 from mjx_sidewind import model as ml
+from mjx_sidewind import physics
 
 ROBOT = ms.RobotParams()
+PHYS = physics.profile()
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +29,7 @@ def test_tendon_length_is_spec_formula(mj, k):
   """SPEC §3 by construction, for every joint: yaw (1, 2, 4, ...) and pitch (3, 6, 9)."""
   m, d = mj
   rng = np.random.default_rng(k)
-  limit = math.radians(ROBOT.joint_range_deg)
+  limit = math.radians(max(PHYS.yaw_limit_deg, PHYS.pitch_limit_deg))
   jid = m.joint(ml.joint_name(k)).id
   for alpha in np.concatenate([np.linspace(-limit, limit, 41), rng.uniform(-limit, limit, 20)]):
     d.qpos[:] = m.qpos0
@@ -38,7 +40,7 @@ def test_tendon_length_is_spec_formula(mj, k):
     for s, side in enumerate(ml.SIDES):
       tid = m.tendon(ml.cable_name(k, side)).id
       with enable_x64():
-        expected = float(gl.geometric_lengths(jnp.asarray(alpha, jnp.float64), ROBOT)[s])
+        expected = float(gl.geometric_lengths(jnp.asarray(alpha, jnp.float64), PHYS)[s])
       assert d.ten_length[tid] == pytest.approx(expected, abs=1e-9), (k, side, alpha)
 
 
@@ -53,7 +55,7 @@ def test_joint_planes_and_axes():
 def test_actuators_pull_only_up_to_stall_tension():
   m = ml.build_model(ROBOT, ms.SimConfig())
   assert m.nu == 22
-  np.testing.assert_allclose(m.actuator_forcerange, [[-ROBOT.max_tension, 0.0]] * 22)
+  np.testing.assert_allclose(m.actuator_forcerange, [[-PHYS.max_tension, 0.0]] * 22)
   assert np.all(m.actuator_forcelimited == 1)
   assert np.all(m.actuator_biasprm[:, 2] < 0)  # damping resolved from dampratio
 
@@ -70,7 +72,7 @@ def test_modules_two_apart_cannot_touch_within_joint_range():
   m = ml.build_model(ROBOT, ms.SimConfig())
   d = mujoco.MjData(m)
   rng = np.random.default_rng(0)
-  limit = math.radians(ROBOT.joint_range_deg)
+  limit = math.radians(max(PHYS.yaw_limit_deg, PHYS.pitch_limit_deg))
   gids = [m.geom(ml.module_name(i)).id for i in range(12)]
   closest = np.inf
   for _ in range(3000):
@@ -84,4 +86,4 @@ def test_modules_two_apart_cannot_touch_within_joint_range():
 
 def test_total_mass():
   m = ml.build_model(ROBOT, ms.SimConfig())
-  assert sum(m.body_mass) == pytest.approx(ROBOT.total_mass, rel=1e-9)
+  assert sum(m.body_mass) == pytest.approx(PHYS.total_mass(ROBOT), rel=1e-9)

@@ -48,13 +48,13 @@ def _joint_deflection(G, torque, alpha_cmd=math.radians(30), k=5, seconds=1.5):
 
   Returns actual minus commanded angle of joint k after `seconds`, rad.
   """
-  robot = ms.RobotParams()
-  m = ms.Simulator().mj_model
+  sim = ms.Simulator()
+  m = sim.mj_model
   m.opt.gravity[:] = 0.0
   d = mujoco.MjData(m)
   amp = math.radians(75)
   d.qpos[7:] = alpha_cmd
-  lengths = gl.compliant_lengths(jnp.full(11, alpha_cmd), amp, G, robot)
+  lengths = gl.compliant_lengths(jnp.full(11, alpha_cmd), amp, G, sim.physical)
   d.ctrl[:] = np.asarray(lengths).reshape(-1)
   d.qpos[2] = 1.0
   dof = m.jnt_dofadr[m.joint(f"joint_{k}").id]
@@ -111,4 +111,4 @@ def test_ten_cycles_stay_finite_and_grounded(terrain, flat_sim, posts_sim, refer
   assert np.all(traj.max_speed < 2.5)
   z = traj.markers[..., 2]
   assert np.all(z > 0.0) and np.all(z < 0.5)  # on the ground, never thrown
-  assert np.all(traj.tensions >= 0) and np.all(traj.tensions <= sim.robot.max_tension + 1e-6)
+  assert np.all(traj.tensions >= 0) and np.all(traj.tensions <= sim.physical.max_tension + 1e-6)
