@@ -22,12 +22,12 @@ Method:
      difference over the assumed error; the cost-of-transport shape enters as
      one-sided residuals (a rise where the source falls); an unstable episode is a
      misfit (the unstable fraction over 5 % is one unit), never missing data.
-  2. Local refinement from the best design point by bounded Levenberg-Marquardt
-     least squares (`mujoco.minimize.least_squares`), whose finite-difference
-     Jacobian of the vectorized residual is one batch of n + 1 parameter sets. The
-     difference step is large (`CalibrationConfig.fd_step` of each range): contact
-     dynamics make the residuals piecewise smooth at best, and a small step measures
-     their chaos, not their slope.
+  2. Local refinement from the best design point by batched, bounded Levenberg-
+     Marquardt least squares (`refine`): per iteration one batch of n finite-difference
+     points (`mujoco.minimize.jacobian_fd` on the vectorized residual) and one batch of
+     the damped steps of a whole damping ladder. The difference step is large
+     (`CalibrationConfig.fd_step` of each range): contact dynamics make the residuals
+     piecewise smooth at best, and a small step measures their chaos, not their slope.
   3. Uncertainty two ways: the design points whose misfit is within the data's error
      of the best (chi-squared of the number of unknowns at 68 %) give each parameter's
      plausible interval; the Jacobian at the optimum gives a linearized standard error
@@ -39,15 +39,15 @@ Method:
 residuals are time series of sensor signals from models it rebuilds through MjSpec
 modifiers per parameter set, one rollout at a time; here the residual is of summary
 metrics of thousands of batched episodes whose parameters are traced values, and its
-optimizer is `mujoco.minimize.least_squares`, which this module calls directly. Its
-extra (`mujoco[sysid]`) would add plotly, imageio and ffmpeg for a report we draw with
-matplotlib.
+optimizer is `mujoco.minimize.least_squares`, which tries damped steps one at a time
+(`refine` says why that does not fit a batched simulator; its Jacobian helper is used).
+Its extra (`mujoco[sysid]`) would add plotly, imageio and ffmpeg for a report drawn
+here with matplotlib.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import pathlib
@@ -285,7 +285,9 @@ class Calibration:
 def _design_summaries(problem: Calibration, design: np.ndarray, checkpoint) -> dict:
   """The design stage's per-condition summaries, from `checkpoint` if it holds this
   configuration's, else run (and written there)."""
-  key = {"config": dataclasses.asdict(problem.cfg), "backend": problem.backend,
+  design_settings = {k: v for k, v in dataclasses.asdict(problem.cfg).items()
+                     if k not in ("refine_iterations", "fd_step", "points_per_batch")}
+  key = {"config": design_settings, "backend": problem.backend,
          "unknowns": [u._asdict() for u in UNKNOWNS], "conditions": list(CONDITIONS)}
   key = json.loads(json.dumps(key))
   path = pathlib.Path(checkpoint) if checkpoint is not None else None
@@ -300,6 +302,54 @@ def _design_summaries(problem: Calibration, design: np.ndarray, checkpoint) -> d
     path.write_text(to_json({"key": key, "summaries": {k: v.tolist()
                                                        for k, v in summaries.items()}}))
   return summaries
+
+
+# Levenberg-Marquardt damping ladder, times the mean diagonal of J^T J: every rung's step
+# is evaluated in one batch.
+DAMPING_LADDER = (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0)
+
+
+def refine(problem: Calibration, x: np.ndarray, summary: dict, cfg: CalibrationConfig):
+  """Batched Levenberg-Marquardt from unit-cube point `x` (with its `summary`): per
+  iteration one batch of n finite-difference points (`mujoco.minimize.jacobian_fd`) and
+  one batch of the steps of every rung of DAMPING_LADDER; the best rung is taken if it
+  lowers the misfit, else the refinement stops. Returns (x, summary, last Jacobian, log).
+
+  `mujoco.minimize.least_squares` runs the same method but tries its damped steps one
+  at a time, raising the damping by 10^0.1 per try: on a batched simulator each try is a
+  whole batch (up to ~140 of them per iteration); the ladder costs one.
+  """
+  from mujoco import minimize  # noqa: PLC0415
+
+  d = len(x)
+  bounds = [np.zeros((d, 1)), np.ones((d, 1))]
+  residual_fn = lambda cols: residuals(problem.run(np.asarray(cols).T)).T  # noqa: E731
+  r = residuals(summary)[0]
+  chi2 = float(r @ r)
+  log = {"method": "batched Levenberg-Marquardt: finite-difference Jacobian "
+                   f"(mujoco.minimize.jacobian_fd, step {cfg.fd_step:g} of each range) and "
+                   f"a damping ladder {list(DAMPING_LADDER)} per iteration",
+         "objective": [chi2], "accepted": []}
+  jac = None
+  for _ in range(cfg.refine_iterations):
+    jac, _ = minimize.jacobian_fd(residual_fn, x[:, None], r[:, None], cfg.fd_step, 0, bounds)
+    hess, grad = jac.T @ jac, jac.T @ r
+    scale = max(float(np.trace(hess)) / d, 1e-12)
+    steps = [np.linalg.solve(hess + mu * scale * np.eye(d), -grad) for mu in DAMPING_LADDER]
+    candidates = np.clip(x[None] + np.array(steps), 0.0, 1.0)
+    tried = problem.run(candidates)
+    rc = residuals(tried)
+    chi2c = np.sum(rc**2, axis=1)
+    k = int(np.argmin(chi2c))
+    if not chi2c[k] < chi2:
+      log["accepted"].append(False)
+      break
+    x, r, chi2 = candidates[k], rc[k], float(chi2c[k])
+    summary = {key: v[k:k + 1] for key, v in tried.items()}
+    log["objective"].append(chi2)
+    log["accepted"].append(True)
+  log["iterations"] = len(log["accepted"])
+  return x, summary, jac, log
 
 
 def model_values(summary: dict[str, np.ndarray]) -> np.ndarray:
@@ -353,39 +403,19 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
   chi2_design = np.sum(r_design**2, axis=1)
   best = int(np.argmin(chi2_design))
 
-  def residual_fn(x):  # (d, k) columns of unit-cube points -> (m, k)
-    return residuals(problem.run(np.asarray(x).T)).T
-
-  x_best, chi2_best, trace = design[best], float(chi2_design[best]), []
-  refined = {"method": "none"}
-  if cfg.refine_iterations:
-    from mujoco import minimize  # noqa: PLC0415
-
-    # FULLITER keeps each iteration's Jacobian (and computes one at the end: the
-    # linearized errors below).
-    x_opt, trace = minimize.least_squares(
-        x_best.copy(), residual_fn, bounds=(np.zeros(d), np.ones(d)), eps=cfg.fd_step,
-        max_iter=cfg.refine_iterations, verbose=minimize.Verbosity.FULLITER,
-        output=io.StringIO() if quiet else sys.stderr)
-    r_opt = residual_fn(x_opt[:, None])[:, 0]
-    chi2_opt = float(np.sum(r_opt**2))
-    refined = {"method": "Levenberg-Marquardt (mujoco.minimize.least_squares), "
-                         f"finite-difference step {cfg.fd_step:g} of each range",
-               "iterations": len(trace), "objective_start": chi2_best,
-               "objective_end": chi2_opt, "accepted": chi2_opt < chi2_best}
-    if chi2_opt < chi2_best:
-      x_best, chi2_best = x_opt, chi2_opt
-  final = problem.run(x_best[None])
-  r_final = residuals(final)[0]
+  pick = lambda summary, i: {k: v[i:i + 1] for k, v in summary.items()}  # noqa: E731
+  x_best, best_summary = design[best], pick(summaries, best)
+  x_best, best_summary, jac, refined = refine(problem, x_best, best_summary, cfg)
+  r_final = residuals(best_summary)[0]
   chi2_best = float(np.sum(r_final**2))
-  model = model_values(final)[0]
+  model = model_values(best_summary)[0]
+  final = best_summary
 
   # Uncertainty 1: the design points within the data's error of the best.
   delta = float(stats.chi2.ppf(0.68, d))
   accepted = chi2_design <= chi2_best + delta
   values_design = problem.low + design * (problem.high - problem.low)
-  # Uncertainty 2: the linearized standard error from the Jacobian at the optimum.
-  jac = trace[-1].jacobian if trace and trace[-1].jacobian is not None else None
+  # Uncertainty 2: the linearized standard error from the last Jacobian.
   stderr = np.full(d, np.nan)
   if jac is not None:
     cov = np.linalg.pinv(jac.T @ jac)
