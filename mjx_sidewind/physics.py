@@ -372,16 +372,34 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
                                          force[:, 1]], axis=-1)
   out["body_mass"] = xp.where(idx.module_body, p.module_mass, f(b["body_mass"]))
   out["body_inertia"] = f(b["body_inertia"]) * xp.where(idx.module_body, mass_ratio, 1.0)[:, None]
-  out["body_subtreemass"] = f(b["body_subtreemass"]) * mass_ratio
-  out["body_invweight0"] = f(b["body_invweight0"]) / mass_ratio
+  # The world's subtree holds the robot and the (unchanged) posts; a module's, modules.
+  subtree = f(b["body_subtreemass"])
+  robot_mass = float(np.sum(b["body_mass"][idx.module_body]))
+  world = xp.arange(subtree.shape[0]) == 0
+  out["body_subtreemass"] = xp.where(idx.module_body, subtree * mass_ratio,
+                                     xp.where(world, subtree + robot_mass * (mass_ratio - 1),
+                                              subtree))
+  out["body_invweight0"] = f(b["body_invweight0"]) / xp.where(idx.module_body, mass_ratio,
+                                                               1.0)[:, None]
   out["dof_invweight0"] = f(b["dof_invweight0"]) / mass_ratio
   out["tendon_invweight0"] = f(b["tendon_invweight0"]) * l1_ratio2 / mass_ratio
   return out
 
 
+# Hinge friction of a device model is at least this, N m. MJX decides at put_model which
+# dofs have friction rows, so every hinge needs one for per-episode values; and MJX's
+# solver treats a row of zero friction as a velocity lock (its linear branches need
+# frictionloss > 0), where C MuJoCo has no row. A row's force is bounded by its
+# friction, so 1e-9 N m is inert.
+FRICTION_FLOOR = 1e-9
+
+
 def mjx_model_with(mjx_model, idx: ModelIndex, p: PhysicalParams):
   """The mjx.Model carrying `p` (jit-able; batched fields under vmap)."""
   fields = model_fields(idx, p, jnp)
+  fields["dof_frictionloss"] = jnp.where(
+      idx.hinge_dof, jnp.maximum(fields["dof_frictionloss"], FRICTION_FLOOR),
+      fields["dof_frictionloss"])
   return mjx_model.tree_replace({k: v.astype(getattr(mjx_model, k).dtype)
                                  for k, v in fields.items()})
 

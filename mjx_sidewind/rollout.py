@@ -124,11 +124,12 @@ class Simulator:
                                    for k in range(robot.n_modules + 1)])
 
   def _traced_friction_model(self) -> mujoco.MjModel:
-    """The model with hinge friction > 0, so that MJX (which decides at put_model which
-    dofs have friction rows) keeps the rows whose values episodes set (`physical`)."""
+    """The model with hinge friction of at least `physics.FRICTION_FLOOR`, so that MJX
+    (which decides at put_model which dofs have friction rows) keeps the rows whose
+    values episodes set (`physical`)."""
     m = copy.copy(self.mj_model)
     m.dof_frictionloss[self.index.hinge_dof] = np.maximum(
-        m.dof_frictionloss[self.index.hinge_dof], 1.0)
+        m.dof_frictionloss[self.index.hinge_dof], physics.FRICTION_FLOOR)
     return m
 
   def device_model(self, backend: str) -> mjx.Model:

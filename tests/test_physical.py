@@ -206,8 +206,6 @@ def test_model_fields_equal_a_model_compiled_with_the_values(terrain, flat_sim, 
     assert not np.array_equal(want, getattr(sim.mj_model, name)), f"{name} did not change"
 
 
-@pytest.mark.xfail(strict=True, reason="physics.model_fields scales the posts' and the world's "
-                   "body_subtreemass by the module mass ratio; the posts' mass does not change")
 def test_subtree_mass_with_posts(posts_sim):
   compiled, mapped = _compiled_and_mapped(posts_sim, BASE._replace(module_mass=0.25))
   np.testing.assert_allclose(mapped["body_subtreemass"], compiled.body_subtreemass, rtol=1e-9)
