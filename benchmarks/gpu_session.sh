@@ -10,8 +10,8 @@
 #                                               # package against the one under OLD
 #   bash benchmarks/gpu_session.sh calibrate [ARGS]  # mjx-sidewind calibrate on Warp; the
 #                                               # result also in /tmp/calibration.json
-#   bash benchmarks/gpu_session.sh predict N    # SPEC 5.2 + 5.3 at N ICs per cell on Warp
-#                                               # with the values of /tmp/calibration.json
+#   bash benchmarks/gpu_session.sh predict N    # SPEC 5.2 + 5.3 at N ICs per cell on Warp,
+#                                               # default (calibrated) profile, with figures
 # Sweep directories and Warp's kernel cache live under /tmp, which the device keeps
 # between calls while the machine stays warm (the checkout's untracked folders it does
 # not): a stage cut by the call's limit resumes where it stopped when run again.
@@ -52,14 +52,12 @@ case "${1:-}" in
     cp "$OUT/calibration.json" /tmp/calibration.json ;;
   predict)
     n_ic=${2:-256}
-    sets=$(python3 -c "import json; p = json.load(open('/tmp/calibration.json'))['parameters'];
-print(' '.join(f'--set {k}={v!r}' for k, v in p.items()))")
     for file in posts_G_spacing posts_G_wavelength; do
       start=$(date +%s.%N)
       python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
-        --profile uncalibrated $sets --out "$RUNS/predict_$file" 2>&1 | tr '\r' '\n' \
-        | grep -v '^$' | tail -4
+        --out "$RUNS/predict_$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
       echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/predict_wall.txt"
+      python3 -m mjx_sidewind.cli plot "$RUNS/predict_$file" > /dev/null
       tar czf "$OUT/predict_$file.tgz" -C "$RUNS" "predict_$file"
     done ;;
   *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" >&2

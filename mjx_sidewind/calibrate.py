@@ -296,7 +296,11 @@ def _design_summaries(problem: Calibration, design: np.ndarray, checkpoint) -> d
     if saved.get("key") == key:
       if not problem.quiet:
         print(f"design stage from {path}", file=sys.stderr)
-      return {k: np.array(v, dtype=float) for k, v in saved["summaries"].items()}
+      problem.n_evaluations += len(design)
+      problem.n_episodes += len(design) * len(CONDITIONS) * problem.cfg.n_ic
+      summaries = {k: np.array(v, dtype=float) for k, v in saved["summaries"].items()}
+      problem.n_unstable += int(round(np.sum(summaries["unstable"]) * problem.cfg.n_ic))
+      return summaries
   summaries = problem.run(design)
   if path is not None:
     path.write_text(to_json({"key": key, "summaries": {k: v.tolist()

@@ -166,8 +166,27 @@ UNCALIBRATED = PhysicalParams(
     loosening_rate=LOOSENING_RATE_M_PER_RAD, module_mass=parts_module_mass(),
     contact_timeconst=0.02, contact_dampratio=1.0, reel_speed=NO_LOAD_REEL_SPEED)
 
-PROFILES = {"uncalibrated": UNCALIBRATED}
-DEFAULT_PROFILE = "uncalibrated"
+# The calibrated profile: the uncalibrated values with the unknowns of SPEC §7 identified
+# from the source's flat-ground data (`mjx-sidewind calibrate`; ranges and their reasons
+# in calibrate.UNKNOWNS, targets in calibrate.TARGETS). Identified by the run in
+# benchmarks/results/calibration_cpu_16x16.json: `calibrate --n-design 16 --n-ic 16
+# --refine-iterations 1 --backend mujoco` on a 2-core CPU (no GPU was available), dt 2 ms,
+# 30 parameter sets x 7 conditions x 16 ICs; misfit 445.2 (best design point) -> 284.8
+# (one refinement step). The data pin none of them down (README "Calibration").
+CALIBRATED = UNCALIBRATED._replace(
+    yaw_limit_deg=50.42230472182419,
+    stop_timeconst=0.01926892021946349,
+    joint_friction=0.05886999578268192,
+    joint_stiffness=0.17026676780036817,
+    anchor_angle_deg=41.67900654043851,
+    cable_stiffness=40000.0,
+    max_tension=100.0,
+    module_mass=0.21578111861015575,
+    pitch_limit_deg=50.42230472182419,
+)
+
+PROFILES = {"uncalibrated": UNCALIBRATED, "calibrated": CALIBRATED}
+DEFAULT_PROFILE = "calibrated"
 
 
 def profile(name: str | None = None) -> PhysicalParams:
