@@ -28,12 +28,12 @@ Method:
      the damped steps of a whole damping ladder. The difference step is large
      (`CalibrationConfig.fd_step` of each range): contact dynamics make the residuals
      piecewise smooth at best, and a small step measures their chaos, not their slope.
-  3. Uncertainty two ways: the design points whose misfit is within the data's error
-     of the best (chi-squared of the number of unknowns at 68 %) give each parameter's
-     plausible interval; the Jacobian at the optimum gives a linearized standard error
-     with the residuals' assumed errors (no rescaling by the misfit). A parameter
-     whose plausible interval spans over half its range is reported as not pinned
-     down by the data.
+  3. Uncertainty two ways: every evaluated parameter set whose misfit is within the
+     data's error of the best (chi-squared of the number of unknowns at 68 %) gives
+     each parameter's plausible interval; the last Jacobian gives a linearized standard
+     error with the residuals' assumed errors (no rescaling by the misfit). A parameter
+     is pinned down when that error is under a quarter of its range and the plausible
+     interval under half of it.
 
 `mujoco.sysid` (MuJoCo 4's identification toolbox) was read and not used: its
 residuals are time series of sensor signals from models it rebuilds through MjSpec
@@ -224,6 +224,7 @@ class Calibration:
     self.n_evaluations = 0  # parameter sets run
     self.n_episodes = 0
     self.n_unstable = 0
+    self.evaluated: list[tuple[np.ndarray, float]] = []  # (unit point, misfit) of every set
 
   def _gait(self, c: Condition, omega: float) -> GaitParams:
     return GaitParams(amp_h=math.radians(c.amp_h_deg), xi_h=c.xi_h,
@@ -250,7 +251,14 @@ class Calibration:
       part = self._run_batch(units[first:first + per])
       for k in out:
         out[k].append(part[k])
-    return {k: np.concatenate(v) for k, v in out.items()}
+    out = {k: np.concatenate(v) for k, v in out.items()}
+    self.record(units, out)
+    return out
+
+  def record(self, units: np.ndarray, summaries: dict[str, np.ndarray]) -> None:
+    """Keeps each evaluated point and its misfit (the plausible intervals use them all)."""
+    chi2 = np.sum(residuals(summaries)**2, axis=1)
+    self.evaluated += [(u.copy(), float(c)) for u, c in zip(units, chi2)]
 
   def _run_batch(self, units: np.ndarray) -> dict[str, np.ndarray]:
     k, c, n = len(units), len(CONDITIONS), self.cfg.n_ic
@@ -300,6 +308,7 @@ def _design_summaries(problem: Calibration, design: np.ndarray, checkpoint) -> d
       problem.n_episodes += len(design) * len(CONDITIONS) * problem.cfg.n_ic
       summaries = {k: np.array(v, dtype=float) for k, v in saved["summaries"].items()}
       problem.n_unstable += int(round(np.sum(summaries["unstable"]) * problem.cfg.n_ic))
+      problem.record(design, summaries)
       return summaries
   summaries = problem.run(design)
   if path is not None:
@@ -415,9 +424,12 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
   model = model_values(best_summary)[0]
   final = best_summary
 
-  # Uncertainty 1: the design points within the data's error of the best.
+  # Uncertainty 1: every evaluated point within the data's error of the best.
   delta = float(stats.chi2.ppf(0.68, d))
-  accepted = chi2_design <= chi2_best + delta
+  points = np.array([u for u, _ in problem.evaluated])
+  misfits = np.array([c for _, c in problem.evaluated])
+  accepted = misfits <= chi2_best + delta
+  values_all = problem.low + points * (problem.high - problem.low)
   values_design = problem.low + design * (problem.high - problem.low)
   # Uncertainty 2: the linearized standard error from the last Jacobian.
   stderr = np.full(d, np.nan)
@@ -427,15 +439,15 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
   identified = problem.values(x_best)
   unknowns = []
   for i, u in enumerate(UNKNOWNS):
-    if accepted.any():
-      lo, hi = float(values_design[accepted, i].min()), float(values_design[accepted, i].max())
-    else:
-      lo = hi = float("nan")
-    spread = (hi - lo) / (u.high - u.low) if accepted.sum() > 1 else float("nan")
+    lo, hi = (float(values_all[accepted, i].min()), float(values_all[accepted, i].max()))
+    width = u.high - u.low
+    # Pinned down: the linearized error under a quarter of the range and, where other
+    # evaluated points fit as well, their spread under half of it.
+    pinned = bool(np.isfinite(stderr[i]) and stderr[i] <= 0.25 * width
+                  and (hi - lo) <= 0.5 * width)
     unknowns.append({"name": u.name, "value": identified[u.name], "range": [u.low, u.high],
                      "reason": u.reason, "plausible_interval": [lo, hi],
-                     "linearized_stderr": float(stderr[i]),
-                     "pinned_down": bool(np.isfinite(spread) and spread <= 0.5)})
+                     "linearized_stderr": float(stderr[i]), "pinned_down": pinned})
   targets = [{"name": t.name, "source": t.source, "model": float(model[j]),
               "residual": float(r_final[j]), "sigma": t.sigma, "note": t.note}
              for j, t in enumerate(TARGETS)]
@@ -454,7 +466,7 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
                 if k not in identified},
       "design": {"n_points": cfg.n_design, "objective_best": float(chi2_design.min()),
                  "objective_median": float(np.median(chi2_design)),
-                 "n_within_error": int(accepted.sum()), "delta_chi2": delta,
+                 "n_evaluated_within_error": int(accepted.sum()), "delta_chi2": delta,
                  "unstable_points": int(np.sum(summaries["unstable"].max(axis=1) > 0))},
       "refinement": refined,
       "config": dataclasses.asdict(cfg), "backend": problem.backend,
