@@ -32,7 +32,13 @@ def test_notebook_is_stored_without_outputs(name):
   assert not dirty, f"{name}: cells {dirty} hold outputs; clear them before committing"
 
 
-@pytest.mark.parametrize("name", ALL)
+# The two longest (a sweep, two tuning runs: 60 s and 87 s on a shared 2-core CPU) run
+# with --runslow; the figure helpers they call are tested in test_plots_notebooks.py.
+SLOW = {"02_compliance_landscape.ipynb", "03_tuning.ipynb"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW
+                                  else n for n in ALL])
 def test_notebook_executes(name, tmp_path):
   """Runs every cell in a fresh python3 kernel with tmp_path as the working directory."""
   nb = nbformat.read(NOTEBOOKS / name, as_version=4)
