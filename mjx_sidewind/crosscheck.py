@@ -412,7 +412,8 @@ def add_parser(sub) -> None:
   p.add_argument("--samples", type=int, default=None,
                  help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")
   p.add_argument("--seed", type=int, default=0, help="seed of the sample")
-  p.add_argument("--override", action="append", default=None, metavar="NAME=VALUE",
+  p.add_argument("--override", "--set", dest="override", action="append", default=None,
+                 metavar="NAME=VALUE",
                  help="change a physical value on the re-run side only, e.g. "
                  "ground_friction=0.3 (a negative control: the check should fail); repeatable")
   p.add_argument("--batch-size", type=int, default=None,

@@ -3,8 +3,9 @@
 Geometry of the post row. Posts stand on the x axis (the "row line" y = 0),
 `spacing` apart. An episode starts with the body's centre of geometry at
 (0, -distance). The body does not travel square to its axis: on flat ground
-the reference gait carries it at about -55 deg (G = 0) to -120 deg (G = 1)
-from its heading (the tail-to-head principal axis; measured by
+the reference gait carries it at about -80 deg (G = 0 and 1, calibrated profile;
+-55 and -120 deg uncalibrated) from its heading (the tail-to-head principal axis;
+measured by
 `Experiment.travel_offset`, a short flat-ground calibration per gait). The
 heading is set so that this travel direction points at +y, square to the
 row, plus the sampled attack angle. The post lattice is shifted along x by

@@ -275,6 +275,8 @@ def test_post_row_experiment_small_batch(posts_sim, amp_deg, xi):
 
 def test_travel_offset_is_to_the_right_of_the_heading(flat_sim):
   exp = ex.Experiment(flat_sim, ex.ExperimentConfig(terrain="flat"))
-  for G, (lo, hi) in ((0.0, (-80, -30)), (1.0, (-150, -90))):
+  # Measured on the calibrated profile: -80.7 deg at G = 0, -81.7 deg at G = 1 (the
+  # uncalibrated one: about -55 and -120).
+  for G, (lo, hi) in ((0.0, (-95, -65)), (1.0, (-95, -65))):
     offset = math.degrees(exp.travel_offset(ms.reference_gait(G=G)))
     assert lo < offset < hi, (G, offset)

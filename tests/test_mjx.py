@@ -19,6 +19,11 @@ stiff cables (228 kN/m) and contacts:
     With slack cables (G = 1) the body flops while settling from its initial
     pose and the paths part by 2.5 cm within 0.25 s (measured); such episodes,
     like any beyond a few seconds, compare by statistics (issue 6).
+The one-step and posts tests run the uncalibrated profile, whose joints never reach
+their stops: on the calibrated one the joints rest on their 50-deg stops under 100 N
+and float32 round-off in those rows parts the backends by 1.04e-5 m in one step and by
+4.9 mm over the posts test's 50 steps (measured); the 1.5 s episode runs the default
+(calibrated) profile.
 """
 
 import math
@@ -32,6 +37,7 @@ from mujoco import mjx
 
 from conftest import count_compiles, post_through_the_body, posts_initial_conditions
 from test_physics import assert_sidewinds
+import mjx_sidewind as ms
 from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
@@ -45,10 +51,21 @@ def _assert_close(name, mjx_value, mj_value, atol):
 
 
 @pytest.fixture(scope="module")
-def stepped_pair(flat_sim, reference):
+def uncalibrated_flat():
+  return ms.Simulator(terrain="flat", physical=physics.UNCALIBRATED)
+
+
+@pytest.fixture(scope="module")
+def uncalibrated_posts():
+  return ms.Simulator(terrain="posts", physical=physics.UNCALIBRATED)
+
+
+@pytest.fixture(scope="module")
+def stepped_pair(uncalibrated_flat, reference):
   """C MuJoCo state after 300 steps of the reference gait, the jitted MJX step and the
   mjx.Model it steps: the simulator's, carrying its physical values as rollouts write them
   (`physics.mjx_model_with`)."""
+  flat_sim = uncalibrated_flat
   m = flat_sim.mj_model
   d = mujoco.MjData(m)
   gait = batch_gait(reference, 1)
@@ -131,7 +148,7 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
   assert count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
 
 
-def test_posts_act_on_both_backends_and_agree(posts_sim, reference):
+def test_posts_act_on_both_backends_and_agree(uncalibrated_posts, reference):
   """A post placed through the middle of the body pushes it on CPU MuJoCo as on MJX.
 
   Regression: `mujoco.rollout`'s initial state (FULLPHYSICS) leaves out mocap_pos, so
@@ -140,6 +157,7 @@ def test_posts_act_on_both_backends_and_agree(posts_sim, reference):
   the post moves the markers by 21 cm on CPU MuJoCo; MJX follows within 3.9 cm (18 %
   of that), and within 0.7 mm when the posts are far away (measured, 2 episodes).
   """
+  posts_sim = uncalibrated_posts
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   far, near = post_through_the_body(posts_sim, gaits)
   mj_far, mj_near, mjx_far, mjx_near = (

@@ -98,7 +98,7 @@ def test_unknown_terrain_and_too_large_step():
   with pytest.raises(ValueError, match="terrain"):
     ms.Simulator(terrain="sand")
   with pytest.raises(ValueError, match="stop_timeconst = 0.005 s .* 2 \\* dt = 0.03 s"):
-    ms.Simulator(sim=ms.SimConfig(dt=0.015))
-  soft_stop = physics.profile()._replace(stop_timeconst=0.05)
+    ms.Simulator(sim=ms.SimConfig(dt=0.015), physical=physics.UNCALIBRATED)
+  soft_stop = physics.UNCALIBRATED._replace(stop_timeconst=0.05)
   with pytest.raises(ValueError, match="contact_timeconst = 0.02 s .* 2 \\* dt = 0.03 s"):
     ms.Simulator(sim=ms.SimConfig(dt=0.015), physical=soft_stop)

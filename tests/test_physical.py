@@ -374,11 +374,12 @@ def test_stop_stiffer_than_the_step_resolves_is_rejected():
 def test_anchors_outside_the_module_are_rejected():
   with pytest.raises(ValueError, match=r"L1 = 0.04459 m must fit inside the module radius "
                      r"0.0375 m"):
-    ms.Simulator(physical=BASE._replace(anchor_radius=0.06))
+    ms.Simulator(physical=physics.UNCALIBRATED._replace(anchor_radius=0.06))
   wide = ms.RobotParams(module_diameter=0.2, body_length=1.21)  # half a pitch: 0.0504 m
   with pytest.raises(ValueError, match=r"L2 = 0.07518 m must be at most half the module "
                      r"pitch, 0.05042 m"):
-    physics.validate(BASE._replace(anchor_radius=0.1, anchor_angle_deg=41.25), wide)
+    physics.validate(physics.UNCALIBRATED._replace(anchor_radius=0.1, anchor_angle_deg=41.25),
+                     wide)
 
 
 # --- the command line --------------------------------------------------------------------------
