@@ -186,7 +186,7 @@ def test_fixed_set_and_zipped_values_reach_each_episode(tmp_path):
   np.testing.assert_array_equal(p.reel_speed, np.full(8, physics.profile().reel_speed))
   np.testing.assert_array_equal(run.gait.G, np.repeat([0.0, 1.0], 4))
   assert run.sim.physical == physics.validate(physics.profile())  # compiled at the profile
-  assert s.config()["fixed"]["ground_friction"] == 0.5 and s.config()["profile"] == "uncalibrated"
+  assert s.config()["fixed"]["ground_friction"] == 0.5 and s.config()["profile"] == physics.DEFAULT_PROFILE
   with pytest.raises(ValueError, match="<sweep>: --set yaw_limit_deg: 'yaw_limit_deg' is swept"):
     parse_sweep(YAW_SWEEP, physical={"yaw_limit_deg": 60.0})
   with pytest.raises(ValueError, match="--set reel_speed = 2 is outside the allowed range"):

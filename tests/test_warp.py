@@ -16,15 +16,18 @@ import pytest
 
 import mjx_sidewind as ms
 from conftest import post_through_the_body
-from mjx_sidewind import rollout
+from mjx_sidewind import physics, rollout
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
 needs_warp = pytest.mark.skipif(not rollout.warp_available(), reason="needs warp-lang")
 
 
 @needs_warp
-def test_warp_posts_act_and_agree_with_cpu_mujoco(posts_sim, reference):
-  """The twin of test_mjx.test_posts_act_on_both_backends_and_agree for Warp."""
+def test_warp_posts_act_and_agree_with_cpu_mujoco(reference):
+  """The twin of test_mjx.test_posts_act_on_both_backends_and_agree for Warp, on the
+  uncalibrated profile like it (on the calibrated one the joints rest on their stops and
+  the posts-far case parts by 6.4 mm in 50 steps, measured)."""
+  posts_sim = ms.Simulator(terrain="posts", physical=physics.UNCALIBRATED)
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   far, near = post_through_the_body(posts_sim, gaits)
   runs = {(where, b): posts_sim.run(gaits, ic, 1, 50, backend=b)
