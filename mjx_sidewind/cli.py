@@ -1,6 +1,7 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
 `sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
-(a sample of one re-run on the other backend) and `tune` (gradient-based tuning of the gait)."""
+(a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait)
+and `calibrate` (the unknown physical parameters from the source's flat-ground data)."""
 
 from __future__ import annotations
 
