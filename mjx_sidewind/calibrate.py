@@ -416,13 +416,11 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
   chi2_design = np.sum(r_design**2, axis=1)
   best = int(np.argmin(chi2_design))
 
-  pick = lambda summary, i: {k: v[i:i + 1] for k, v in summary.items()}  # noqa: E731
-  x_best, best_summary = design[best], pick(summaries, best)
-  x_best, best_summary, jac, refined = refine(problem, x_best, best_summary, cfg)
-  r_final = residuals(best_summary)[0]
+  x_best, final, jac, refined = refine(problem, design[best],
+                                       {k: v[best:best + 1] for k, v in summaries.items()}, cfg)
+  r_final = residuals(final)[0]
   chi2_best = float(np.sum(r_final**2))
-  model = model_values(best_summary)[0]
-  final = best_summary
+  model = model_values(final)[0]
 
   # Uncertainty 1: every evaluated point within the data's error of the best.
   delta = float(stats.chi2.ppf(0.68, d))

@@ -177,10 +177,7 @@ def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
 # --- the sweep and the re-run ---------------------------------------------------
 def parse_overrides(items: list[str] | None) -> dict:
   """`NAME=VALUE` strings -> physical values (physics.PARAMETERS), each name and range checked."""
-  try:
-    return physics.parse_assignments(items or ())
-  except ValueError as err:
-    raise ValueError(str(err).replace("--set", "--override")) from None
+  return physics.parse_assignments(items or (), flag="--override")
 
 
 def swept_values(run: SweepRun) -> list[dict]:

@@ -259,8 +259,7 @@ class Experiment:
           horizon: tuple[int, int], physical: PhysicalParams | None = None) -> EpisodeMetrics:
     """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`;
     `physical`: per-episode values (leading axis), default the simulator's."""
-    n = int(np.shape(np.asarray(ic.heading))[0])
-    physical = physics.batch(self.sim.physical, n) if physical is None else physical
+    physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     if backend in DEVICE_BACKENDS:
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
         out = self._device_fn(backend, *horizon)(gaits, ic, physical)

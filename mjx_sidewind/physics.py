@@ -235,23 +235,23 @@ def with_values(p: PhysicalParams, values: Mapping[str, float]) -> PhysicalParam
   return validate(p._replace(**{k: values[k] for k in values}))
 
 
-def parse_assignments(items: Iterable[str]) -> dict[str, float]:
-  """`NAME=VALUE` strings (the command line's --set) as {name: float}."""
+def parse_assignments(items: Iterable[str], flag: str = "--set") -> dict[str, float]:
+  """`NAME=VALUE` strings (the command line's --set, or `flag`) as {name: float}."""
   out = {}
   for item in items:
     name, sep, text = item.partition("=")
     name = name.strip()
     if not sep or not name:
-      raise ValueError(f"--set {item!r}: expected NAME=VALUE, e.g. --set yaw_limit_deg=60")
+      raise ValueError(f"{flag} {item!r}: expected NAME=VALUE, e.g. {flag} yaw_limit_deg=60")
     if name not in PARAMETERS:
-      raise ValueError(f"--set {name}: unknown physical parameter (known: "
+      raise ValueError(f"{flag} {name}: unknown physical parameter (known: "
                        f"{', '.join(PARAMETERS)})")
     try:
       value = float(text)
     except ValueError:
-      raise ValueError(f"--set {name}={text!r}: the value must be a number") from None
+      raise ValueError(f"{flag} {name}={text!r}: the value must be a number") from None
     spec = PARAMETERS[name]
-    check_range(f"--set {name}", value, spec.low, spec.high)
+    check_range(f"{flag} {name}", value, spec.low, spec.high)
     out[name] = value
   return out
 

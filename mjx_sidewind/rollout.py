@@ -165,6 +165,11 @@ class Simulator:
   def _physical(self, physical: PhysicalParams | None) -> PhysicalParams:
     return self.physical if physical is None else physical
 
+  def episode_physical(self, physical: PhysicalParams | None, n: int) -> PhysicalParams:
+    """Per-episode physical values of a batch of n: `physical`, or the simulator's for
+    every episode (host float64 arrays)."""
+    return physics.batch(self.physical, n) if physical is None else physical
+
   def cable_targets(self, t: jax.Array, gait: GaitParams,
                     physical: PhysicalParams | None = None) -> jax.Array:
     """Commanded cable lengths at time t, flattened in actuator order, m."""
@@ -333,7 +338,7 @@ class Simulator:
     at fixed steps (CHUNK_STEPS), and every input is computed per episode.
     """
     batch = int(np.shape(np.asarray(ic.heading))[0])
-    physical = physics.batch(self.physical, batch) if physical is None else physical
+    physical = self.episode_physical(physical, batch)
     parts = []
     for first in range(0, batch, MAX_EPISODES_PER_CALL):
       pick = lambda x, a=first: jax.tree.map(  # noqa: E731
@@ -404,8 +409,7 @@ class Simulator:
     check_choice("backend", backend, BACKENDS)
     check_int_range("n_samples", n_samples, 1, 10**7)
     check_int_range("sample_every", sample_every, 1, 10**7)
-    batch = int(np.shape(np.asarray(ic.heading))[0])
-    physical = physics.batch(self.physical, batch) if physical is None else physical
+    physical = self.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     if backend == "mujoco":
       return self.mujoco_rollout(gait, ic, n_samples, sample_every, physical=physical)
     with jax.default_matmul_precision(self.sim.matmul_precision):
