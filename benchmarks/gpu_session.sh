@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# GPU measurements of benchmarks/README.md in device-tool-sized stages, on a machine where
+# GPU measurements of benchmarks/README.md in stages sized for one command each, on a machine where
 # mujoco, mujoco-mjx and warp-lang are importable (benchmarks/pack_warp.py prints the two
 # calls that carry them; then PYTHONPATH=/tmp/site:$PWD). Results under $OUT.
 #   bash benchmarks/gpu_session.sh throughput   # Warp up to the largest batch that runs, CPU peer

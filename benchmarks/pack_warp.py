@@ -1,4 +1,4 @@
-"""Packs warp-lang for the device tool, whose calls carry at most 64 MiB each.
+"""Packs warp-lang for an offline GPU host whose uploads carry at most 64 MiB each.
 
 warp-lang's manylinux wheel is about 149 MB, nearly all of it `warp/bin/warp.so`
 (298 MB unpacked; xz -9e: 78 MB). This writes two carry folders (ignored by
@@ -9,7 +9,7 @@ git: add `/.warp_a/` and `/.warp_b/` to .git/info/exclude):
   .warp_b/warp_lang-...whl    the wheel without warp.so, warp-clang.so (CPU kernels
                               only), examples and tests (2 MB)
 
-and prints the two device-tool calls that put warp back together on the
+and prints the two commands that put warp back together on the
 machine: the first carries .whl and .warp_a and copies the part to /tmp (a
 warm machine keeps /tmp between calls, not the checkout's untracked
 folders), the second, started within the machine's 30 s idle window,
