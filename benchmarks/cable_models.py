@@ -113,13 +113,14 @@ def main():
 
     def final_x(G):
       g = ref._replace(G=G)
+      template = sim.template(g)
 
       def body(carry, n):
         d, spool = carry
-        spool = sim.spool_update(spool, n, g)
+        spool = sim.spool_update(spool, n, g, None, template)
         return (mjx_step_fn(kind)(mx, d, spool), spool), None
 
-      spool0 = sim.cable_targets((SETTLE + HORIZON) * sim.sim.dt, g)
+      spool0 = sim.cable_targets((SETTLE + HORIZON) * sim.sim.dt, g, None, template)
       (d, _), _ = jax.lax.scan(body, (d_start, spool0), SETTLE + HORIZON + jnp.arange(GRAD_STEPS))
       return d.sensordata[:39].reshape(13, 3)[:, 0].mean()
 

@@ -77,11 +77,14 @@ def settled_states(sim, batch, settle):
   m = stepped_model(sim)
 
   def settle_one(g, c):
+    template = sim.template(g)
+
     def body(i, carry):
       d, spool = carry
-      spool = sim.spool_update(spool, i, g)
+      spool = sim.spool_update(spool, i, g, None, template)
       return mjx.step(m, d.replace(ctrl=spool)), spool
-    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c, m), sim.cable_targets(0., g)))
+    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c, m),
+                                               sim.cable_targets(0., g, None, template)))
     return mjx.forward(m, d)
   return jax.jit(jax.vmap(settle_one))(gaits, ic)
 

@@ -28,6 +28,13 @@ Definitions (all measured from the markers, on the device):
     (-180, 180] deg.
   * speed, cost of transport and wavelength use the steady window: from the
     end of cycle 1 to the end (flat ground) or to first post contact (posts).
+  * ground contact: a module's lowest point (`metrics.ground_clearance`) within
+    `ground_margin` of the ground; the template's pattern is `gait.template_contact`
+    of the commanded angles at the sample's gait phase (`Simulator.template`, tabulated
+    at gait.TEMPLATE_PHASES phases per cycle). Over the steady window: each
+    module's share of samples in contact (actual and template), the contact-pattern
+    error (share of module-samples where the two differ), the mean number of contact
+    patches (runs of adjacent modules in contact) and the slip speed (`metrics.slip_speed`).
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics, physics
 from mjx_sidewind.params import GaitParams
 from mjx_sidewind.physics import PhysicalParams
@@ -77,6 +85,10 @@ class ExperimentConfig:
   work: str = "absolute"  # cable work for the cost of transport
   jam_progress: float = 0.02  # m per cycle: under 10 % of a normal cycle's 0.21 m
   contact_margin: float = 0.005  # m
+  # m: a module this close to the ground touches it; the resting penetration of the
+  # default contact softness is about 1 mm (test_experiments), a lifted module is
+  # tens of mm up (the template's side view, gait.side_view)
+  ground_margin: float = 0.005
   unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
 
   def __post_init__(self):
@@ -85,6 +97,7 @@ class ExperimentConfig:
     check_choice("work", self.work, WORK_KINDS)
     check_range("jam_progress", self.jam_progress, 0.0, 1.0)
     check_range("contact_margin", self.contact_margin, 0.0, 0.1)
+    check_range("ground_margin", self.ground_margin, 0.0, 0.1)
     check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
 
 
@@ -102,6 +115,11 @@ class EpisodeMetrics(NamedTuple):
   reorientation_deg: jax.Array  # nan where not crossed
   unstable: jax.Array  # bool
   per_cycle_displacement_m: jax.Array  # (n_cycles - 1,) net displacement over cycles 2..n
+  ground_contact_fraction: jax.Array  # (n_modules,) share of the steady window in contact
+  template_contact_fraction: jax.Array  # (n_modules,) the same for the template's pattern
+  contact_pattern_error: jax.Array  # share of module-samples where the two differ
+  contact_patches: jax.Array  # mean number of separate contact patches
+  slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
 
 
 def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0,
@@ -129,8 +147,10 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
 
 
 def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
-                    cfg: ExperimentConfig, physical: PhysicalParams) -> EpisodeMetrics:
-  """Metrics of one episode with its physical values (pure jax; vmap for batches)."""
+                    cfg: ExperimentConfig, physical: PhysicalParams,
+                    template: jax.Array | None = None) -> EpisodeMetrics:
+  """Metrics of one episode with its physical values (pure jax; vmap for batches);
+  `template`: the gait's `Simulator.template` (computed here if not given)."""
   spc = SAMPLES_PER_CYCLE
   robot = sim.robot
   period = 1.0 / gait.omega
@@ -165,6 +185,18 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   per_sample_wl = metrics.wavelength_per_sample(markers)  # (S,)
   wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)
 
+  # Ground contact against the template's pattern.
+  contact = metrics.ground_clearance(markers, robot.pitch, robot.capsule_half_length,
+                                     robot.module_radius) <= cfg.ground_margin
+  table = sim.template(gait) if template is None else template
+  template = jax.vmap(lambda t: gait_lib.template_contact_at(table, t, gait))(time)
+  weight = in_window[:, None] / jnp.sum(in_window)
+  contact_fraction = jnp.sum(weight * contact, axis=0)
+  template_fraction = jnp.sum(weight * template, axis=0)
+  pattern_error = jnp.mean(jnp.sum(weight * (contact != template), axis=0))
+  patches = jnp.sum(in_window * metrics.contact_patches(contact)) / jnp.sum(in_window)
+  slip = metrics.slip_speed(time, markers, contact, in_window)
+
   # Crossing, jamming, reorientation.
   if cfg.terrain == "posts":
     row_y = jnp.zeros(())
@@ -191,7 +223,11 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
                         cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,
                         jammed=jammed, success=success, cycles_to_traverse=cycles,
                         reorientation_deg=reorient, unstable=unstable,
-                        per_cycle_displacement_m=metrics.per_cycle_displacement(markers, spc))
+                        per_cycle_displacement_m=metrics.per_cycle_displacement(markers, spc),
+                        ground_contact_fraction=contact_fraction,
+                        template_contact_fraction=template_fraction,
+                        contact_pattern_error=pattern_error, contact_patches=patches,
+                        slip_speed_m_per_s=slip)
 
 
 class Experiment:
@@ -240,7 +276,7 @@ class Experiment:
   def _metrics_fn(self):
     if "metrics" not in self._fns:
       self._fns["metrics"] = per_episode(
-          lambda t, c, g, p: episode_metrics(t, c, g, self.sim, self.cfg, p))
+          lambda t, c, g, p, tm: episode_metrics(t, c, g, self.sim, self.cfg, p, tm))
     return self._fns["metrics"]
 
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
@@ -272,7 +308,7 @@ class Experiment:
     traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
     dtype = real_dtype()
     traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
-    return self._metrics_fn()(traj, ic, gaits, physical)
+    return self._metrics_fn()(traj, ic, gaits, physical, self.sim.host_templates(gaits))
 
 
 def wilson_interval(successes, trials, z: float = 1.96):
@@ -301,12 +337,12 @@ def summarize(m: EpisodeMetrics, terrain: str) -> dict:
   speed, speed_sd = stats(m.speed_bl_per_cycle, stable)
   speed_m, speed_m_sd = stats(m.speed_m_per_cycle, stable)
   cot, cot_sd = stats(m.cost_of_transport, stable)
-  wl, wl_sd = stats(m.wavelength_m, stable)
   out = {"n_episodes": n, "n_unstable": n_unstable,
          "speed_m_per_cycle": speed_m, "speed_m_per_cycle_std": speed_m_sd,
          "speed_bl_per_cycle": speed, "speed_bl_per_cycle_std": speed_sd,
-         "cost_of_transport": cot, "cost_of_transport_std": cot_sd,
-         "wavelength_m": wl, "wavelength_m_std": wl_sd}
+         "cost_of_transport": cot, "cost_of_transport_std": cot_sd}
+  for name in ("wavelength_m", "contact_pattern_error", "contact_patches", "slip_speed_m_per_s"):
+    out[name], out[f"{name}_std"] = stats(getattr(m, name), stable)
   if terrain == "posts":
     k = int(m.success.sum())
     low, high = wilson_interval(k, n)

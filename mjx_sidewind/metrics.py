@@ -148,3 +148,35 @@ def distance_to_posts(markers, post_xy):
   t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
   closest = a + t[..., None] * ab
   return jnp.linalg.norm(p - closest, axis=-1).min(axis=-2)
+
+
+def ground_clearance(markers, pitch: float, capsule_half_length: float, radius: float):
+  """Height of each module's lowest point above the ground z = 0, (S, n_modules), m.
+
+  Module k's capsule axis lies on the segment between markers k and k + 1 (its
+  hinges), centred, `capsule_half_length` to each side.
+  """
+  upper, lower = markers[..., :-1, 2], markers[..., 1:, 2]
+  tilt_drop = capsule_half_length / pitch * jnp.abs(upper - lower)
+  return 0.5 * (upper + lower) - tilt_drop - radius
+
+
+def contact_patches(contact):
+  """Number of runs of adjacent modules in contact, (..., S, n_modules) bool -> (..., S)."""
+  starts = contact & ~jnp.concatenate([jnp.zeros_like(contact[..., :1]), contact[..., :-1]], -1)
+  return jnp.sum(starts, axis=-1)
+
+
+def slip_speed(time, markers, contact, window):
+  """Mean ground-plane speed (m/s) of module centres in contact at two consecutive
+  samples of `window` ((S,) bool), over all such module-intervals; NaN if none.
+
+  Speeds are sample-to-sample displacements over the sample interval.
+  """
+  centre = 0.5 * (markers[:, :-1, :2] + markers[:, 1:, :2])  # (S, n_modules, 2)
+  speed = (jnp.linalg.norm(centre[1:] - centre[:-1], axis=-1)
+           / (time[1:] - time[:-1])[:, None])
+  held = contact[1:] & contact[:-1] & (window[1:] & window[:-1])[:, None]
+  count = jnp.sum(held)
+  return jnp.where(count > 0, jnp.sum(jnp.where(held, speed, 0.0)) / jnp.maximum(count, 1),
+                   jnp.nan)

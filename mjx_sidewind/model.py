@@ -89,7 +89,7 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
   spec.compiler.degree = False
 
   radius = robot.module_radius
-  half_cyl = max(robot.module_length / 2 - radius, 1e-4)
+  half_cyl = robot.capsule_half_length
   solref = [float(phys.contact_timeconst), float(phys.contact_dampratio)]
   world = spec.worldbody
 

@@ -87,6 +87,11 @@ class RobotParams:
     return self.module_diameter / 2
 
   @property
+  def capsule_half_length(self) -> float:
+    """Half-length of a module capsule's axis (its length less the end caps), m."""
+    return max(self.module_length / 2 - self.module_radius, 1e-4)
+
+  @property
   def joint_planes(self) -> tuple[str, ...]:
     """Bending plane of joints 1..n_joints, head to tail."""
     return tuple(VERTICAL if j in self.pitch_joints else HORIZONTAL
@@ -157,6 +162,11 @@ class GaitParams(NamedTuple):
   omega: float | np.ndarray  # temporal frequency, Hz
   G: float | np.ndarray  # generalized compliance of horizontal joints
   G_v: float | np.ndarray  # compliance of vertical joints (source: 0)
+  # Vertical compliance strategy (`gait.VERTICAL_STRATEGIES`): looseness toward a flatter
+  # vertical bend over that toward a larger one (1: the source's law), and the share of
+  # G_v withheld while the template lifts a joint's module (0: none, 1: all).
+  droop_ratio: float | np.ndarray = 1.0
+  vertical_phased: float | np.ndarray = 0.0
   phase0: float | np.ndarray = 0.0  # starting phase of the gait, rad
 
 
@@ -170,12 +180,36 @@ REFERENCE_XI_V = 1.0
 # peak; the rest is headroom for the servo slowing under load. Assumption.
 REEL_SPEED_MARGIN = 0.8
 G_MAX = 3.0  # largest compliance accepted; SPEC §5 sweeps go to 1.5.
+DROOP_RATIO_MAX = 4.0  # droop looseness up to 4 x G_v: beyond G_MAX for any G_v > 0.75
 FREQUENCY_MAX_HZ = 2.0
 
 
 # Largest amplitude accepted: the outside cable's moment arm r sin(phi - |alpha|/2)
 # vanishes at |alpha| = 2 phi >= 82.5 deg (SPEC §3), and no bend limit exceeds 90 deg.
 AMP_MAX_DEG = 90.0
+
+
+# Vertical compliance strategies (`GaitParams` fields they set; G_v sets the looseness):
+#   source      the source's law on the vertical joints (SPEC §4 with G_v)
+#   one_sided   outside cable loosened by G_v, inside cable exact: a vertical joint may be
+#               pushed to a larger bend (its lifted segments lifted further), never flatter
+#               than commanded (never drooping)
+#   asymmetric  separate looseness toward lifting (G_v) and drooping (droop_ratio x G_v)
+#   phased      the source's law while the template rests both of the joint's modules on
+#               the ground, exact lengths while it lifts one of them
+VERTICAL_STRATEGIES = {"source": (1.0, 0.0), "one_sided": (0.0, 0.0),
+                       "asymmetric": (None, 0.0), "phased": (1.0, 1.0)}
+
+
+def vertical_strategy(name: str, droop_ratio: float = 0.5) -> dict[str, float]:
+  """The `GaitParams` fields (droop_ratio, vertical_phased) of a vertical compliance
+  strategy (`VERTICAL_STRATEGIES`; the rules: `gait.commanded_lengths`); `droop_ratio`
+  is used by "asymmetric" only."""
+  if name not in VERTICAL_STRATEGIES:
+    raise ValueError(f"vertical strategy {name!r} is not one of "
+                     f"{', '.join(map(repr, VERTICAL_STRATEGIES))}")
+  ratio, phased = VERTICAL_STRATEGIES[name]
+  return {"droop_ratio": droop_ratio if ratio is None else ratio, "vertical_phased": phased}
 
 
 def reference_gait(physical=None, G: float = 0.0, G_v: float = 0.0,
@@ -198,7 +232,8 @@ def validate_gait(gait: GaitParams) -> None:
   for name, low, high in (("amp_h", 0.0, limit), ("amp_v", 0.0, limit),
                           ("xi_h", 0.0, 10.0), ("xi_v", 0.0, 10.0),
                           ("omega", 0.0, FREQUENCY_MAX_HZ), ("G", 0.0, G_MAX),
-                          ("G_v", 0.0, G_MAX)):
+                          ("G_v", 0.0, G_MAX), ("droop_ratio", 0.0, DROOP_RATIO_MAX),
+                          ("vertical_phased", 0.0, 1.0)):
     values = np.asarray(getattr(gait, name), dtype=float)
     low_ok = values > low if name in ("xi_h", "xi_v", "omega") else values >= low
     if not (np.all(np.isfinite(values)) and np.all(low_ok) and np.all(values <= high)):

@@ -170,31 +170,50 @@ class Simulator:
     every episode (host float64 arrays)."""
     return physics.batch(self.physical, n) if physical is None else physical
 
-  def cable_targets(self, t: jax.Array, gait: GaitParams,
-                    physical: PhysicalParams | None = None) -> jax.Array:
-    """Commanded cable lengths at time t, flattened in actuator order, m."""
+  def template(self, gait: GaitParams) -> jax.Array:
+    """The gait's tabulated template contact (`gait.template_contact_table`), which the
+    controller's phased vertical compliance reads; computed once per episode."""
+    return gait_lib.template_contact_table(gait, self.robot, self.sim.phase_reference)
+
+  def host_templates(self, gaits: GaitParams) -> np.ndarray:
+    """`template` of a batch of host gaits, (batch, TEMPLATE_PHASES, n_modules) bool, by
+    one compiled function per process, once per distinct wave shape."""
+    shapes = np.stack([np.broadcast_to(np.asarray(getattr(gaits, f), np.float64),
+                                       np.shape(gaits.phase0)) for f in _WAVE_SHAPE], axis=-1)
+    unique, index = np.unique(shapes.reshape(-1, len(_WAVE_SHAPE)), axis=0, return_inverse=True)
+    table = _template_fn(self.robot, self.sim.phase_reference)
+    tables = np.stack([np.asarray(table(*np.asarray(row, real_dtype()))) for row in unique])
+    return tables[index.reshape(-1)]
+
+  def cable_targets(self, t: jax.Array, gait: GaitParams, physical: PhysicalParams | None,
+                    template: jax.Array) -> jax.Array:
+    """Commanded cable lengths at time t, flattened in actuator order, m; `template`:
+    `Simulator.template(gait)`."""
     return gait_lib.commanded_lengths(t, gait, self.robot, self._physical(physical),
-                                      self.sim.phase_reference).reshape(-1)
+                                      self.sim.phase_reference, template).reshape(-1)
 
   def spool_update(self, spool: jax.Array, step: jax.Array, gait: GaitParams,
-                   physical: PhysicalParams | None = None) -> jax.Array:
+                   physical: PhysicalParams | None, template: jax.Array) -> jax.Array:
     """Spool lengths (the actuators' ctrl) for physics step `step`."""
     physical = self._physical(physical)
-    target = self.cable_targets(step * self.sim.dt, gait, physical)
+    target = self.cable_targets(step * self.sim.dt, gait, physical, template)
     return gait_lib.servo_step(spool, target, physical.reel_speed * self.sim.dt)
 
   def spool_sequence(self, gait: GaitParams, n_steps: int, spool: jax.Array | None = None,
                      first_step: jax.Array | int = 0,
-                     physical: PhysicalParams | None = None) -> jax.Array:
+                     physical: PhysicalParams | None = None,
+                     template: jax.Array | None = None) -> jax.Array:
     """Controls of steps first_step.. first_step+n_steps-1, (n_steps, n_actuators).
 
-    `spool` is the spool state before `first_step` (default: the t = 0 command).
-    This is the CPU MuJoCo path's input.
+    `spool` is the spool state before `first_step` (default: the t = 0 command);
+    `template` defaults to `Simulator.template(gait)`. This is the CPU MuJoCo path's input.
     """
+    template = self.template(gait) if template is None else template
+
     def body(spool, step):
-      spool = self.spool_update(spool, step, gait, physical)
+      spool = self.spool_update(spool, step, gait, physical, template)
       return spool, spool
-    spool = self.cable_targets(0.0, gait, physical) if spool is None else spool
+    spool = self.cable_targets(0.0, gait, physical, template) if spool is None else spool
     _, seq = jax.lax.scan(body, spool, first_step + jnp.arange(n_steps))
     return seq
 
@@ -229,16 +248,18 @@ class Simulator:
     return jnp.concatenate([ic.post_xy, h], axis=1)
 
   def initial_data(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
-                   n_worlds: int = 1, physical: PhysicalParams | None = None) -> mjx.Data:
+                   n_worlds: int = 1, physical: PhysicalParams | None = None,
+                   template: jax.Array | None = None) -> mjx.Data:
     """The episode's state at t = 0 for `model` (default: the JAX one); a Warp model's data
     has buffers for a batch of `n_worlds` episodes (`warp_sizes`)."""
     m = self.mjx_model if model is None else model
+    template = self.template(gait) if template is None else template
     if m.impl == mjx.Impl.WARP:
       d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
     else:
       d = mjx.make_data(m)
     d = d.replace(qpos=self.initial_qpos(gait, ic, physical), mocap_pos=self.mocap_pos(ic),
-                  ctrl=self.cable_targets(0.0, gait, physical))
+                  ctrl=self.cable_targets(0.0, gait, physical, template))
     return mjx.forward(m, d)
 
   # --- MJX rollout ----------------------------------------------------------
@@ -256,12 +277,13 @@ class Simulator:
     m = physics.mjx_model_with(self.mjx_model if model is None else model, self.index,
                                physical)
     lay, nj = self.layout, self.robot.n_joints
-    d0 = self.initial_data(gait, ic, m, n_worlds, physical)
-    spool0 = self.cable_targets(0.0, gait, physical)
+    template = self.template(gait)
+    d0 = self.initial_data(gait, ic, m, n_worlds, physical, template)
+    spool0 = self.cable_targets(0.0, gait, physical, template)
 
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
-      new_spool = self.spool_update(spool, step, gait, physical)
+      new_spool = self.spool_update(spool, step, gait, physical, template)
       d = mjx.step(m, d.replace(ctrl=new_spool))
       tension = -d.sensordata[lay.cable_forces]
       dspool = new_spool - spool
@@ -352,9 +374,11 @@ class Simulator:
     """`mujoco_rollout` of at most MAX_EPISODES_PER_CALL episodes."""
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
-    init = self._cpu_jit("init", lambda g, c, p: (self.initial_qpos(g, c, p), self.mocap_pos(c),
-                                                  self.cable_targets(0.0, g, p)))
-    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64) for x in init(gait, ic, physical))
+    template = self.host_templates(gait)
+    init = self._cpu_jit("init", lambda g, c, p, tm: (
+        self.initial_qpos(g, c, p), self.mocap_pos(c), self.cable_targets(0.0, g, p, tm)))
+    qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64)
+                           for x in init(gait, ic, physical, template))
     models = physics.mj_models_with(self.mj_model, self.physical, self.index, physical)
     m = self.mj_model
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
@@ -373,10 +397,11 @@ class Simulator:
     prev_spool = spool0
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      controls_fn = self._cpu_jit("controls", lambda g, s, first, p, n=stop - start:
-                                  self.spool_sequence(g, n, s, first, p), stop - start)
+      controls_fn = self._cpu_jit("controls", lambda g, s, first, p, tm, n=stop - start:
+                                  self.spool_sequence(g, n, s, first, p, tm), stop - start)
       controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
-                                        jnp.full(batch, start), physical), dtype=np.float64)
+                                        jnp.full(batch, start), physical, template),
+                            dtype=np.float64)
       inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
       states, sens = mujoco.rollout.rollout(models, datas, state, inputs,
                                             control_spec=control_spec)
@@ -415,6 +440,20 @@ class Simulator:
     with jax.default_matmul_precision(self.sim.matmul_precision):
       out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic, physical)
     return jax.tree.map(np.asarray, out)
+
+
+_WAVE_SHAPE = ("amp_h", "xi_h", "amp_v", "xi_v")  # the gait fields a template depends on
+
+
+@functools.lru_cache(maxsize=None)
+def _template_fn(robot: RobotParams, phase_reference: str):
+  """Jitted `gait.template_contact_table` of one wave shape (_WAVE_SHAPE), on the host."""
+  @on_host
+  @jax.jit
+  def table(amp_h, xi_h, amp_v, xi_v):
+    gait = GaitParams(amp_h=amp_h, xi_h=xi_h, amp_v=amp_v, xi_v=xi_v, omega=1.0, G=0.0, G_v=0.0)
+    return gait_lib.template_contact_table(gait, robot, phase_reference)
+  return table
 
 
 def per_episode(fn):

@@ -77,9 +77,12 @@ from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, 
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep, load_sweep
 from mjx_sidewind.validate import check_choice, check_int_range
 
-IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
+IC_DIM, CYCLE_DIM, MODULE_DIM, BATCH_AXIS = "ic", "cycle", "module", "batch"
+# The dimension of each per-episode metric with one (the others are scalars per episode).
+METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,
+               "template_contact_fraction": MODULE_DIM}
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
-MANIFEST_FORMAT = 3  # 2: records the device count; 3: the model and solver settings
+MANIFEST_FORMAT = 4  # 2: the device count; 3: model and solver settings; 4: contact metrics
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device: MuJoCo Warp on an H100 ran the post scene at 3.2 M steps/s at 4096 and
@@ -102,6 +105,13 @@ VARIABLES = {
     "reorientation_deg": ("reorientation", "deg"),
     "unstable": ("simulation unstable", "1"),
     "per_cycle_displacement_m": ("centre-of-geometry displacement per cycle", "m"),
+    "ground_contact_fraction": ("share of the steady window in ground contact", "1"),
+    "template_contact_fraction": ("share of the steady window the template rests on the ground",
+                                  "1"),
+    "contact_pattern_error": ("share of module-samples whose contact differs from the template's",
+                              "1"),
+    "contact_patches": ("mean number of separate ground-contact patches", "1"),
+    "slip_speed_m_per_s": ("mean speed of modules in ground contact", "m/s"),
     "ic_distance": ("initial distance from the row line", "m"),
     "ic_attack_angle_deg": ("initial attack angle", "deg"),
     "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
@@ -125,7 +135,8 @@ def _cell_seed(seed: int, cell: int) -> int:
 def _host_gait(cell: dict, omega: float) -> GaitParams:
   return GaitParams(amp_h=math.radians(cell["amp_h_deg"]), xi_h=cell["xi_h"],
                     amp_v=math.radians(cell["amp_v_deg"]), xi_v=cell["xi_v"], omega=omega,
-                    G=cell["G"], G_v=cell["G_v"])
+                    G=cell["G"], G_v=cell["G_v"], droop_ratio=cell["droop_ratio"],
+                    vertical_phased=cell["vertical_phased"])
 
 
 def _atomic_write(path: pathlib.Path, write, first_wins: bool = False) -> bool:
@@ -504,7 +515,7 @@ class SweepRun:
     ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
     data = {}
     for name, x in m._asdict().items():
-      extra = (CYCLE_DIM,) if x.ndim == 2 else ()
+      extra = (METRIC_DIMS[name],) if name in METRIC_DIMS else ()
       data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
     for name, x in self.draws.items():
       data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
@@ -517,7 +528,8 @@ class SweepRun:
       for suffix, column in zip(("_low", "_high") if values.shape[-1] == 2 else ("",),
                                 np.moveaxis(values, -1, 0)):
         data[f"cell_{key}{suffix}"] = (grid, column, _cell_attrs(key + suffix))
-    coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1)}
+    coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1),
+              MODULE_DIM: np.arange(self.sim.robot.n_modules)}
     for d in s.dims:
       if list(d.values) != [d.name]:
         coords[d.name] = np.arange(len(d))

@@ -52,7 +52,9 @@ def _metrics(success, speed, unstable=None, cycles=None):
       jammed=np.zeros(n, bool), success=success, cycles_to_traverse=cycles,
       reorientation_deg=np.where(success, 40.0, np.nan),
       unstable=np.zeros(n, bool) if unstable is None else np.asarray(unstable, bool),
-      per_cycle_displacement_m=np.zeros((n, 2)))
+      per_cycle_displacement_m=np.zeros((n, 2)), ground_contact_fraction=np.zeros((n, 12)),
+      template_contact_fraction=np.zeros((n, 12)), contact_pattern_error=np.zeros(n),
+      contact_patches=np.ones(n), slip_speed_m_per_s=np.zeros(n))
 
 
 @pytest.mark.parametrize("table, p", [

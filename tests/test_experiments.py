@@ -257,6 +257,14 @@ def test_flat_experiment_small_batch(flat_sim):
     ic, phase0, _ = ex.sample_initial_conditions(0, 2, 1.0, 0)
     m = exp.run(ex.gait_batch(gait, phase0), ic, "mujoco", exp.horizon(gait))
     _plausible(ex.summarize(m, "flat"), "flat")
+    # The body touches the ground where its commanded shape would rest (0.15 of
+    # module-samples differ for the reference gait at G = 0, 2 ms, calibrated profile),
+    # in a few separate patches; modules in contact slide at about the body's speed
+    # (0.036 m/s against 0.024 m/s), never at the 0.5 m/s of a body that skates.
+    assert np.all(m.contact_pattern_error < 0.3), m.contact_pattern_error
+    assert np.all((m.contact_patches >= 1.5) & (m.contact_patches <= 4)), m.contact_patches
+    assert np.all((m.template_contact_fraction > 0) & (m.template_contact_fraction < 1))
+    assert np.all((m.slip_speed_m_per_s > 0) & (m.slip_speed_m_per_s < 0.5))
 
 
 @pytest.mark.parametrize("amp_deg, xi", [(75.0, 1.0), (82.5, 1.1)])

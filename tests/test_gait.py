@@ -75,9 +75,11 @@ def test_plane_index_counts_within_each_plane():
 
 
 def test_lengths_differentiable_in_amplitude_and_G():
+  template = gl.template_contact_table(ms.reference_gait(PHYS), ROBOT, "body_position")
+
   def total(amp, G):
     gait = ms.reference_gait(PHYS)._replace(amp_h=amp, G=G)
-    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, PHYS, "body_position"))
+    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, PHYS, "body_position", template))
 
   amp, G, eps = math.radians(60), 0.8, 1e-3
   grad = jax.grad(total, argnums=(0, 1))(amp, G)
@@ -95,5 +97,7 @@ def test_servo_respects_reel_speed():
   assert np.abs(np.diff(seq, axis=0)).max() <= max_step * (1 + 1e-3)  # float32 rounding
   slow = ms.reference_gait()
   seq = np.asarray(sim.spool_sequence(slow, 500))
-  targets = np.asarray(jax.vmap(lambda n: sim.cable_targets(n * sim.sim.dt, slow))(jnp.arange(500)))
+  template = sim.template(slow)
+  targets = np.asarray(jax.vmap(lambda n: sim.cable_targets(n * sim.sim.dt, slow, None, template))(
+      jnp.arange(500)))
   np.testing.assert_allclose(seq, targets, atol=1e-6)  # trackable gait is followed exactly

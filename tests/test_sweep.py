@@ -167,12 +167,12 @@ def test_bad_key_is_rejected_naming_it(old, new, key, tmp_path, capsys):
 
 def test_end_to_end_dataset_and_figures(posts_run, capsys):
   ds = xr.open_dataset(posts_run / sweep.RESULTS)
-  assert dict(ds.sizes) == {"G": 2, "spacing": 2, "ic": 2, "cycle": 2}
+  assert dict(ds.sizes) == {"G": 2, "spacing": 2, "ic": 2, "cycle": 2, "module": 12}
   np.testing.assert_array_equal(ds["G"], [0.0, 1.0])
   np.testing.assert_array_equal(ds["spacing"], [0.6, 0.8])
   np.testing.assert_array_equal(ds["cycle"], [2, 3])
   for name in EpisodeMetrics._fields:
-    extra = ("cycle",) if name == "per_cycle_displacement_m" else ()
+    extra = (sweep.METRIC_DIMS[name],) if name in sweep.METRIC_DIMS else ()
     assert ds[name].dims == ("G", "spacing", "ic", *extra) and "units" in ds[name].attrs
   for name in ("ic_distance", "ic_attack_angle_deg", "ic_lattice_offset", "ic_phase"):
     assert ds[name].dims == ("G", "spacing", "ic")

@@ -86,7 +86,7 @@ def _saved(ds: xr.Dataset, run: sweep.SweepRun, e: int) -> list[np.ndarray]:
 def test_physical_grid_runs_compiles_once_and_is_recorded(yaw_run):
   run, compiles, ds = yaw_run
   assert compiles[1] == 0, compiles  # batch 1 (yaw 83) reuses batch 0's (yaw 50) functions
-  assert dict(ds.sizes) == {"yaw_limit_deg": 2, "G": 2, "ic": 1, "cycle": 1}
+  assert dict(ds.sizes) == {"yaw_limit_deg": 2, "G": 2, "ic": 1, "cycle": 1, "module": 12}
   np.testing.assert_array_equal(ds["yaw_limit_deg"], [50.0, 83.0])
   assert ds["yaw_limit_deg"].attrs == {"long_name": "yaw_limit_deg", "units": "deg"}
   np.testing.assert_array_equal(run.physical.yaw_limit_deg, [50, 50, 83, 83])
