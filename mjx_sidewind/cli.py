@@ -15,6 +15,7 @@ DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are meas
 
 
 def _add_run_parser(sub) -> None:
+  from mjx_sidewind.params import VERTICAL_STRATEGIES
   from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
@@ -23,6 +24,11 @@ def _add_run_parser(sub) -> None:
   p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
   p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
   p.add_argument("--G-v", type=float, default=0.0, help="compliance of vertical joints [0, 3]")
+  p.add_argument("--vertical-strategy", default="source", choices=tuple(VERTICAL_STRATEGIES),
+                 help="how G_v loosens the vertical joints' cables (README \"Vertical "
+                 "compliance\"); source: SPEC §4's law")
+  p.add_argument("--droop-ratio", type=float, default=0.5,
+                 help="asymmetric strategy: looseness toward drooping / G_v [0, 4]")
   p.add_argument("--amp-h", type=float, default=75.0, help="horizontal amplitude A_H, deg")
   p.add_argument("--xi-h", type=float, default=1.0, help="horizontal waves per body")
   p.add_argument("--amp-v", type=float, default=25.0, help="vertical amplitude A_V, deg")
@@ -73,7 +79,10 @@ def _print_table(result: dict, per_cycle, bl: float) -> None:
            f"m/cycle = {result['speed_bl_per_cycle']:.3f} body lengths/cycle"),
           ("cost of transport", f"{result['cost_of_transport']:.2f} +- "
            f"{result['cost_of_transport_std']:.2f} ({result['work']} work)"),
-          ("body wavelength", f"{result['wavelength_m']:.3f} m")]
+          ("body wavelength", f"{result['wavelength_m']:.3f} m"),
+          ("contact-pattern error", f"{result['contact_pattern_error']:.3f} of module-samples "
+           f"({result['contact_patches']:.2f} patches, slip {result['slip_speed_m_per_s']:.3f} "
+           "m/s)")]
   if result["terrain"] == "posts":
     lo, hi = result["traverse_probability_ci"]
     rows += [("spacing", f"{result['spacing_m']:.3f} m (spacing/wavelength "
@@ -98,7 +107,7 @@ def _run(args) -> int:
   from mjx_sidewind import physics
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
-                                   validate_gait)
+                                   validate_gait, vertical_strategy)
   from mjx_sidewind.rollout import Simulator, default_backend, device_description
   from mjx_sidewind.validate import check_int_range, check_range
 
@@ -112,7 +121,8 @@ def _run(args) -> int:
   robot, sim_cfg = RobotParams(), SimConfig(**sim_kwargs)
   physical = _physical(args)
   gait = GaitParams(amp_h=math.radians(args.amp_h), xi_h=args.xi_h, amp_v=math.radians(args.amp_v),
-                    xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v)
+                    xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v,
+                    **vertical_strategy(args.vertical_strategy, args.droop_ratio))
   if args.omega is None:
     validate_gait(gait)  # amplitudes first: the derived frequency divides by them
     gait = gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))

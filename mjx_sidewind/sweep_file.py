@@ -49,9 +49,9 @@ import numpy as np
 
 from mjx_sidewind import physics
 from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
-from mjx_sidewind.params import (AMP_MAX_DEG, FREQUENCY_MAX_HZ, G_MAX, REFERENCE_AMP_H_DEG,
-                                  REFERENCE_AMP_V_DEG, REFERENCE_XI_H, REFERENCE_XI_V,
-                                  RobotParams, SimConfig)
+from mjx_sidewind.params import (AMP_MAX_DEG, DROOP_RATIO_MAX, FREQUENCY_MAX_HZ, G_MAX,
+                                  REFERENCE_AMP_H_DEG, REFERENCE_AMP_V_DEG, REFERENCE_XI_H,
+                                  REFERENCE_XI_V, RobotParams, SimConfig)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
@@ -60,6 +60,10 @@ from mjx_sidewind.validate import check_choice, check_int_range, check_range
 PARAMS = {
     "G": ("compliance G", "1", 0.0, G_MAX, True, 0.0),
     "G_v": ("vertical compliance G_v", "1", 0.0, G_MAX, True, 0.0),
+    "droop_ratio": ("vertical looseness toward drooping / G_v", "1", 0.0, DROOP_RATIO_MAX, True,
+                    1.0),
+    "vertical_phased": ("share of G_v withheld while the template lifts", "1", 0.0, 1.0, True,
+                        0.0),
     "amp_h_deg": ("horizontal amplitude A_H", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_H_DEG),
     "xi_h": ("horizontal waves per body xi_H", "1", 0.0, 10.0, False, REFERENCE_XI_H),
     "amp_v_deg": ("vertical amplitude A_V", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_V_DEG),
@@ -176,8 +180,9 @@ def _param(key: str, name: str, value) -> float:
   return x
 
 
-def _param_values(key: str, name: str, spec) -> tuple[float, ...]:
-  """A grid entry: a list of numbers or {start, stop, step}, each checked against PARAMS."""
+def _param_values(key: str, name: str, spec, unique: bool = True) -> tuple[float, ...]:
+  """A grid entry: a list of numbers or {start, stop, step}, each checked against PARAMS;
+  `unique`: no value twice (a zipped table checks its rows instead)."""
   if isinstance(spec, dict):
     missing = [k for k in _RANGE if k not in spec]
     extra = [k for k in spec if k not in _RANGE]
@@ -195,7 +200,7 @@ def _param_values(key: str, name: str, spec) -> tuple[float, ...]:
     raise ValueError(f"{key} must be a non-empty list of numbers or a {{start, stop, step}} "
                      f"table, got {spec!r}")
   values = [_param(f"{key}[{i}]", name, v) for i, v in enumerate(values)]
-  if len(set(values)) != len(values):
+  if unique and len(set(values)) != len(values):
     raise ValueError(f"{key} repeats a value: {values}")
   return tuple(values)
 
@@ -210,10 +215,14 @@ def _grid(grid: dict, terrain: str) -> tuple[Dim, ...]:
       for p in spec:
         if p not in PARAMS:
           raise ValueError(f"unknown key 'grid.{key}.{p}' (allowed: {', '.join(PARAMS)})")
-      dim = Dim(key, {p: _param_values(f"grid.{key}.{p}", p, s) for p, s in spec.items()})
+      dim = Dim(key, {p: _param_values(f"grid.{key}.{p}", p, s, unique=False)
+                      for p, s in spec.items()})
       lengths = {p: len(v) for p, v in dim.values.items()}
       if len(set(lengths.values())) != 1:
         raise ValueError(f"grid.{key}: zipped parameters need equal lengths, got {lengths}")
+      rows = list(zip(*dim.values.values()))
+      if len(set(rows)) != len(rows):
+        raise ValueError(f"grid.{key} repeats a row of ({', '.join(dim.values)}): {rows}")
     else:
       raise ValueError(f"unknown key 'grid.{key}' (allowed: {', '.join(PARAMS)}, or a table "
                        f"of them zipped into one dimension)")

@@ -15,8 +15,10 @@ def test_run_json_cpu_mujoco(cli_json):
 
 
 def test_run_table(capsys):
-  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-episodes", "1"]) == 0
-  assert "body lengths/cycle" in capsys.readouterr().out
+  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-episodes", "1",
+                   "--vertical-strategy", "one_sided", "--G-v", "1"]) == 0
+  out = capsys.readouterr().out
+  assert "body lengths/cycle" in out and "contact-pattern error" in out
 
 
 @pytest.mark.parametrize("args, field", [
