@@ -12,6 +12,8 @@
 #                                               # result also in /tmp/calibration.json
 #   bash benchmarks/gpu_session.sh predict N    # SPEC 5.2 + 5.3 at N ICs per cell on Warp,
 #                                               # default (calibrated) profile, with figures
+#   bash benchmarks/gpu_session.sh vertical N   # sweeps/vertical_flat + vertical_posts at N
+#                                               # ICs per cell on Warp, with the report
 # Sweep directories and Warp's kernel cache live under /tmp, which the device keeps
 # between calls while the machine stays warm (the checkout's untracked folders it does
 # not): a stage cut by the call's limit resumes where it stopped when run again.
@@ -60,6 +62,18 @@ case "${1:-}" in
       python3 -m mjx_sidewind.cli plot "$RUNS/predict_$file" > /dev/null
       tar czf "$OUT/predict_$file.tgz" -C "$RUNS" "predict_$file"
     done ;;
-  *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" >&2
+  vertical)
+    n_ic=${2:-256}
+    for file in vertical_flat vertical_posts; do
+      start=$(date +%s.%N)
+      python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
+        --out "$RUNS/$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
+      echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/vertical_wall.txt"
+      tar czf "$OUT/$file.tgz" -C "$RUNS" "$file"
+    done
+    python3 benchmarks/vertical_report.py "$RUNS/vertical_flat" "$RUNS/vertical_posts" \
+      --out "$OUT/vertical.json" --figure "$OUT/vertical_pareto.png" | tee "$OUT/vertical.md" ;;
+  *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" \
+          "| vertical N" >&2
      exit 2 ;;
 esac

@@ -10,7 +10,7 @@ import pytest
 
 import mjx_sidewind as ms
 from mjx_sidewind import gait as gl
-from mjx_sidewind import metrics, physics
+from mjx_sidewind import metrics, physics, vertical
 from mjx_sidewind.params import VERTICAL_STRATEGIES, vertical_strategy
 
 ROBOT = ms.RobotParams()
@@ -155,3 +155,21 @@ def test_contact_patches_and_slip_speed_on_handmade_contacts():
   window = np.ones(3, bool)
   np.testing.assert_allclose(metrics.slip_speed(time, markers, contact, window), 0.2)
   assert np.isnan(metrics.slip_speed(time, markers, np.zeros((3, 2), bool), window))
+
+
+def test_pareto_front_and_strategy_names():
+  points = np.array([[0.30, 5.0], [0.40, 4.0], [0.35, 3.0], [0.20, 6.0], [0.40, 4.5]])
+  np.testing.assert_array_equal(vertical.pareto_front(points), [1, 2])
+  assert [vertical.strategy_name(r, p) for r, p in
+          [(1.0, 0.0), (0.0, 0.0), (0.5, 0.0), (1.0, 1.0)]] == list(VERTICAL_STRATEGIES)
+
+
+def test_best_setting_needs_lower_cost_and_no_speed_loss():
+  def row(G_v, speed, cot):  # values [mean, low, high] and changes from G_v = 0
+    return {"strategy": "one_sided", "G": 0.0, "G_v": G_v, "cost_of_transport": [cot, 0, 0],
+            "cost_of_transport_change": [cot - 5.0, cot - 5.5, cot - 4.5],
+            "speed_bl_per_cycle_change": [speed - 0.3, speed - 0.32, speed - 0.28]}
+  best = vertical.best_settings([row(0.0, 0.30, 5.0), row(0.5, 0.31, 4.0), row(1.0, 0.2, 3.0)])
+  assert best[0]["G_v"] == 1.0 and not best[0]["saves_energy_keeps_speed"]  # slower
+  best = vertical.best_settings([row(0.0, 0.30, 5.0), row(0.5, 0.31, 4.0)])
+  assert best[0]["G_v"] == 0.5 and best[0]["saves_energy_keeps_speed"]
