@@ -1,7 +1,8 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
 `sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
 (a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait)
-and `calibrate` (the unknown physical parameters from the source's flat-ground data)."""
+`calibrate` (the unknown physical parameters from the source's flat-ground data) and
+`show` (one episode as a video, its trajectory and model)."""
 
 from __future__ import annotations
 
@@ -15,10 +16,16 @@ DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are meas
 
 
 def _add_run_parser(sub) -> None:
-  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
                      "from sampled initial conditions and prints the per-cell summary.")
+  add_run_arguments(p)
+  p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def add_run_arguments(p) -> None:
+  """The episode flags of `run` (`show` takes them too)."""
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p.add_argument("--terrain", default="flat", choices=("flat", "posts"))
   p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
   p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
@@ -41,7 +48,6 @@ def _add_run_parser(sub) -> None:
                  help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
   _add_physical_arguments(p)
-  p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 def _add_physical_arguments(p) -> None:
@@ -90,16 +96,14 @@ def _print_table(result: dict, per_cycle, bl: float) -> None:
     print(f"  {name:22s} {value}")
 
 
-def _run(args) -> int:
-  # Imports here keep `--help` and argument errors fast.
-  import numpy as np
-
+def run_setup(args) -> dict:
+  """The episodes `run` runs from its flags (validated): simulator, experiment, gait,
+  backend, initial conditions (ic, phase0), horizon, physical values, cycles, offset."""
   from mjx_sidewind import experiments as ex
-  from mjx_sidewind import physics
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                    validate_gait)
-  from mjx_sidewind.rollout import Simulator, default_backend, device_description
+  from mjx_sidewind.rollout import Simulator, default_backend
   from mjx_sidewind.validate import check_int_range, check_range
 
   cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
@@ -127,7 +131,24 @@ def _run(args) -> int:
   offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
   ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
                                                simulator.n_posts, offset)
-  horizon = experiment.horizon(gait)
+  return {"simulator": simulator, "experiment": experiment, "gait": gait, "backend": backend,
+          "ic": ic, "phase0": phase0, "horizon": experiment.horizon(gait),
+          "physical": physical, "cycles": cycles, "offset": offset}
+
+
+def _run(args) -> int:
+  # Imports here keep `--help` and argument errors fast.
+  import numpy as np
+
+  from mjx_sidewind import experiments as ex
+  from mjx_sidewind import physics
+  from mjx_sidewind.rollout import device_description
+
+  setup = run_setup(args)
+  simulator, experiment, gait, backend, ic, phase0, horizon, physical, cycles, offset = (
+      setup[k] for k in ("simulator", "experiment", "gait", "backend", "ic", "phase0",
+                         "horizon", "physical", "cycles", "offset"))
+  robot, sim_cfg = simulator.robot, simulator.sim
   start = time.perf_counter()
   m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
@@ -305,7 +326,7 @@ def _calibrate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-  from mjx_sidewind import crosscheck, plots, sweep
+  from mjx_sidewind import crosscheck, plots, show, sweep
 
   parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
@@ -315,9 +336,11 @@ def main(argv: list[str] | None = None) -> int:
   crosscheck.add_parser(sub)
   _add_tune_parser(sub)
   _add_calibrate_parser(sub)
+  show.add_parser(sub, add_run_arguments)
   args = parser.parse_args(argv)
   handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
-              "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate}
+              "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate,
+              "show": show.run_cli}
   try:
     return handlers[args.command](args)
   except ValueError as err:

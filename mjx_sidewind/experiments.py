@@ -270,8 +270,16 @@ class Experiment:
   @on_host
   def _host_metrics(self, gaits, ic, backend, horizon, physical):
     traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
+    return self.trajectory_metrics(traj, gaits, ic, physical)
+
+  @on_host
+  def trajectory_metrics(self, traj: Trajectory, gaits: GaitParams, ic: InitialCondition,
+                         physical: PhysicalParams) -> EpisodeMetrics:
+    """Per-episode metrics of a batch of host (CPU MuJoCo) trajectories, as `run` computes
+    them: in JAX's default float, one episode at a time (`rollout.per_episode`)."""
     dtype = real_dtype()
-    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
+    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
+                        traj._replace(qpos=None))  # the metrics need no qpos
     return self._metrics_fn()(traj, ic, gaits, physical)
 
 

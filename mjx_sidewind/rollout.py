@@ -89,6 +89,10 @@ class Trajectory(NamedTuple):
   # () bool: the state went non-finite (MJX), MuJoCo reset it (C), or MuJoCo Warp ran out
   # of contact or constraint slots (SimConfig.warp_contacts_per_env).
   unstable: jax.Array
+  # (S, nq) MuJoCo qpos after each sample's last step (time[s] + dt): with the posts'
+  # positions it is the whole state a replay or a rendering needs. None in trajectories
+  # made by hand (e.g. from markers only).
+  qpos: jax.Array | None = None
 
 
 def _yaw_quat(yaw):
@@ -279,18 +283,18 @@ class Simulator:
       d = carry[0]
       s = d.sensordata
       obs = (d.time - self.sim.dt, s[lay.markers].reshape(-1, 3), s[lay.joint_angles],
-             -s[lay.cable_forces].reshape(nj, 2), carry[2], carry[3])
+             -s[lay.cable_forces].reshape(nj, 2), carry[2], carry[3], d.qpos)
       return carry, obs
 
     zero = jnp.zeros((), dtype=spool0.dtype)
     carry0 = (d0, spool0, zero, zero, zero, jnp.zeros((), bool))
     firsts = jnp.arange(n_samples) * sample_every
-    (_, _, _, _, vmax2, bad), (t, markers, angles, tensions, work_abs, work_signed) = (
+    (_, _, _, _, vmax2, bad), (t, markers, angles, tensions, work_abs, work_signed, qpos) = (
         jax.lax.scan(sample, carry0, firsts))
     vmax = jnp.sqrt(vmax2)
     return Trajectory(time=t, markers=markers, joint_angles=angles, tensions=tensions,
                       cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
-                      unstable=bad)
+                      unstable=bad, qpos=qpos)
 
   def batch_episodes(self, n_samples: int, sample_every: int, backend: str = "mjx",
                      reduce=None):
@@ -366,10 +370,12 @@ class Simulator:
     angles = np.zeros((batch, n_samples, nj))
     tensions = np.zeros((batch, n_samples, nj, 2))
     work_abs, work_signed = np.zeros((batch, n_samples)), np.zeros((batch, n_samples))
+    qpos_out = np.zeros((batch, n_samples, m.nq))
     vmax, unstable = np.zeros(batch), np.zeros(batch, bool)
     done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
     chunk = max(1, round(CHUNK_STEPS / sample_every)) * sample_every
-    qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)  # FULLPHYSICS: time, qpos, qvel, ...
+    qpos_state = slice(1, 1 + m.nq)  # FULLPHYSICS: time, qpos, qvel, ...
+    qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)
     prev_spool = spool0
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
@@ -396,11 +402,12 @@ class Simulator:
       angles[:, idx] = sens[:, sel - start, lay.joint_angles]
       tensions[:, idx] = tension[:, sel - start].reshape(batch, len(sel), nj, 2)
       work_abs[:, idx], work_signed[:, idx] = cum_abs[:, sel - start], cum_signed[:, sel - start]
+      qpos_out[:, idx] = states[:, sel - start, qpos_state]
       state, prev_spool = states[:, -1], controls[:, -1]
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
     return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
                       cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
-                      unstable=unstable)
+                      unstable=unstable, qpos=qpos_out)
 
   def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
           backend: str = "mjx", physical: PhysicalParams | None = None) -> Trajectory:

@@ -1,0 +1,415 @@
+"""`mjx-sidewind show`: one episode as a video from MuJoCo's renderer, its trajectory and model.
+
+The episode is either one of `run`'s (the same flags; `--episode E` of its `--n-ic`
+initial conditions) or episode (cell, IC) of a finished sweep (`--sweep DIR --cell C
+--ic K`), whose inputs `SweepRun` rebuilds from the manifest (they depend only on seed,
+cell and IC). It runs on CPU MuJoCo, whose episodes do not depend on the batch they run
+in, so a replay of a CPU MuJoCo sweep's episode reproduces its stored metrics exactly
+(a sweep run on MJX or Warp is re-run on CPU MuJoCo: float64 against float32, the
+metrics need not agree; `mjx-sidewind crosscheck` compares them statistically).
+
+Outputs (any of them):
+  --out FILE.gif   frames of MuJoCo's renderer (headless OpenGL: `gl_platform`), the
+                   camera following the body, posts, the row line (y = 0, red) and the
+                   centre of geometry's path so far (orange) drawn; one frame per
+                   `--every` samples (20 samples per gait cycle)
+  --save FILE.nc   the full trajectory at the sample rate (qpos, markers, joint angles,
+                   cable lengths and tensions, cable work) and the metrics, netCDF
+                   (`xarray.open_dataset`)
+  --mjcf FILE.xml  the episode's model (its physical values, posts in place, the initial
+                   state as keyframe "initial") for `python -m mujoco.viewer --mjcf FILE`
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import xarray as xr
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import model as model_lib
+from mjx_sidewind import physics
+from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory
+from mjx_sidewind.validate import check_int_range
+
+GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
+GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "
+              "apt-get install libegl1 libgl1-mesa-dri) or OSMesa (apt-get install "
+              "libosmesa6), or set MUJOCO_GL to one that works here")
+_PROBE = ("import mujoco, mujoco.{0} as p; c = p.GLContext(8, 8); c.make_current(); "
+          "mujoco.MjrContext(mujoco.MjModel.from_xml_string('<mujoco/>'), 100); c.free()")
+PATH_RGBA = (1.0, 0.55, 0.0, 1.0)
+ROW_RGBA = (0.85, 0.1, 0.1, 1.0)
+MAX_PIXELS = 4096
+
+
+class Episode:
+  """One episode's inputs (batch of one) and where they came from.
+
+  Attributes: sim, exp; gait, ic (JAX arrays, leading axis of 1); physical (float64 host
+  arrays, leading axis of 1); horizon (n_samples, sample_every); source (JSON-ready
+  description); stored (the sweep's metrics of this episode, or None); sweep_backend.
+  """
+
+  def __init__(self, sim: Simulator, exp: ex.Experiment, gait, ic: InitialCondition,
+               physical: PhysicalParams, horizon: tuple[int, int], source: dict,
+               stored: ex.EpisodeMetrics | None = None, sweep_backend: str | None = None):
+    self.sim, self.exp, self.gait, self.ic, self.physical = sim, exp, gait, ic, physical
+    self.horizon, self.source, self.stored, self.sweep_backend = (horizon, source, stored,
+                                                                  sweep_backend)
+
+
+def from_run_flags(args, episode: int = 0) -> Episode:
+  """Episode `episode` of the batch `mjx-sidewind run` runs with the same flags."""
+  from mjx_sidewind.cli import run_setup  # noqa: PLC0415 (cli imports this module lazily)
+
+  setup = run_setup(args)
+  check_int_range("--episode", episode, 0, args.n_ic - 1)
+  sim, gait = setup["simulator"], setup["gait"]
+  pick = lambda a: jnp.asarray(a)[episode:episode + 1]  # noqa: E731
+  gaits = jax.tree.map(pick, ex.gait_batch(gait, setup["phase0"]))
+  source = {"kind": "run", "terrain": args.terrain, "seed": args.seed, "n_ic": args.n_ic,
+            "episode": episode, "cycles": setup["cycles"],
+            "gait": {k: float(v) for k, v in gait._asdict().items()},
+            "spacing_m": args.spacing if args.terrain == "posts" else None,
+            "profile": args.profile or physics.DEFAULT_PROFILE,
+            "set": physics.parse_assignments(args.set_values)}
+  return Episode(sim, setup["experiment"], gaits, jax.tree.map(pick, setup["ic"]),
+                 sim.episode_physical(None, 1), setup["horizon"], source)
+
+
+def from_sweep(out_dir, cell: str, ic: int) -> Episode:
+  """Episode (cell, ic) of the finished sweep in `out_dir`; `cell` is a cell index or
+  `NAME=VALUE,...` naming every swept parameter (as `crosscheck --cell`)."""
+  from mjx_sidewind import crosscheck  # noqa: PLC0415
+
+  run, ds = crosscheck.open_sweep(out_dir)
+  values = crosscheck.swept_values(run)
+  if cell.strip().isdigit():
+    c = int(cell)
+    check_int_range("--cell", c, 0, len(values) - 1)
+  else:
+    c = crosscheck.find_cell(cell, values)
+  check_int_range("--ic", ic, 0, run.sweep.n_ic - 1)
+  e = np.array([c * run.sweep.n_ic + ic])
+  take = lambda a: jnp.asarray(a[e])  # noqa: E731  (as SweepRun.metrics does)
+  source = {"kind": "sweep", "dir": str(run.dir), "sweep_source": run.sweep.source,
+            "cell": c, "cell_values": values[c], "ic": ic, "episode": int(e[0]),
+            "sweep_backend": run.backend}
+  return Episode(run.sim, run.exp, jax.tree.map(take, run.gait), jax.tree.map(take, run.ic),
+                 jax.tree.map(lambda a: a[e], run.physical), run.horizon, source,
+                 crosscheck.saved_metrics(run, ds, e), run.backend)
+
+
+def simulate(ep: Episode) -> tuple[Trajectory, ex.EpisodeMetrics]:
+  """The episode on CPU MuJoCo: its trajectory (numpy, no batch axis, qpos recorded) and
+  metrics (numpy scalars), computed as a sweep's CPU MuJoCo batch computes them."""
+  traj = ep.sim.run(ep.gait, ep.ic, *ep.horizon, backend="mujoco", physical=ep.physical)
+  m = ep.exp.trajectory_metrics(traj, ep.gait, ep.ic, ep.physical)
+  return (Trajectory(*(np.asarray(x)[0] for x in traj)),
+          ex.EpisodeMetrics(*(np.asarray(x)[0] for x in m)))
+
+
+def episode_model(ep: Episode) -> mujoco.MjModel:
+  """The MjModel this episode ran with (its physical values)."""
+  return physics.mj_models_with(ep.sim.mj_model, ep.sim.physical, ep.sim.index,
+                                ep.physical)[0]
+
+
+def post_positions(ep: Episode) -> np.ndarray:
+  """The episode's post centres (n_posts, 3), m (mocap_pos)."""
+  return np.asarray(ep.sim.mocap_pos(jax.tree.map(lambda a: a[0], ep.ic)), dtype=np.float64)
+
+
+def cable_lengths(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
+  """Tendon (cable) lengths (S, n_cables) of each qpos (S, nq), m, in actuator order."""
+  d = mujoco.MjData(m)
+  out = np.zeros((len(qpos), m.ntendon))
+  for s, q in enumerate(qpos):
+    d.qpos[:] = q
+    mujoco.mj_fwdPosition(m, d)
+    out[s] = d.ten_length
+  return out
+
+
+def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: ex.EpisodeMetrics
+                       ) -> xr.Dataset:
+  """The episode's full trajectory at the sample rate, labeled (netCDF-ready)."""
+  m = episode_model(ep)
+  cables = [model_lib.cable_name(k, side) for k in range(1, ep.sim.robot.n_modules)
+            for side in model_lib.SIDES]
+  nj = ep.sim.robot.n_joints
+  scalars = {k: float(v) for k, v in metrics._asdict().items() if np.ndim(v) == 0}
+  data = {
+      "qpos": (("sample", "qpos_index"), traj.qpos,
+               {"long_name": "MuJoCo qpos after the sample's last step (time + dt)",
+                "units": "m, quaternion, rad"}),
+      "markers": (("sample", "marker", "xyz"), traj.markers, {"units": "m"}),
+      "joint_angles": (("sample", "joint"), traj.joint_angles, {"units": "rad"}),
+      "cable_length": (("sample", "cable"), cable_lengths(m, traj.qpos),
+                       {"long_name": "cable (tendon) length at qpos", "units": "m"}),
+      "tension": (("sample", "cable"), traj.tensions.reshape(-1, 2 * nj),
+                  {"long_name": "cable tension", "units": "N"}),
+      "cable_work_abs": (("sample",), traj.cable_work_abs, {"units": "J"}),
+      "cable_work_signed": (("sample",), traj.cable_work_signed, {"units": "J"}),
+      "post_xyz": (("post", "xyz"), post_positions(ep).reshape(-1, 3), {"units": "m"}),
+      "per_cycle_displacement_m": (("cycle",), metrics.per_cycle_displacement_m,
+                                   {"units": "m"}),
+  }
+  coords = {"time": (("sample",), traj.time, {"units": "s"}), "cable": cables,
+            "cycle": np.arange(2, len(metrics.per_cycle_displacement_m) + 2)}
+  attrs = {"source": json.dumps(ep.source), "metrics": json.dumps(scalars),
+           "physical_params": json.dumps(physics.as_dict(PhysicalParams(
+               *(float(x[0]) for x in ep.physical)))),
+           "dt_s": ep.sim.sim.dt, "sample_every": ep.horizon[1], "backend": "mujoco",
+           "unstable": int(traj.unstable)}
+  return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def model_xml(ep: Episode) -> str:
+  """MJCF of the episode's model: its physical values, posts in place, keyframe "initial"."""
+  sim = ep.sim
+  host = PhysicalParams(*(float(x[0]) for x in ep.physical))
+  spec = model_lib.build_spec(sim.robot, sim.sim, sim.n_posts, host)
+  posts = post_positions(ep)
+  for p in range(sim.n_posts):
+    spec.body(model_lib.post_name(p)).pos = posts[p].tolist()
+  one = lambda a: a[0]  # noqa: E731
+  gait, ic = jax.tree.map(one, ep.gait), jax.tree.map(one, ep.ic)
+  qpos = np.asarray(jax.jit(sim.initial_qpos)(gait, ic, host), dtype=np.float64)
+  ctrl = np.asarray(sim.cable_targets(0.0, gait, host), dtype=np.float64)
+  spec.add_key(name="initial", qpos=qpos.tolist(), ctrl=ctrl.tolist(),
+               mpos=posts.reshape(-1).tolist())
+  spec.compile()
+  return spec.to_xml()
+
+
+# --- rendering ------------------------------------------------------------------
+def gl_platform() -> str:
+  """The OpenGL platform for MuJoCo's renderer: MUJOCO_GL where set, else the first of
+  GL_PLATFORMS that opens a context (each tried in a child process: PyOpenGL binds one
+  platform per process). Raises RuntimeError(GL_INSTALL) where none works."""
+  chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+  if chosen:
+    return chosen
+  for platform in GL_PLATFORMS:
+    env = dict(os.environ, MUJOCO_GL=platform, PYOPENGL_PLATFORM=platform)
+    try:
+      probe = subprocess.run([sys.executable, "-c", _PROBE.format(platform)], env=env,
+                             capture_output=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+      continue
+    if probe.returncode == 0:
+      return platform
+  raise RuntimeError(GL_INSTALL)
+
+
+def _gl_context(platform: str, width: int, height: int):
+  """An OpenGL context of `platform` made current in this process."""
+  if platform not in ("egl", "osmesa", "glfw"):
+    raise RuntimeError(f"MUJOCO_GL={platform!r}: expected egl, osmesa or glfw")
+  if platform != "glfw":
+    os.environ.setdefault("PYOPENGL_PLATFORM", platform)
+  try:
+    module = __import__(f"mujoco.{platform}", fromlist=["GLContext"])
+    context = module.GLContext(width, height)
+    context.make_current()
+  except Exception as err:  # missing library, no display, another platform bound already
+    raise RuntimeError(f"{GL_INSTALL} (MUJOCO_GL={platform}: {err})") from err
+  return context
+
+
+def _add_connector(scene: mujoco.MjvScene, a, b, width: float, rgba) -> None:
+  if scene.ngeom >= scene.maxgeom:
+    return
+  g = scene.geoms[scene.ngeom]
+  mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                      np.zeros(9), np.asarray(rgba, np.float32))
+  mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.asarray(a, float),
+                       np.asarray(b, float))
+  scene.ngeom += 1
+
+
+def render_frames(m: mujoco.MjModel, qpos: np.ndarray, post_xyz: np.ndarray,
+                  markers: np.ndarray, time: np.ndarray, platform: str,
+                  size: tuple[int, int] = (240, 320), every: int = 1,
+                  distance: float = 2.5, elevation_deg: float = -55.0) -> np.ndarray:
+  """Frames (F, H, W, 3) uint8 of qpos[::every] through MuJoCo's renderer (mjr_render on
+  an offscreen buffer), the camera following the centre of geometry; posts at post_xyz
+  (n_posts, 3), the row line y = 0 and the centre of geometry's path so far drawn."""
+  height, width = size
+  m = copy.copy(m)
+  m.vis.global_.offwidth, m.vis.global_.offheight = max(width, 8), max(height, 8)
+  d = mujoco.MjData(m)
+  if m.nmocap:
+    d.mocap_pos[:] = post_xyz
+  path = np.asarray(markers)[:, :, :2].mean(axis=1)
+  lift = 0.005  # m above the ground: drawn lines stay visible
+  picks = np.arange(0, len(qpos), every)
+  context = _gl_context(platform, width, height)
+  try:
+    scene = mujoco.MjvScene(m, maxgeom=m.ngeom + len(qpos) + 8)
+    mr = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
+    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, mr)
+    camera, option = mujoco.MjvCamera(), mujoco.MjvOption()
+    camera.distance, camera.elevation, camera.azimuth = distance, elevation_deg, 90.0
+    rect = mujoco.MjrRect(0, 0, width, height)
+    frames = np.zeros((len(picks), height, width, 3), np.uint8)
+    span = 3.0 + float(np.abs(post_xyz[:, 0]).max()) if len(post_xyz) else 0.0
+    for f, s in enumerate(picks):
+      d.qpos[:] = qpos[s]
+      mujoco.mj_forward(m, d)
+      camera.lookat[:] = [*path[s], 0.0]
+      mujoco.mjv_updateScene(m, d, option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
+      if span:
+        _add_connector(scene, (-span, 0, lift), (span, 0, lift), 0.006, ROW_RGBA)
+      for a, b in zip(path[:s], path[1:s + 1]):
+        _add_connector(scene, (*a, lift), (*b, lift), 0.005, PATH_RGBA)
+      mujoco.mjr_render(rect, scene, mr)
+      mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, rect,
+                         f"t = {time[s]:.2f} s", None, mr)
+      mujoco.mjr_readPixels(frames[f], None, rect, mr)
+    mr.free()
+  finally:
+    context.free()
+  return frames[:, ::-1]  # OpenGL's rows run bottom to top
+
+
+def write_gif(frames: np.ndarray, path, fps: float) -> None:
+  """Frames (F, H, W, 3) uint8 as an animated GIF (Pillow), every frame kept."""
+  from PIL import Image  # noqa: PLC0415 (matplotlib's dependency)
+
+  images = [Image.fromarray(f) for f in frames]
+  images[0].save(path, save_all=True, append_images=images[1:], duration=1000 / fps, loop=0,
+                 optimize=False, disposal=1)
+
+
+# --- command line ---------------------------------------------------------------
+def add_parser(sub, add_run_arguments) -> None:
+  p = sub.add_parser("show", help="one episode as a video, its trajectory and model",
+                     description=__doc__.split("\n\n", 1)[1].split("\n\nOutputs")[0]
+                     .replace("%", "%%"))
+  add_run_arguments(p)
+  p.add_argument("--episode", type=int, default=0,
+                 help="which of run's --n-ic episodes [0, n_ic - 1] (default 0)")
+  p.add_argument("--sweep", default=None, metavar="DIR",
+                 help="replay an episode of this finished sweep instead (its flags only)")
+  p.add_argument("--cell", default=None, help="with --sweep: the cell, an index or "
+                 "NAME=VALUE,... of every swept parameter, e.g. 'G=1,spacing=0.6'")
+  p.add_argument("--ic", type=int, default=0, help="with --sweep: the cell's IC index")
+  p.add_argument("--out", default=None, metavar="FILE.gif",
+                 help="write the video (GIF) here")
+  p.add_argument("--save", default=None, metavar="FILE.nc",
+                 help="write the full trajectory (netCDF) here")
+  p.add_argument("--mjcf", default=None, metavar="FILE.xml",
+                 help="write the episode's model (MJCF) here")
+  p.add_argument("--every", type=int, default=1,
+                 help="one frame per this many samples [1, 1000] (20 samples per cycle)")
+  p.add_argument("--fps", type=float, default=20.0, help="frames per second (1, 100]")
+  p.add_argument("--size", default="320x240", metavar="WxH", help="frame size, pixels")
+  p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+  """`--size WxH` as (height, width), each in [16, MAX_PIXELS]."""
+  try:
+    w, h = (int(x) for x in text.lower().split("x"))
+  except ValueError:
+    raise ValueError(f"--size must be WxH in pixels, e.g. 320x240, got {text!r}") from None
+  check_int_range("--size width", w, 16, MAX_PIXELS)
+  check_int_range("--size height", h, 16, MAX_PIXELS)
+  return h, w
+
+
+def _check_output(flag: str, path: str | None, suffixes: tuple[str, ...]) -> None:
+  if path is None:
+    return
+  if pathlib.Path(path).suffix.lower() not in suffixes:
+    raise ValueError(f"{flag} {path}: the file name must end in {' or '.join(suffixes)}")
+  if not pathlib.Path(path).absolute().parent.is_dir():
+    raise ValueError(f"{flag} {path}: folder {pathlib.Path(path).parent} does not exist")
+
+
+def run_cli(args) -> int:
+  from mjx_sidewind.validate import check_range  # noqa: PLC0415
+
+  _check_output("--out", args.out, (".gif",))
+  _check_output("--save", args.save, (".nc",))
+  _check_output("--mjcf", args.mjcf, (".xml",))
+  if not (args.out or args.save or args.mjcf or args.json):
+    raise ValueError("show writes --out FILE.gif, --save FILE.nc or --mjcf FILE.xml (or "
+                     "prints --json): name at least one")
+  if args.backend not in ("auto", "mujoco"):
+    raise ValueError(f"--backend {args.backend}: show runs episodes on CPU MuJoCo "
+                     "(mujoco), which records qpos")
+  check_int_range("--every", args.every, 1, 1000)
+  check_range("--fps", args.fps, 1.0, 100.0, low_inclusive=False)
+  size = parse_size(args.size)
+  if args.sweep is None and args.cell is not None:
+    raise ValueError("--cell and --ic need --sweep DIR")
+  try:
+    platform = gl_platform() if args.out else None  # fail before simulating
+  except RuntimeError as err:
+    print(f"mjx-sidewind: error: {err}", file=sys.stderr)
+    return 1
+  ep = (from_run_flags(args, args.episode) if args.sweep is None else
+        from_sweep(args.sweep, args.cell if args.cell is not None else "0", args.ic))
+  traj, metrics = simulate(ep)
+  result = {"source": ep.source, "n_samples": int(len(traj.time)),
+            "metrics": {k: _json_float(v) for k, v in metrics._asdict().items()
+                        if np.ndim(v) == 0}}
+  if ep.stored is not None:
+    same = metrics_equal(ep.stored, metrics)
+    result["matches_sweep"] = bool(same)
+    if not same and ep.sweep_backend == "mujoco":
+      print("mjx-sidewind: warning: the replay's metrics differ from the sweep's stored ones "
+            "(was the sweep run by another version?)", file=sys.stderr)
+  if args.save:
+    trajectory_dataset(ep, traj, metrics).to_netcdf(args.save, engine="h5netcdf")
+    result["save"] = args.save
+  if args.mjcf:
+    pathlib.Path(args.mjcf).write_text(model_xml(ep))
+    result["mjcf"] = args.mjcf
+  if args.out:
+    frames = render_frames(episode_model(ep), traj.qpos, post_positions(ep), traj.markers,
+                           traj.time, platform, size, args.every)
+    write_gif(frames, args.out, args.fps)
+    result.update(out=args.out, frames=int(len(frames)), gl_platform=platform)
+  if args.json:
+    print(json.dumps(result, indent=2))
+  else:
+    for key in ("out", "save", "mjcf"):
+      if key in result:
+        print(result[key])
+    if "out" in result:
+      print(f"{result['frames']} frames, {size[1]}x{size[0]}, OpenGL platform {platform}")
+    if "matches_sweep" in result:
+      print("metrics equal the sweep's stored ones" if result["matches_sweep"] else
+            f"metrics differ from the sweep's ({ep.sweep_backend} there, CPU MuJoCo here)")
+  return 0
+
+
+def metrics_equal(stored: ex.EpisodeMetrics, replayed: ex.EpisodeMetrics) -> bool:
+  """Whether a sweep's stored metrics of one episode (leading axis of 1) equal a replay's,
+  bit for bit (NaN equal to NaN)."""
+  def same(a, b):
+    a, b = np.asarray(a)[0], np.asarray(b)
+    return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a.astype(float))
+                                                          & np.isnan(b.astype(float)))))
+  return all(same(a, b) for a, b in zip(stored, replayed))
+
+
+def _json_float(x) -> float | bool | None:
+  x = np.asarray(x).item()
+  return x if isinstance(x, bool) or math.isfinite(x) else None
