@@ -84,27 +84,18 @@ PAIRED = ("speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")
 
 # --- statistics ---------------------------------------------------------------
 def fisher_exact(a: int, b: int, c: int, d: int) -> float:
-  """Two-sided Fisher exact p of the 2x2 table [[a, b], [c, d]] (tables at most as likely).
+  """Two-sided Fisher exact p of the 2x2 table [[a, b], [c, d]] (scipy.stats.fisher_exact)."""
+  from scipy import stats  # noqa: PLC0415 (keeps the command line's start fast)
 
-  Exact integer arithmetic: each table's probability is comb(col1, x) comb(n - col1, row1 - x)
-  over comb(n, row1), so the numerators compare without rounding.
-  """
-  row1, col1, n = a + b, a + c, a + b + c + d
-  if n == 0:
-    return 1.0
-  weight = lambda x: math.comb(col1, x) * math.comb(n - col1, row1 - x)  # noqa: E731
-  observed = weight(a)
-  tail = sum(w for w in map(weight, range(max(0, row1 + col1 - n), min(row1, col1) + 1))
-             if w <= observed)
-  return min(1.0, tail / math.comb(n, row1))
+  return float(stats.fisher_exact([[a, b], [c, d]])[1])
 
 
 def mcnemar_exact(b: int, c: int) -> float:
-  """Two-sided exact McNemar p for b and c discordant pairs (binomial test of b vs c at 1/2)."""
-  n = b + c
-  if n == 0:
-    return 1.0
-  return min(1.0, 2 * sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2**n)
+  """Two-sided exact McNemar p for b and c discordant pairs: the binomial test of b of b + c
+  at 1/2 (scipy.stats.binomtest), also the sign test; 1 without pairs."""
+  from scipy import stats  # noqa: PLC0415
+
+  return 1.0 if b + c == 0 else float(stats.binomtest(b, b + c, 0.5).pvalue)
 
 
 def _distribution(x: np.ndarray) -> dict:

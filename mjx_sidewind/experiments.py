@@ -283,8 +283,13 @@ class Experiment:
     return self._metrics_fn()(traj, ic, gaits, physical)
 
 
-def wilson_interval(successes, trials, z: float = 1.96):
-  """Wilson score interval of a binomial proportion, (low, high); (0, 1) for no trials."""
+def wilson_interval(successes, trials, confidence: float = 0.95):
+  """Wilson score interval of a binomial proportion at `confidence` (z the exact normal
+  quantile, scipy.stats.norm.ppf), (low, high); (0, 1) for no trials."""
+  from scipy import stats  # noqa: PLC0415
+
+  check_range("confidence", confidence, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+  z = float(stats.norm.ppf(0.5 + confidence / 2))
   successes, trials = np.asarray(successes, float), np.asarray(trials, float)
   safe = np.maximum(trials, 1.0)
   p = successes / safe

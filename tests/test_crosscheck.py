@@ -9,9 +9,11 @@ this cross-check failed on it.
 """
 
 import json
+import time
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from mjx_sidewind import cli, crosscheck, sweep
 from mjx_sidewind.experiments import EpisodeMetrics
@@ -57,19 +59,33 @@ def _metrics(success, speed, unstable=None, cycles=None):
 
 @pytest.mark.parametrize("table, p", [
     ((3, 1, 1, 3), 0.4857142857142857),  # Fisher's tea tasting: 34/70
-    ((1, 9, 11, 3), 0.0027594561852200836),  # scipy.stats.fisher_exact and R agree
+    ((1, 9, 11, 3), 0.0027594561852200836),  # R's fisher.test agrees
     ((6, 2, 1, 4), 0.10256410256410256),
     ((0, 5, 5, 0), 2 / 252),
     ((2, 0, 0, 2), 1 / 3),
+    ((0, 0, 0, 0), 1.0),
 ])
 def test_fisher_exact_known_values(table, p):
   assert crosscheck.fisher_exact(*table) == pytest.approx(p, rel=1e-12)
+  assert crosscheck.fisher_exact(*table) == stats.fisher_exact(np.reshape(table, (2, 2)))[1]
 
 
 @pytest.mark.parametrize("b, c, p", [(1, 8, 20 / 512), (0, 10, 2 / 1024), (5, 5, 1.0),
                                      (2, 7, 92 / 512), (0, 0, 1.0)])
 def test_mcnemar_exact_known_values(b, c, p):
+  """Exact binomial probabilities, and scipy.stats.binomtest's p where there are pairs."""
   assert crosscheck.mcnemar_exact(b, c) == pytest.approx(p, rel=1e-12)
+  if b + c:
+    assert crosscheck.mcnemar_exact(b, c) == stats.binomtest(b, b + c).pvalue
+
+
+def test_sign_test_is_fast_at_large_n():
+  """n = 6,100 pairs: the binomial test in scipy takes milliseconds (a sum of binomial
+  coefficients in exact integers took 1.6 s)."""
+  start = time.perf_counter()
+  p = crosscheck.mcnemar_exact(3000, 3100)
+  assert time.perf_counter() - start < 0.5
+  assert p == pytest.approx(stats.binomtest(3000, 6100).pvalue, rel=1e-12) and p == pytest.approx(0.20495, abs=1e-5)
 
 
 def test_compare_on_hand_made_metrics():

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from scipy import stats
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
@@ -191,12 +192,21 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
   assert "eigh" not in str(jaxpr)
 
 
+@pytest.mark.parametrize("k, n", [(0, 10), (5, 10), (8, 8), (3, 64), (61, 64), (1, 1)])
+@pytest.mark.parametrize("confidence", [0.95, 0.99])
+def test_wilson_interval_equals_scipy(k, n, confidence):
+  """Against scipy.stats.binomtest(...).proportion_ci(method="wilson")."""
+  ci = stats.binomtest(k, n).proportion_ci(confidence, method="wilson")
+  low, high = ex.wilson_interval(k, n, confidence)
+  assert (float(low), float(high)) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
 def test_wilson_interval_known_values():
   low, high = ex.wilson_interval(0, 10)
   assert (float(low), float(high)) == pytest.approx((0.0, 0.2775), abs=1e-4)
-  low, high = ex.wilson_interval(5, 10)
-  assert (float(low), float(high)) == pytest.approx((0.2366, 0.7634), abs=1e-4)
   assert tuple(map(float, ex.wilson_interval(0, 0))) == (0.0, 1.0)
+  with pytest.raises(ValueError, match="confidence"):
+    ex.wilson_interval(1, 2, confidence=1.0)
 
 
 def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
