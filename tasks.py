@@ -40,7 +40,7 @@ def main(argv: list[str]) -> int:
   if argv[0] == "demo":
     _ensure_env("")
     out = ROOT / "runs" / "demo"
-    sweep = [BIN / "mjx-sidewind", "sweep", "sweeps/posts_G_spacing_ci.toml", "--out", out]
+    sweep = [BIN / "mjx-sidewind", "sweep", "sweeps/posts_demo_ci.toml", "--out", out]
     code = subprocess.run(sweep, cwd=ROOT).returncode
     if code == 0:
       code = subprocess.run([BIN / "mjx-sidewind", "plot", out], cwd=ROOT).returncode

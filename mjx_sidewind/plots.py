@@ -101,6 +101,12 @@ def _offsets(x: np.ndarray, n: int) -> np.ndarray:
   return (np.arange(n) - (n - 1) / 2) * step
 
 
+def no_data(ax, why: str) -> None:
+  """Says in the panel that it has nothing to draw, and why."""
+  ax.text(0.5, 0.5, f"no data: {why}", transform=ax.transAxes, ha="center", va="center",
+          wrap=True, color="0.3")
+
+
 def heatmap(grid: _Grid, fig: Figure) -> None:
   ds, ax = grid.ds, fig.subplots()
   p = grid.view(ds["cell_traverse_probability"])
@@ -126,6 +132,8 @@ def heatmap(grid: _Grid, fig: Figure) -> None:
   ax.set_title("traverse probability (cells: successes/trials)")
   if mesh is not None:
     fig.colorbar(mesh, ax=ax, label="traverse probability (1)")
+  else:
+    no_data(ax, "no cell has a measured body wavelength")
 
 
 def traverse_vs_spacing(grid: _Grid, fig: Figure) -> None:
@@ -136,6 +144,8 @@ def traverse_vs_spacing(grid: _Grid, fig: Figure) -> None:
   p = grid.view(ds["cell_traverse_probability"])
   low = grid.view(ds["cell_traverse_probability_ci_low"])
   high = grid.view(ds["cell_traverse_probability_ci_high"])
+  if not np.any(np.isfinite(x)):
+    no_data(ax, "no cell has a measured body wavelength")
   for i, (g, dx) in enumerate(zip(grid.G, _offsets(x, len(grid.G)))):
     order = np.argsort(x[i])
     err = np.stack([p[i] - low[i], high[i] - p[i]])[:, order]
@@ -155,8 +165,12 @@ def speed_cot_vs_G(grid: _Grid, fig: Figure) -> None:
   pooled = len(grid.columns) > MAX_LINES
   groups = ([("all " + ", ".join(grid.other) + " pooled", slice(None))] if pooled else
             [(label, slice(j, j + 1)) for j, label in enumerate(grid.columns)])
+  window = "before first post contact, " if ds.attrs["terrain"] == "posts" else ""
   for ax, name in zip(fig.subplots(1, 2), ("speed_bl_per_cycle", "cost_of_transport")):
     values = grid.view(ds[name])
+    if not np.any(stable & np.isfinite(values)):
+      no_data(ax, "no stable episode had a whole cycle " + (
+          "before first post contact" if window else "after the first"))
     for (label, cols), dx in zip(groups, _offsets(grid.G, len(groups))):
       v = np.where(stable[:, cols] & np.isfinite(values[:, cols]), values[:, cols], np.nan)
       v = v.reshape(len(grid.G), -1)
@@ -168,7 +182,6 @@ def speed_cot_vs_G(grid: _Grid, fig: Figure) -> None:
     ax.set_ylabel(_label(ds, name))
     if any(label for label, _ in groups):
       ax.legend(fontsize="small")
-  window = "before first post contact, " if ds.attrs["terrain"] == "posts" else ""
   fig.suptitle(f"mean ± 1 s.d. over stable episodes ({window}from the end of cycle 1)")
 
 
@@ -186,7 +199,7 @@ def traverse_distributions(grid: _Grid, fig: Figure) -> None:
       for i, v in full:
         ax.scatter(i + rng.uniform(-0.15, 0.15, v.size), v, s=8, alpha=0.5, rasterized=True)
     else:
-      ax.text(0.5, 0.5, "no successful traversals", transform=ax.transAxes, ha="center")
+      no_data(ax, "no successful traversals")
     ax.set_xticks(range(len(grid.G)), [f"{g:g}\n(n={v.size})" for g, v in zip(grid.G, groups)])
     ax.set_xlim(-0.5, len(grid.G) - 0.5)
     ax.set_xlabel(G_LABEL)

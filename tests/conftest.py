@@ -15,6 +15,21 @@ from mjx_sidewind.rollout import flat_initial_conditions, row_of_posts
 # `mjx-sidewind run` of one flat-ground episode, 2 cycles, CPU MuJoCo (tests/test_cli.py and
 # tests/test_physical.py compare with it).
 PLAIN_RUN = ("run", "--backend", "mujoco", "--cycles", "2", "--n-ic", "1", "--json")
+# A finished post-row sweep on CPU MuJoCo, 2 cells (G = 0, 1) x 2 ICs, 2 cycles, close to the
+# row (tests/test_show.py replays it; tests/test_plots_notebooks.py draws it).
+TINY_POSTS = """
+description = "show test"
+terrain = "posts"
+n_cycles = 2
+[initial_conditions]
+n = 2
+seed = 3
+distance = [0.3, 0.35]
+[fixed]
+spacing = 0.6
+[grid]
+G = [0.0, 1.0]
+"""
 
 
 def pytest_addoption(parser):
@@ -30,6 +45,17 @@ def pytest_collection_modifyitems(config, items):
       item.add_marker(skip_slow)
     if "gpu" in item.keywords and not has_gpu:
       item.add_marker(skip_gpu)
+
+
+@pytest.fixture(scope="session")
+def tiny_posts_sweep(tmp_path_factory):
+  """(results directory, dataset) of TINY_POSTS."""
+  from mjx_sidewind import sweep
+
+  root = tmp_path_factory.mktemp("tiny_posts")
+  (root / "tiny.toml").write_text(TINY_POSTS)
+  ds = sweep.run_sweep(root / "tiny.toml", root / "out", backend="mujoco", quiet=True)
+  return root / "out", ds
 
 
 @pytest.fixture(scope="session")

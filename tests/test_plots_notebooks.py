@@ -101,3 +101,20 @@ def test_backend_comparison_distance(episode):
   fig = Figure()
   plots.backend_comparison(fig, a, b)
   np.testing.assert_allclose(fig.axes[1].lines[0].get_ydata(), 0.03)
+
+
+def test_sweep_figures_say_when_a_panel_has_no_data(tiny_posts_sweep):
+  """Every figure of a sweep without traversals, speeds or wavelengths says "no data" in
+  each empty panel; a figure with data says nothing of the kind."""
+  _, ds = tiny_posts_sweep
+  blank = ds.copy(deep=True)
+  for name in ("speed_bl_per_cycle", "cost_of_transport", "cell_wavelength_m"):
+    blank[name][...] = np.nan
+  blank["success"][...] = False
+  for name in plots.FIGURES:
+    fig = plots.sweep_figure(blank, name)
+    notes = [ax for ax in fig.axes if any(t.get_text().startswith("no data: ")
+                                           for t in ax.texts)]
+    assert len(notes) == len([ax for ax in fig.axes if ax.get_label() != "<colorbar>"]), name
+  fig = plots.sweep_figure(ds, "traverse_heatmap")
+  assert not any(t.get_text().startswith("no data") for t in fig.axes[0].texts)

@@ -12,23 +12,9 @@ import pytest
 import xarray as xr
 
 from conftest import PLAIN_RUN
-from mjx_sidewind import cli, show, sweep
+from mjx_sidewind import cli, show
 from mjx_sidewind import experiments as ex
 
-# 2 cells x 1 IC, 2 cycles, close to the row, on CPU MuJoCo: the replay test's sweep.
-TINY_POSTS = """
-description = "show test"
-terrain = "posts"
-n_cycles = 2
-[initial_conditions]
-n = 2
-seed = 3
-distance = [0.3, 0.35]
-[fixed]
-spacing = 0.6
-[grid]
-G = [0.0, 1.0]
-"""
 N_SAMPLES = 2 * 20  # 2 cycles x 20 samples per cycle
 
 
@@ -40,17 +26,9 @@ def _main(args):
 
 
 @pytest.fixture(scope="module")
-def finished_sweep(tmp_path_factory):
-  root = tmp_path_factory.mktemp("show")
-  (root / "tiny.toml").write_text(TINY_POSTS)
-  ds = sweep.run_sweep(root / "tiny.toml", root / "out", backend="mujoco", quiet=True)
-  return root / "out", ds
-
-
-@pytest.fixture(scope="module")
-def replay(finished_sweep, tmp_path_factory):
+def replay(tiny_posts_sweep, tmp_path_factory):
   """`show --sweep DIR --cell G=1 --ic 1 --save --mjcf --json`, in process."""
-  out_dir, _ = finished_sweep
+  out_dir, _ = tiny_posts_sweep
   files = tmp_path_factory.mktemp("replay")
   code, text = _main(["show", "--sweep", out_dir, "--cell", "G=1", "--ic", "1", "--save",
                       files / "ep.nc", "--mjcf", files / "ep.xml", "--json"])
@@ -58,8 +36,8 @@ def replay(finished_sweep, tmp_path_factory):
   return json.loads(text), files
 
 
-def test_replay_reproduces_stored_metrics(finished_sweep, replay):
-  _, ds = finished_sweep
+def test_replay_reproduces_stored_metrics(tiny_posts_sweep, replay):
+  _, ds = tiny_posts_sweep
   result, files = replay
   assert result["matches_sweep"] is True
   assert result["source"]["cell"] == 1 and result["source"]["ic"] == 1
@@ -76,10 +54,10 @@ def test_replay_reproduces_stored_metrics(finished_sweep, replay):
                                 stored["per_cycle_displacement_m"])
 
 
-def test_replay_of_another_episode_matches(finished_sweep):
+def test_replay_of_another_episode_matches(tiny_posts_sweep):
   """Episode (cell 0, IC 0), replayed through the library, equals its stored metrics (an
   episode's CPU MuJoCo result does not depend on the batch it ran in) and not another's."""
-  out_dir, ds = finished_sweep
+  out_dir, ds = tiny_posts_sweep
   ep = show.from_sweep(out_dir, "G=0", 0)
   _, metrics = show.simulate(ep)
   assert show.metrics_equal(ep.stored, metrics)
@@ -87,7 +65,7 @@ def test_replay_of_another_episode_matches(finished_sweep):
   assert not show.metrics_equal(other, metrics)  # the comparison can fail
 
 
-def test_saved_trajectory_and_model(finished_sweep, replay):
+def test_saved_trajectory_and_model(tiny_posts_sweep, replay):
   _, files = replay
   ds = xr.load_dataset(files / "ep.nc")
   m = mujoco.MjModel.from_xml_path(str(files / "ep.xml"))
@@ -110,7 +88,7 @@ def test_saved_trajectory_and_model(finished_sweep, replay):
     np.testing.assert_allclose(d.site_xpos[sites], ds["markers"][s], atol=1e-3)
     np.testing.assert_allclose(d.ten_length, ds["cable_length"][s], atol=1e-6)  # 6 digits
   # Keyframe "initial": the centre of geometry where the sweep's IC put it, (0, -distance).
-  distance = float(finished_sweep[1]["ic_distance"].sel(G=1.0).isel(ic=1))
+  distance = float(tiny_posts_sweep[1]["ic_distance"].sel(G=1.0).isel(ic=1))
   np.testing.assert_allclose(first[:, :2].mean(0), [0.0, -distance], atol=1e-5)
 
 
@@ -138,8 +116,8 @@ def test_bad_input_names_the_flag(args, message, capsys, tmp_path, monkeypatch):
   assert message in capsys.readouterr().err
 
 
-def test_sweep_cell_and_ic_ranges(finished_sweep, capsys):
-  out_dir, _ = finished_sweep
+def test_sweep_cell_and_ic_ranges(tiny_posts_sweep, capsys):
+  out_dir, _ = tiny_posts_sweep
   assert cli.main(["show", "--sweep", str(out_dir), "--cell", "2", "--json"]) == 2
   assert "--cell" in capsys.readouterr().err
   assert cli.main(["show", "--sweep", str(out_dir), "--ic", "2", "--json"]) == 2
@@ -157,10 +135,10 @@ GL = _gl_platform()
 
 
 @pytest.mark.skipif(GL not in ("egl", "osmesa", "glfw"), reason=f"no OpenGL: {GL}")
-def test_video_frame_count(finished_sweep, tmp_path):
+def test_video_frame_count(tiny_posts_sweep, tmp_path):
   from PIL import Image
 
-  out_dir, _ = finished_sweep
+  out_dir, _ = tiny_posts_sweep
   code, text = _main(["show", "--sweep", out_dir, "--cell", "1", "--out", tmp_path / "ep.gif",
                       "--every", "4", "--size", "160x120", "--json"])
   assert code == 0
