@@ -98,10 +98,21 @@ class EpisodeMetrics(NamedTuple):
   crossed: jax.Array  # bool
   jammed: jax.Array  # bool
   success: jax.Array  # bool
-  cycles_to_traverse: jax.Array  # +inf where not crossed
+  cycles_to_traverse: jax.Array  # nan where not crossed
   reorientation_deg: jax.Array  # nan where not crossed
   unstable: jax.Array  # bool
   per_cycle_displacement_m: jax.Array  # (n_cycles - 1,) net displacement over cycles 2..n
+
+
+# Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):
+# the first that applies, in this order.
+FAILURES = {0: "traversed", 1: "unstable", 2: "jammed", 3: "not_crossed"}
+
+
+def failure_codes(m: EpisodeMetrics) -> np.ndarray:
+  """Per-episode FAILURES code (int8) of host metrics of a post-row batch."""
+  unstable, jammed, crossed = (np.asarray(x, bool) for x in (m.unstable, m.jammed, m.crossed))
+  return np.select([unstable, jammed, ~crossed], [1, 2, 3], 0).astype(np.int8)
 
 
 def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0,
@@ -171,7 +182,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     beyond = jnp.all(markers[..., 1] > row_y, axis=-1)
     crossed = jnp.any(beyond)
     first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
-    cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.inf)
+    cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     ends = cog[spc - 1::spc]
     progress = jnp.linalg.norm(jnp.diff(ends, axis=0), axis=-1)  # cycles 2..n
     touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
@@ -185,7 +196,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     success = crossed & ~jammed & ~unstable
   else:
     crossed = jammed = success = jnp.zeros((), bool)
-    cycles = jnp.full((), jnp.inf)
+    cycles = jnp.full((), jnp.nan)
     reorient = jnp.full((), jnp.nan)
   return EpisodeMetrics(speed_m_per_cycle=speed, speed_bl_per_cycle=speed / robot.body_length,
                         cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,

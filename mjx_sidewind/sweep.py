@@ -508,6 +508,11 @@ class SweepRun:
       data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
     for name, x in self.draws.items():
       data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
+    if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code
+      data["failure"] = (ep_dims, ex.failure_codes(m).reshape(ep_shape), {
+          "long_name": "why the episode did not traverse", "units": "1",
+          "flag_values": np.array(list(ex.FAILURES), np.int8),
+          "flag_meanings": " ".join(ex.FAILURES.values())})
     data["travel_offset_deg"] = (grid, np.degrees(np.reshape(self.travel, shape)))
     n = s.n_ic
     cells = [ex.summarize(ex.EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
@@ -527,6 +532,9 @@ class SweepRun:
     for name, (long_name, units) in VARIABLES.items():
       if name in ds:
         ds[name].attrs.update(long_name=long_name, units=units)
+    for name in ("cycles_to_traverse", "reorientation_deg"):
+      if "failure" in ds:
+        ds[name].attrs["comment"] = "NaN where the row was not crossed (variable failure)"
     return ds
 
 
@@ -570,7 +578,8 @@ def add_parser(sub) -> None:
   p = sub.add_parser("sweep", help="run (or resume) a sweep file into a results directory",
                      description="Runs a sweep file's grid x initial conditions in fixed-size "
                      "batches into DIR (results.nc); rerun the same command to resume.")
-  p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml")
+  p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml, or the "
+                 "name of a packaged one, e.g. posts_demo_ci (README \"Sweeps\" lists them)")
   p.add_argument("--out", required=True, help="results directory")
   p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
                  help="auto: " + AUTO_BACKEND_HELP)
@@ -598,7 +607,10 @@ def add_parser(sub) -> None:
 
 
 def run_cli(args) -> int:
+  from mjx_sidewind.resources import resolve_sweep  # noqa: PLC0415
+
   try:
+    args.file = str(resolve_sweep(args.file))
     physical = physics.parse_assignments(args.set_values)
     if args.ray is not None:
       if args.shard is not None:

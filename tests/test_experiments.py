@@ -101,7 +101,7 @@ def test_body_that_never_reaches_the_line_fails(posts_sim):
   markers = np.stack([straight_body((0.0, -0.6), 0.0)] * (10 * SPC))
   m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
                       ex.ExperimentConfig(terrain="posts"))
-  assert not bool(m.crossed) and not bool(m.success) and math.isinf(float(m.cycles_to_traverse))
+  assert not bool(m.crossed) and not bool(m.success) and math.isnan(float(m.cycles_to_traverse))
   assert not bool(m.jammed)  # stalled, but touching nothing
   assert math.isnan(float(m.reorientation_deg))
 
