@@ -1,9 +1,25 @@
-"""mjx_sidewind: a differentiable, batched simulator of a cable-driven sidewinding robot."""
+"""mjx_sidewind: a differentiable, batched simulator of a cable-driven sidewinding robot.
 
-from mjx_sidewind import _startup  # noqa: F401  (before jax starts a backend)
-from mjx_sidewind.params import GaitParams, RobotParams, SimConfig, reference_gait
-from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory
+The names below are imported on first use, so that `import mjx_sidewind` (and the command
+line's `--help`) starts without jax, MuJoCo or matplotlib.
+"""
 
-__all__ = ["GaitParams", "InitialCondition", "RobotParams", "SimConfig", "Simulator",
-           "Trajectory", "reference_gait"]
+import importlib
+
+from mjx_sidewind import _startup  # noqa: F401  (XLA flags before jax starts a backend)
+
+_EXPORTS = {"GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
+            "reference_gait": "params", "InitialCondition": "rollout", "Simulator": "rollout",
+            "Trajectory": "rollout"}
+__all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+  if name in _EXPORTS:
+    return getattr(importlib.import_module(f"mjx_sidewind.{_EXPORTS[name]}"), name)
+  raise AttributeError(f"module 'mjx_sidewind' has no attribute {name!r}")
+
+
+def __dir__():
+  return sorted([*globals(), *_EXPORTS])

@@ -1,4 +1,4 @@
-"""Start-up: XLA flags set before jax initializes a backend, and a quiet MJX import.
+"""Start-up: XLA flags set before jax initializes a backend (cheap: no jax import here).
 
 On CPU, jax 0.10's fusion emitters make `jit(mjx.step)` for this model compile
 in about a minute instead of seconds (README "Numerics and compile time"); jax
@@ -6,9 +6,7 @@ in about a minute instead of seconds (README "Numerics and compile time"); jax
 MJX_SIDEWIND_KEEP_XLA_FLAGS=1 to leave XLA_FLAGS untouched.
 """
 
-import contextlib
 import importlib.metadata
-import io
 import os
 
 _FLAG = "--xla_cpu_use_fusion_emitters=false"
@@ -26,8 +24,3 @@ if not os.environ.get("MJX_SIDEWIND_KEEP_XLA_FLAGS") and _jax_minor() == (0, 10)
   flags = os.environ.get("XLA_FLAGS", "")
   if "xla_cpu_use_fusion_emitters" not in flags:
     os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}".strip()
-
-# MJX's optional Warp backend prints to stdout when warp-lang is absent, which
-# would corrupt `--json` output; import it once with stdout captured.
-with contextlib.redirect_stdout(io.StringIO()):
-  from mujoco import mjx  # noqa: E402,F401

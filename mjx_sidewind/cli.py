@@ -1,6 +1,6 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
 `sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
-(a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait)
+(a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait),
 `calibrate` (the unknown physical parameters from the source's flat-ground data) and
 `show` (one episode as a video, its trajectory and model)."""
 
@@ -190,9 +190,10 @@ def _add_tune_parser(sub) -> None:
   p.add_argument("--start-amp-h", type=float, default=None, help="starting A_H, deg")
   p.add_argument("--start-G", type=float, default=None, help="starting G")
   p.add_argument("--heldout-n", type=int, default=8)
-  p.add_argument("--estimator", default="forward", choices=tune_estimators,
+  p.add_argument("--estimator", default=None, choices=tune_estimators,
                  help="forward: forward-mode gradients through MJX; smoothing: randomized "
-                 "smoothing from batched rollouts on --backend")
+                 "smoothing from batched rollouts on --backend (default: forward on a GPU or "
+                 "TPU, smoothing on a CPU, where forward mode compiles for minutes)")
   p.add_argument("--smoothing-sigma", type=float, default=0.2,
                  help="std of the smoothing perturbations (logit space)")
   p.add_argument("--smoothing-pairs", type=int, default=6,
@@ -213,12 +214,13 @@ def _tune(args) -> int:
   from mjx_sidewind.rollout import Simulator, default_backend
 
   backend = default_backend() if args.backend == "auto" else args.backend
+  estimator = args.estimator or tune.default_estimator()
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
                         iterations=args.iterations, learning_rate=args.learning_rate,
                         n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
                         settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
-                        seed=args.seed, estimator=args.estimator,
-                        backend="mjx" if args.estimator == "forward" else backend,
+                        seed=args.seed, estimator=estimator,
+                        backend="mjx" if estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
   physical = _physical(args)
@@ -325,24 +327,67 @@ def _calibrate(args) -> int:
   return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-  from mjx_sidewind import crosscheck, plots, show, sweep
+# One line per command for the top-level --help, which imports none of their modules.
+COMMANDS = {
+    "run": "run a batch of episodes and print the per-cell summary",
+    "sweep": "run (or resume) a sweep file into a results directory",
+    "plot": "draw a finished sweep's figures",
+    "crosscheck": "re-run a sample of a sweep on the other backend and compare outcomes",
+    "tune": "tune gait parameters by gradient ascent through the simulation",
+    "calibrate": "identify the unknown physical parameters from the source's flat-ground data",
+    "show": "one episode as a video, its trajectory and model",
+}
 
-  parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
-  sub = parser.add_subparsers(dest="command", required=True)
-  _add_run_parser(sub)
-  sweep.add_parser(sub)
-  plots.add_parser(sub)
-  crosscheck.add_parser(sub)
-  _add_tune_parser(sub)
-  _add_calibrate_parser(sub)
-  show.add_parser(sub, add_run_arguments)
-  args = parser.parse_args(argv)
-  handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
-              "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate,
-              "show": show.run_cli}
+
+def _command(name: str):
+  """(add its parser to `sub`, handler) of a command; imports that command's module only."""
+  local = {"run": (_add_run_parser, _run), "tune": (_add_tune_parser, _tune),
+           "calibrate": (_add_calibrate_parser, _calibrate)}
+  if name in local:
+    return local[name]
+  import importlib  # noqa: PLC0415
+
+  module = importlib.import_module(f"mjx_sidewind.{'plots' if name == 'plot' else name}")
+  if name == "show":
+    return (lambda sub: module.add_parser(sub, add_run_arguments)), module.run_cli
+  return module.add_parser, module.run_cli
+
+
+def version() -> str:
+  """This package's version from the installed distribution's metadata (the checkout's
+  `mjx_sidewind.__version__` where it is not installed)."""
+  import importlib.metadata  # noqa: PLC0415
+
   try:
-    return handlers[args.command](args)
+    return importlib.metadata.version("mjx_sidewind")
+  except importlib.metadata.PackageNotFoundError:
+    import mjx_sidewind  # noqa: PLC0415
+
+    return mjx_sidewind.__version__
+
+
+def _parser(command: str | None) -> argparse.ArgumentParser:
+  """The command line with `command`'s full parser, the others as one-line entries."""
+  parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
+  parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
+  sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+  for name, text in COMMANDS.items():
+    if name == command:
+      _command(name)[0](sub)
+    else:
+      sub.add_parser(name, help=text, add_help=False)
+  return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+  argv = sys.argv[1:] if argv is None else list(argv)
+  # The command is the first word that is not an option; --help and --version before it
+  # (or no command) need none of the simulator's modules.
+  command = next((a for a in argv if not a.startswith("-")), None)
+  args = _parser(command if command in COMMANDS else None).parse_args(argv)
+  handler = _command(args.command)[1]
+  try:
+    return handler(args)
   except ValueError as err:
     print(f"mjx-sidewind: error: {err}", file=sys.stderr)
     return 2

@@ -21,8 +21,10 @@ Changing any traced value (G, gait, heading, posts) never recompiles.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
+import io
 import math
 import os
 import platform
@@ -33,7 +35,11 @@ import jax.numpy as jnp
 import mujoco
 import mujoco.rollout
 import numpy as np
-from mujoco import mjx
+
+# MJX's optional Warp backend prints to stdout when warp-lang is absent, which would corrupt
+# `--json` output; MJX is imported here first (the only module that imports it), quietly.
+with contextlib.redirect_stdout(io.StringIO()):
+  from mujoco import mjx
 
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics
@@ -434,7 +440,7 @@ def per_episode(fn):
 
 def warp_available() -> bool:
   """Whether MJX found warp-lang (the "warp" backend's needs)."""
-  import mujoco.mjx.warp as mjx_warp  # noqa: PLC0415 (first imported quietly by _startup)
+  import mujoco.mjx.warp as mjx_warp  # noqa: PLC0415 (imported quietly with mjx above)
   return bool(mjx_warp.WARP_INSTALLED)
 
 

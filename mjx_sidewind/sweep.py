@@ -47,11 +47,14 @@ depend on the thread count.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import importlib.metadata
 import json
 import math
 import os
 import pathlib
+import platform
+import shlex
 import socket
 import subprocess
 import sys
@@ -154,28 +157,53 @@ def _atomic_write(path: pathlib.Path, write, first_wins: bool = False) -> bool:
 
 
 def _git_revision() -> str:
-  """HEAD of the checkout holding this package (+"-dirty"), or "unknown"; never writes."""
+  """HEAD (+"-dirty") of the source checkout this package runs from (a clone, an editable
+  install); "not a source checkout" for an installed wheel, whose version says what it is
+  (the git repository around a site-packages folder is the user's, not this package's);
+  "unknown" without git. Never writes."""
   root = pathlib.Path(__file__).resolve().parents[1]
+  pyproject = root / "pyproject.toml"
+  if not (pyproject.is_file() and 'name = "mjx_sidewind"' in pyproject.read_text()):
+    return "not a source checkout"
   env = dict(os.environ, GIT_OPTIONAL_LOCKS="0")  # git status leaves the index alone
+
+  def git(*cmd: str) -> str:
+    return subprocess.run(["git", "-C", str(root), *cmd], capture_output=True, text=True,
+                          check=True, env=env).stdout.strip()
   try:
-    rev, dirty = (subprocess.run(["git", "-C", str(root), *cmd], capture_output=True,
-                                 text=True, check=True, env=env).stdout.strip()
-                  for cmd in (["rev-parse", "HEAD"], ["status", "--porcelain", "-uno"]))
+    if pathlib.Path(git("rev-parse", "--show-toplevel")).resolve() != root:
+      return "not a source checkout"
+    rev, dirty = git("rev-parse", "HEAD"), git("status", "--porcelain", "-uno")
   except (OSError, subprocess.CalledProcessError):
     return "unknown"
   return rev + ("-dirty" if dirty else "")
 
 
+# Software whose version the manifest and dataset record (distribution names).
+RECORDED_PACKAGES = ("mjx_sidewind", "jax", "jaxlib", "mujoco", "mujoco-mjx", "warp-lang",
+                     "numpy")
+# Dataset attributes of the process and moment rather than of the results: two runs of one
+# sweep differ in these only.
+PROCESS_ATTRS = ("git_revision", "started_utc", "started_command_line", "started_xla_flags",
+                 "written_utc")
+
+
 def _software() -> dict:
-  """Versions, device and git revision of this process, as the dataset's attributes name them."""
+  """Versions (the installed distributions' metadata), Python and device libraries of this
+  process, and the source revision, as the dataset's attributes name them."""
   def version(package: str) -> str:
     try:
       return importlib.metadata.version(package)
     except importlib.metadata.PackageNotFoundError:  # e.g. run from a checkout on PYTHONPATH
       return mjx_sidewind.__version__ if package == "mjx_sidewind" else "not installed"
-  out = {f"{p.replace('-', '_')}_version": version(p)
-         for p in ("mjx_sidewind", "jax", "jaxlib", "mujoco", "mujoco-mjx")}
-  return dict(out, git_revision=_git_revision())
+  out = {f"{p.replace('-', '_')}_version": version(p) for p in RECORDED_PACKAGES}
+  return dict(out, python_version=platform.python_version(), git_revision=_git_revision())
+
+
+def _invocation() -> dict:
+  """When (UTC, ISO 8601) and how this process was started: command line and XLA_FLAGS."""
+  return {"utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+          "command_line": shlex.join(sys.argv), "xla_flags": os.environ.get("XLA_FLAGS", "")}
 
 
 def _physics(profile: str) -> dict:
@@ -340,7 +368,7 @@ class SweepRun:
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
                 "overrides": s.overrides, "config": s.config(), "backend": chosen,
                 "batch_size": size, "n_devices": n_devices, "device": device_description(chosen),
-                "software": software, "physics": _physics(s.profile),
+                "software": software, "started": _invocation(), "physics": _physics(s.profile),
                 "travel_offset_rad": self._calibrate(gaits, physical)}
     (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
@@ -495,6 +523,10 @@ class SweepRun:
         "sim_config": json.dumps(manifest["physics"]["sim"]), "physical_profile": s.profile,
         "physical_params": json.dumps({p: s.fixed[p] for p in PHYSICAL if p in s.fixed}),
         **manifest["software"]}
+    started = manifest.get("started", {})
+    attrs.update({f"started_{k}": started.get(k, "not recorded")
+                   for k in ("utc", "command_line", "xla_flags")},
+                  written_utc=_invocation()["utc"])
     return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
   def dataset(self) -> xr.Dataset:

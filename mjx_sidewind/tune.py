@@ -60,6 +60,12 @@ BOUNDS = {  # allowed ranges of tunable parameters (rad, waves per body, Hz, -)
     "G_v": (0.0, 1.0),
 }
 ESTIMATORS = ("forward", "smoothing")
+
+
+def default_estimator() -> str:
+  """"forward" where JAX's default device is an accelerator, "smoothing" on a CPU, where
+  compiling MJX's forward-mode rollout takes minutes (README "Tuning by gradient")."""
+  return "smoothing" if jax.default_backend() == "cpu" else "forward"
 OBJECTIVES = {
     "flat_speed": "body lengths per reference cycle (maximize)",
     "flat_cot": "minus cost of transport (maximize, i.e. minimize c_mt)",
@@ -342,15 +348,17 @@ def start_gait(physical, amp_h_deg: float | None = None, G: float | None = None)
 
 
 def plot_history(result: dict, path) -> None:
-  """Objective, gradient norm and parameters over iterations, PNG/SVG by suffix."""
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
+  """Objective, gradient norm and parameters over iterations, PNG/SVG by suffix (a Figure on
+  the Agg canvas: matplotlib's backend, e.g. a notebook's, is left alone)."""
+  from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415
+  from matplotlib.figure import Figure  # noqa: PLC0415
 
   hist = result["history"]
   its = [h["iteration"] for h in hist]
   names = list(hist[0]["params"])
-  fig, axes = plt.subplots(1, 2 + len(names), figsize=(4 * (2 + len(names)), 3.2))
+  fig = Figure(figsize=(4 * (2 + len(names)), 3.2))
+  FigureCanvasAgg(fig)
+  axes = fig.subplots(1, 2 + len(names))
   axes[0].plot(its, [h["objective"] for h in hist], "o-")
   axes[0].set(xlabel="iteration", ylabel="objective")
   axes[0].set_title(f"{result['objective']}: {result['objective_units']}", fontsize=8)
@@ -363,4 +371,3 @@ def plot_history(result: dict, path) -> None:
     ax.set(xlabel="iteration", ylabel=f"{n} ({unit})")
   fig.tight_layout()
   fig.savefig(path)
-  plt.close(fig)

@@ -1,13 +1,22 @@
 """What a release carries: packaged sweep files found by name, the typed marker, failures as
-NaN with a reason code in the dataset."""
+NaN with a reason code in the dataset, provenance from the installed package, a fast
+`--help` and `--version`, no matplotlib backend switching, tune's estimator by device."""
 
+import datetime
+import os
 import pathlib
+import platform
+import subprocess
+import sys
+import time
 
+import jax
+import matplotlib
 import numpy as np
 import pytest
 
+from mjx_sidewind import cli, resources, sweep, tune
 from mjx_sidewind import experiments as ex
-from mjx_sidewind import resources
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -61,3 +70,71 @@ def test_dataset_failures_are_nan_with_reason(tiny_posts_sweep):
   assert np.array_equal(code.values == 0, ~failed)
   assert code.attrs["flag_meanings"].split() == list(ex.FAILURES.values())
   assert list(code.attrs["flag_values"]) == list(ex.FAILURES)
+
+
+def test_dataset_provenance(tiny_posts_sweep):
+  _, ds = tiny_posts_sweep
+  a = ds.attrs
+  assert a["python_version"] == platform.python_version()
+  assert a["numpy_version"] == np.__version__ and a["jax_version"] == jax.__version__
+  assert a["mjx_sidewind_version"] == cli.version()
+  assert "warp_lang_version" in a and "mujoco_mjx_version" in a
+  assert a["started_xla_flags"] == os.environ.get("XLA_FLAGS", "")
+  assert isinstance(a["started_command_line"], str) and a["started_command_line"]
+  for key in ("started_utc", "written_utc"):
+    when = datetime.datetime.fromisoformat(a[key])
+    assert when.utcoffset() == datetime.timedelta(0)
+    assert abs(datetime.datetime.now(datetime.timezone.utc) - when).total_seconds() < 3600
+  assert a["started_utc"] <= a["written_utc"]
+  assert set(sweep.PROCESS_ATTRS) <= set(a)
+
+
+def test_git_revision_only_of_this_package_checkout(tmp_path, monkeypatch):
+  """A wheel installed inside the user's own git repository records no revision of it."""
+  user = tmp_path / "user_repo"
+  package = user / ".venv" / "site-packages" / "mjx_sidewind"
+  package.mkdir(parents=True)
+  (user / "pyproject.toml").write_text('[project]\nname = "user_project"\n')
+  subprocess.run(["git", "init", "-q", str(user)], check=True)
+  monkeypatch.setattr(sweep, "__file__", str(package / "sweep.py"))
+  assert sweep._git_revision() == "not a source checkout"
+  # A copy of this package's source inside the user's repository: not its checkout either.
+  nested = user / "vendor" / "mjx_sidewind"
+  nested.mkdir(parents=True)
+  (nested.parent / "pyproject.toml").write_text('[project]\nname = "mjx_sidewind"\n')
+  monkeypatch.setattr(sweep, "__file__", str(nested / "sweep.py"))
+  assert sweep._git_revision() == "not a source checkout"
+  monkeypatch.undo()
+  assert sweep._git_revision() != "not a source checkout"  # this checkout: its HEAD
+
+
+def test_help_imports_no_simulator_module():
+  """Top-level --help and --version in a fresh interpreter import neither jax, MuJoCo,
+  xarray nor matplotlib."""
+  code = ("import sys, contextlib, io\nfrom mjx_sidewind import cli\n"
+          "for a in (['--help'], ['--version']):\n"
+          "  with contextlib.redirect_stdout(io.StringIO()):\n"
+          "    try: cli.main(a)\n    except SystemExit: pass\n"
+          "print(sorted(m for m in ('jax', 'mujoco', 'xarray', 'matplotlib') if m in sys.modules))")
+  start = time.perf_counter()
+  out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+  assert out.stdout.strip() == "[]", out.stderr
+  assert time.perf_counter() - start < 5  # about 0.1 s on a 2-core CPU; the import was 4 s
+
+
+def test_version(capsys):
+  with pytest.raises(SystemExit) as info:
+    cli.main(["--version"])
+  assert info.value.code == 0 and capsys.readouterr().out.strip() == f"mjx-sidewind {cli.version()}"
+
+
+def test_tune_defaults_to_smoothing_on_cpu_and_keeps_the_backend(tmp_path):
+  assert jax.default_backend() == "cpu" and tune.default_estimator() == "smoothing"
+  before = matplotlib.get_backend()
+  result = {"objective": "flat_speed", "objective_units": "body lengths/cycle",
+            "history": [{"iteration": i, "objective": 0.1 * i, "grad_norm": 1.0,
+                         "params": {"G": 0.5, "amp_h": 1.2}} for i in range(3)]}
+  tune.plot_history(result, tmp_path / "history.png")
+  assert (tmp_path / "history.png").stat().st_size > 1000
+  assert matplotlib.get_backend() == before

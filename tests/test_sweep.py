@@ -205,8 +205,10 @@ def test_sigkill_then_resume_matches_uninterrupted(killed_run, posts_run, capsys
 
   assert cli.main(["sweep", str(POSTS_CI), "--out", str(out)]) == 0  # batch size recorded
   assert "steps/s" in capsys.readouterr().err  # the progress bar
-  xr.testing.assert_identical(xr.load_dataset(out / sweep.RESULTS),
-                              xr.load_dataset(posts_run / sweep.RESULTS))
+  resumed, ref = xr.load_dataset(out / sweep.RESULTS), xr.load_dataset(posts_run / sweep.RESULTS)
+  for ds in (resumed, ref):  # the start time and command line (--out) differ
+    ds.attrs = {k: v for k, v in ds.attrs.items() if k not in sweep.PROCESS_ATTRS}
+  xr.testing.assert_identical(resumed, ref)
 
 
 def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
