@@ -1,0 +1,43 @@
+"""The GPU lane (`pytest -m gpu`; skipped where JAX sees no GPU): a GPU install end to end.
+
+The backends a GPU install should have are there (JAX on CUDA, MuJoCo Warp through MJX,
+"auto" choosing Warp), and a small post-row sweep on each device backend agrees with CPU
+MuJoCo by the cross-check's statistics: every sampled episode re-run on CPU MuJoCo
+(`crosscheck.Thresholds`: outcome agreement, McNemar, per-cell Fisher, sign tests).
+
+Run it against the installed package, not a checkout (README "GPU"):
+  pytest -m gpu tests/test_gpu.py -v
+"""
+
+import jax
+import pytest
+
+from mjx_sidewind import crosscheck, resources, rollout, sweep
+
+pytestmark = pytest.mark.gpu
+
+# 2 G x 2 spacings x N_IC episodes, 3 cycles, starting 0.30-0.35 m from the row.
+SWEEP, N_IC = "posts_G_spacing_ci", 16
+
+
+def test_gpu_backends_are_there():
+  assert jax.default_backend() == "gpu", jax.devices()
+  assert jax.devices("cuda"), "JAX sees no CUDA device"
+  assert rollout.warp_available(), "warp-lang missing: install mjx_sidewind[gpu] (or [warp])"
+  assert rollout.default_backend() == "warp"
+  kind = jax.devices()[0].device_kind
+  assert rollout.device_description("warp") == f"{jax.device_count()} x {kind}"
+
+
+@pytest.mark.parametrize("backend", ["mjx", "warp"])
+def test_small_sweep_agrees_with_cpu_mujoco(backend, tmp_path):
+  out = tmp_path / backend
+  ds = sweep.run_sweep(resources.resolve_sweep(SWEEP), out, backend=backend, n_ic=N_IC,
+                       quiet=True)
+  assert ds.attrs["backend"] == backend and int(ds["unstable"].sum()) == 0
+  n = ds["success"].size
+  result = crosscheck.crosscheck(out, samples=n, quiet=True)
+  print(crosscheck.report(result))  # the table, for the run's log (pytest -s or -rA)
+  assert result["check_backend"] == "mujoco" and result["n_samples"] == n
+  failed = [c for c in result["checks"] if not c["passed"]]
+  assert not failed, f"{backend} vs CPU MuJoCo: {failed}"
