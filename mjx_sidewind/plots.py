@@ -446,12 +446,15 @@ def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None 
                    elevation_deg: float = -50.0) -> np.ndarray:
   """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body.
 
-  Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts.
+  Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts. The
+  recorded qpos is drawn where the trajectory has it, else poses fitted to the markers
+  (`qpos_from_trajectory`). `mjx-sidewind show` (show.py) writes whole videos.
   """
   m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
   if sim.n_posts:
     d.mocap_pos[:] = np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
-  qpos = qpos_from_trajectory(sim, traj.markers[::every], traj.joint_angles[::every])
+  qpos = (np.asarray(traj.qpos)[::every] if traj.qpos is not None else
+          qpos_from_trajectory(sim, traj.markers[::every], traj.joint_angles[::every]))
   camera = mujoco.MjvCamera()
   camera.distance, camera.elevation, camera.azimuth = distance, elevation_deg, 90.0
   frames = []
