@@ -137,7 +137,7 @@ def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
     diffs = {"speed_m_per_cycle": np.where(stable & (scale > 0), (v_check - v_ref) / scale,
                                            np.nan)}
     both = ref.success & check.success
-    for k in PAIRED[1:]:  # inf and nan where a side did not cross
+    for k in PAIRED[1:]:  # nan where a side did not cross
       diffs[k] = np.where(both, getattr(check, k) - getattr(ref, k), np.nan)
   differences = {k: _distribution(v) for k, v in diffs.items()}
 
