@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import pathlib
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -431,41 +430,36 @@ def qpos_from_trajectory(sim: Simulator, markers: np.ndarray, joint_angles: np.n
 
 
 def gl_available() -> bool:
-  """Whether MuJoCo's renderer can open an OpenGL context here (MUJOCO_GL, read at import)."""
+  """Whether MuJoCo's renderer can open a headless OpenGL context here (`show.gl_platform`,
+  probed in a child process)."""
+  from mjx_sidewind import show  # noqa: PLC0415
+
   try:
-    with warnings.catch_warnings():  # GLFW warns before failing without a display
-      warnings.simplefilter("ignore")
-      with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 8, 8):
-        return True
-  except Exception:  # no display, no EGL/OSMesa library, ...
+    show.gl_platform()
+    return True
+  except RuntimeError:
     return False
 
 
 def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None = None,
                    size: tuple[int, int] = (240, 320), every: int = 1, distance: float = 2.2,
                    elevation_deg: float = -50.0) -> np.ndarray:
-  """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body.
+  """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body
+  (`show.render_frames`: posts, row line and path drawn).
 
   Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts. The
   recorded qpos is drawn where the trajectory has it, else poses fitted to the markers
-  (`qpos_from_trajectory`). `mjx-sidewind show` (show.py) writes whole videos.
+  (`qpos_from_trajectory`).
   """
-  m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
-  if sim.n_posts:
-    d.mocap_pos[:] = np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
-  qpos = (np.asarray(traj.qpos)[::every] if traj.qpos is not None else
-          qpos_from_trajectory(sim, traj.markers[::every], traj.joint_angles[::every]))
-  camera = mujoco.MjvCamera()
-  camera.distance, camera.elevation, camera.azimuth = distance, elevation_deg, 90.0
-  frames = []
-  with mujoco.Renderer(m, *size) as renderer:
-    for q, mk in zip(qpos, np.asarray(traj.markers[::every])):
-      d.qpos[:] = q
-      mujoco.mj_forward(m, d)
-      camera.lookat[:] = mk.mean(axis=0)
-      renderer.update_scene(d, camera)
-      frames.append(renderer.render())
-  return np.stack(frames)
+  from mjx_sidewind import show  # noqa: PLC0415
+
+  qpos = (np.asarray(traj.qpos) if traj.qpos is not None else
+          qpos_from_trajectory(sim, traj.markers, traj.joint_angles))
+  post_xyz = (np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
+              if sim.n_posts else np.zeros((0, 3)))
+  return show.render_frames(sim.mj_model, qpos, post_xyz, np.asarray(traj.markers),
+                            np.asarray(traj.time), show.gl_platform(), size, every, distance,
+                            elevation_deg)
 
 
 def backend_comparison(fig: Figure, a: Trajectory, b: Trajectory, labels=("MJX", "CPU MuJoCo"),

@@ -198,13 +198,14 @@ def model_xml(ep: Episode) -> str:
 # --- rendering ------------------------------------------------------------------
 def gl_platform() -> str:
   """The OpenGL platform for MuJoCo's renderer: MUJOCO_GL where set, else the first of
-  GL_PLATFORMS that opens a context (each tried in a child process: PyOpenGL binds one
-  platform per process). Raises RuntimeError(GL_INSTALL) where none works."""
+  GL_PLATFORMS that opens a context. Each is tried in a child process: PyOpenGL binds one
+  platform per process, and a failed context leaves MuJoCo unable to make another one in
+  that process. Raises RuntimeError(GL_INSTALL) where none works."""
   chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
-  if chosen:
-    return chosen
-  for platform in GL_PLATFORMS:
-    env = dict(os.environ, MUJOCO_GL=platform, PYOPENGL_PLATFORM=platform)
+  for platform in (chosen,) if chosen else GL_PLATFORMS:
+    env = dict(os.environ, MUJOCO_GL=platform)
+    if platform != "glfw":
+      env["PYOPENGL_PLATFORM"] = platform
     try:
       probe = subprocess.run([sys.executable, "-c", _PROBE.format(platform)], env=env,
                              capture_output=True, timeout=60)
@@ -212,7 +213,8 @@ def gl_platform() -> str:
       continue
     if probe.returncode == 0:
       return platform
-  raise RuntimeError(GL_INSTALL)
+  raise RuntimeError(GL_INSTALL + (f" (MUJOCO_GL={chosen} does not open a context)"
+                                   if chosen else ""))
 
 
 def _gl_context(platform: str, width: int, height: int):

@@ -54,15 +54,15 @@ def test_replay_reproduces_stored_metrics(tiny_posts_sweep, replay):
                                 stored["per_cycle_displacement_m"])
 
 
-def test_replay_of_another_episode_matches(tiny_posts_sweep):
-  """Episode (cell 0, IC 0), replayed through the library, equals its stored metrics (an
-  episode's CPU MuJoCo result does not depend on the batch it ran in) and not another's."""
-  out_dir, ds = tiny_posts_sweep
-  ep = show.from_sweep(out_dir, "G=0", 0)
-  _, metrics = show.simulate(ep)
-  assert show.metrics_equal(ep.stored, metrics)
-  other = ex.EpisodeMetrics(*(ds[k].sel(G=1.0).values[:1] for k in ex.EpisodeMetrics._fields))
-  assert not show.metrics_equal(other, metrics)  # the comparison can fail
+def test_metrics_equal_is_bit_for_bit(tiny_posts_sweep):
+  """NaN equals NaN, one ulp of one metric does not (the replay check can fail)."""
+  _, ds = tiny_posts_sweep
+  stored = ex.EpisodeMetrics(*(ds[k].sel(G=1.0).values[:1] for k in ex.EpisodeMetrics._fields))
+  replay = ex.EpisodeMetrics(*(np.asarray(x)[0] for x in stored))
+  assert show.metrics_equal(stored, replay)
+  wavelength = np.nextafter(replay.wavelength_m, np.inf, dtype=replay.wavelength_m.dtype)
+  assert not show.metrics_equal(stored, replay._replace(wavelength_m=wavelength))
+  assert not show.metrics_equal(stored, replay._replace(success=~replay.success))
 
 
 def test_saved_trajectory_and_model(tiny_posts_sweep, replay):
