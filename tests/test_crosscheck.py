@@ -85,7 +85,8 @@ def test_sign_test_is_fast_at_large_n():
   start = time.perf_counter()
   p = crosscheck.mcnemar_exact(3000, 3100)
   assert time.perf_counter() - start < 0.5
-  assert p == pytest.approx(stats.binomtest(3000, 6100).pvalue, rel=1e-12) and p == pytest.approx(0.20495, abs=1e-5)
+  assert p == pytest.approx(stats.binomtest(3000, 6100).pvalue, rel=1e-12)
+  assert p == pytest.approx(0.20495, abs=1e-5)
 
 
 def test_compare_on_hand_made_metrics():
