@@ -1,7 +1,8 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
 `sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
-(a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait)
-and `calibrate` (the unknown physical parameters from the source's flat-ground data)."""
+(a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait),
+`calibrate` (the unknown physical parameters from the source's flat-ground data) and
+`show` (one episode as a video, its trajectory and model)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,17 @@ DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are meas
 
 
 def _add_run_parser(sub) -> None:
-  from mjx_sidewind.params import VERTICAL_STRATEGIES
-  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
                      "from sampled initial conditions and prints the per-cell summary.")
+  add_run_arguments(p)
+  p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def add_run_arguments(p) -> None:
+  """The episode flags of `run` (`show` takes them too)."""
+  from mjx_sidewind.params import VERTICAL_STRATEGIES
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   p.add_argument("--terrain", default="flat", choices=("flat", "posts"))
   p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
   p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
@@ -47,7 +54,6 @@ def _add_run_parser(sub) -> None:
                  help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
   _add_physical_arguments(p)
-  p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 def _add_physical_arguments(p) -> None:
@@ -99,16 +105,14 @@ def _print_table(result: dict, per_cycle, bl: float) -> None:
     print(f"  {name:22s} {value}")
 
 
-def _run(args) -> int:
-  # Imports here keep `--help` and argument errors fast.
-  import numpy as np
-
+def run_setup(args) -> dict:
+  """The episodes `run` runs from its flags (validated): simulator, experiment, gait,
+  backend, initial conditions (ic, phase0), horizon, physical values, cycles, offset."""
   from mjx_sidewind import experiments as ex
-  from mjx_sidewind import physics
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                    validate_gait, vertical_strategy)
-  from mjx_sidewind.rollout import Simulator, default_backend, device_description
+  from mjx_sidewind.rollout import Simulator, default_backend
   from mjx_sidewind.validate import check_int_range, check_range
 
   cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
@@ -137,7 +141,24 @@ def _run(args) -> int:
   offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
   ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
                                                simulator.n_posts, offset)
-  horizon = experiment.horizon(gait)
+  return {"simulator": simulator, "experiment": experiment, "gait": gait, "backend": backend,
+          "ic": ic, "phase0": phase0, "horizon": experiment.horizon(gait),
+          "physical": physical, "cycles": cycles, "offset": offset}
+
+
+def _run(args) -> int:
+  # Imports here keep `--help` and argument errors fast.
+  import numpy as np
+
+  from mjx_sidewind import experiments as ex
+  from mjx_sidewind import physics
+  from mjx_sidewind.rollout import device_description
+
+  setup = run_setup(args)
+  simulator, experiment, gait, backend, ic, phase0, horizon, physical, cycles, offset = (
+      setup[k] for k in ("simulator", "experiment", "gait", "backend", "ic", "phase0",
+                         "horizon", "physical", "cycles", "offset"))
+  robot, sim_cfg = simulator.robot, simulator.sim
   start = time.perf_counter()
   m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
@@ -179,9 +200,10 @@ def _add_tune_parser(sub) -> None:
   p.add_argument("--start-amp-h", type=float, default=None, help="starting A_H, deg")
   p.add_argument("--start-G", type=float, default=None, help="starting G")
   p.add_argument("--heldout-n", type=int, default=8)
-  p.add_argument("--estimator", default="forward", choices=tune_estimators,
+  p.add_argument("--estimator", default=None, choices=tune_estimators,
                  help="forward: forward-mode gradients through MJX; smoothing: randomized "
-                 "smoothing from batched rollouts on --backend")
+                 "smoothing from batched rollouts on --backend (default: forward on a GPU or "
+                 "TPU, smoothing on a CPU, where forward mode compiles for minutes)")
   p.add_argument("--smoothing-sigma", type=float, default=0.2,
                  help="std of the smoothing perturbations (logit space)")
   p.add_argument("--smoothing-pairs", type=int, default=6,
@@ -202,12 +224,13 @@ def _tune(args) -> int:
   from mjx_sidewind.rollout import Simulator, default_backend
 
   backend = default_backend() if args.backend == "auto" else args.backend
+  estimator = args.estimator or tune.default_estimator()
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
                         iterations=args.iterations, learning_rate=args.learning_rate,
                         n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
                         settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
-                        seed=args.seed, estimator=args.estimator,
-                        backend="mjx" if args.estimator == "forward" else backend,
+                        seed=args.seed, estimator=estimator,
+                        backend="mjx" if estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
   physical = _physical(args)
@@ -314,22 +337,67 @@ def _calibrate(args) -> int:
   return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-  from mjx_sidewind import crosscheck, plots, sweep
+# One line per command for the top-level --help, which imports none of their modules.
+COMMANDS = {
+    "run": "run a batch of episodes and print the per-cell summary",
+    "sweep": "run (or resume) a sweep file into a results directory",
+    "plot": "draw a finished sweep's figures",
+    "crosscheck": "re-run a sample of a sweep on the other backend and compare outcomes",
+    "tune": "tune gait parameters by gradient ascent through the simulation",
+    "calibrate": "identify the unknown physical parameters from the source's flat-ground data",
+    "show": "one episode as a video, its trajectory and model",
+}
 
-  parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
-  sub = parser.add_subparsers(dest="command", required=True)
-  _add_run_parser(sub)
-  sweep.add_parser(sub)
-  plots.add_parser(sub)
-  crosscheck.add_parser(sub)
-  _add_tune_parser(sub)
-  _add_calibrate_parser(sub)
-  args = parser.parse_args(argv)
-  handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
-              "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate}
+
+def _command(name: str):
+  """(add its parser to `sub`, handler) of a command; imports that command's module only."""
+  local = {"run": (_add_run_parser, _run), "tune": (_add_tune_parser, _tune),
+           "calibrate": (_add_calibrate_parser, _calibrate)}
+  if name in local:
+    return local[name]
+  import importlib  # noqa: PLC0415
+
+  module = importlib.import_module(f"mjx_sidewind.{'plots' if name == 'plot' else name}")
+  if name == "show":
+    return (lambda sub: module.add_parser(sub, add_run_arguments)), module.run_cli
+  return module.add_parser, module.run_cli
+
+
+def version() -> str:
+  """This package's version from the installed distribution's metadata (the checkout's
+  `mjx_sidewind.__version__` where it is not installed)."""
+  import importlib.metadata  # noqa: PLC0415
+
   try:
-    return handlers[args.command](args)
+    return importlib.metadata.version("mjx_sidewind")
+  except importlib.metadata.PackageNotFoundError:
+    import mjx_sidewind  # noqa: PLC0415
+
+    return mjx_sidewind.__version__
+
+
+def _parser(command: str | None) -> argparse.ArgumentParser:
+  """The command line with `command`'s full parser, the others as one-line entries."""
+  parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
+  parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
+  sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+  for name, text in COMMANDS.items():
+    if name == command:
+      _command(name)[0](sub)
+    else:
+      sub.add_parser(name, help=text, add_help=False)
+  return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+  argv = sys.argv[1:] if argv is None else list(argv)
+  # The command is the first word that is not an option; --help and --version before it
+  # (or no command) need none of the simulator's modules.
+  command = next((a for a in argv if not a.startswith("-")), None)
+  args = _parser(command if command in COMMANDS else None).parse_args(argv)
+  handler = _command(args.command)[1]
+  try:
+    return handler(args)
   except ValueError as err:
     print(f"mjx-sidewind: error: {err}", file=sys.stderr)
     return 2

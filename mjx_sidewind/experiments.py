@@ -111,7 +111,7 @@ class EpisodeMetrics(NamedTuple):
   crossed: jax.Array  # bool
   jammed: jax.Array  # bool
   success: jax.Array  # bool
-  cycles_to_traverse: jax.Array  # +inf where not crossed
+  cycles_to_traverse: jax.Array  # nan where not crossed
   reorientation_deg: jax.Array  # nan where not crossed
   unstable: jax.Array  # bool
   per_cycle_displacement_m: jax.Array  # (n_cycles - 1,) net displacement over cycles 2..n
@@ -120,6 +120,17 @@ class EpisodeMetrics(NamedTuple):
   contact_pattern_error: jax.Array  # share of module-samples where the two differ
   contact_patches: jax.Array  # mean number of separate contact patches
   slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
+
+
+# Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):
+# the first that applies, in this order.
+FAILURES = {0: "traversed", 1: "unstable", 2: "jammed", 3: "not_crossed"}
+
+
+def failure_codes(m: EpisodeMetrics) -> np.ndarray:
+  """Per-episode FAILURES code (int8) of host metrics of a post-row batch."""
+  unstable, jammed, crossed = (np.asarray(x, bool) for x in (m.unstable, m.jammed, m.crossed))
+  return np.select([unstable, jammed, ~crossed], [1, 2, 3], 0).astype(np.int8)
 
 
 def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0,
@@ -203,7 +214,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     beyond = jnp.all(markers[..., 1] > row_y, axis=-1)
     crossed = jnp.any(beyond)
     first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
-    cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.inf)
+    cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     ends = cog[spc - 1::spc]
     progress = jnp.linalg.norm(jnp.diff(ends, axis=0), axis=-1)  # cycles 2..n
     touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
@@ -217,7 +228,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     success = crossed & ~jammed & ~unstable
   else:
     crossed = jammed = success = jnp.zeros((), bool)
-    cycles = jnp.full((), jnp.inf)
+    cycles = jnp.full((), jnp.nan)
     reorient = jnp.full((), jnp.nan)
   return EpisodeMetrics(speed_m_per_cycle=speed, speed_bl_per_cycle=speed / robot.body_length,
                         cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,
@@ -306,13 +317,26 @@ class Experiment:
   @on_host
   def _host_metrics(self, gaits, ic, backend, horizon, physical):
     traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
+    return self.trajectory_metrics(traj, gaits, ic, physical)
+
+  @on_host
+  def trajectory_metrics(self, traj: Trajectory, gaits: GaitParams, ic: InitialCondition,
+                         physical: PhysicalParams) -> EpisodeMetrics:
+    """Per-episode metrics of a batch of host (CPU MuJoCo) trajectories, as `run` computes
+    them: in JAX's default float, one episode at a time (`rollout.per_episode`)."""
     dtype = real_dtype()
-    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
+    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
+                        traj._replace(qpos=None))  # the metrics need no qpos
     return self._metrics_fn()(traj, ic, gaits, physical, self.sim.host_templates(gaits))
 
 
-def wilson_interval(successes, trials, z: float = 1.96):
-  """Wilson score interval of a binomial proportion, (low, high); (0, 1) for no trials."""
+def wilson_interval(successes, trials, confidence: float = 0.95):
+  """Wilson score interval of a binomial proportion at `confidence` (z the exact normal
+  quantile, scipy.stats.norm.ppf), (low, high); (0, 1) for no trials."""
+  from scipy import stats  # noqa: PLC0415
+
+  check_range("confidence", confidence, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+  z = float(stats.norm.ppf(0.5 + confidence / 2))
   successes, trials = np.asarray(successes, float), np.asarray(trials, float)
   safe = np.maximum(trials, 1.0)
   p = successes / safe

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import pathlib
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -101,6 +100,12 @@ def _offsets(x: np.ndarray, n: int) -> np.ndarray:
   return (np.arange(n) - (n - 1) / 2) * step
 
 
+def no_data(ax, why: str) -> None:
+  """Says in the panel that it has nothing to draw, and why."""
+  ax.text(0.5, 0.5, f"no data: {why}", transform=ax.transAxes, ha="center", va="center",
+          wrap=True, color="0.3")
+
+
 def heatmap(grid: _Grid, fig: Figure) -> None:
   ds, ax = grid.ds, fig.subplots()
   p = grid.view(ds["cell_traverse_probability"])
@@ -126,6 +131,8 @@ def heatmap(grid: _Grid, fig: Figure) -> None:
   ax.set_title("traverse probability (cells: successes/trials)")
   if mesh is not None:
     fig.colorbar(mesh, ax=ax, label="traverse probability (1)")
+  else:
+    no_data(ax, "no cell has a measured body wavelength")
 
 
 def traverse_vs_spacing(grid: _Grid, fig: Figure) -> None:
@@ -136,6 +143,8 @@ def traverse_vs_spacing(grid: _Grid, fig: Figure) -> None:
   p = grid.view(ds["cell_traverse_probability"])
   low = grid.view(ds["cell_traverse_probability_ci_low"])
   high = grid.view(ds["cell_traverse_probability_ci_high"])
+  if not np.any(np.isfinite(x)):
+    no_data(ax, "no cell has a measured body wavelength")
   for i, (g, dx) in enumerate(zip(grid.G, _offsets(x, len(grid.G)))):
     order = np.argsort(x[i])
     err = np.stack([p[i] - low[i], high[i] - p[i]])[:, order]
@@ -155,8 +164,12 @@ def speed_cot_vs_G(grid: _Grid, fig: Figure) -> None:
   pooled = len(grid.columns) > MAX_LINES
   groups = ([("all " + ", ".join(grid.other) + " pooled", slice(None))] if pooled else
             [(label, slice(j, j + 1)) for j, label in enumerate(grid.columns)])
+  window = "before first post contact, " if ds.attrs["terrain"] == "posts" else ""
   for ax, name in zip(fig.subplots(1, 2), ("speed_bl_per_cycle", "cost_of_transport")):
     values = grid.view(ds[name])
+    if not np.any(stable & np.isfinite(values)):
+      no_data(ax, "no stable episode had a whole cycle " + (
+          "before first post contact" if window else "after the first"))
     for (label, cols), dx in zip(groups, _offsets(grid.G, len(groups))):
       v = np.where(stable[:, cols] & np.isfinite(values[:, cols]), values[:, cols], np.nan)
       v = v.reshape(len(grid.G), -1)
@@ -168,7 +181,6 @@ def speed_cot_vs_G(grid: _Grid, fig: Figure) -> None:
     ax.set_ylabel(_label(ds, name))
     if any(label for label, _ in groups):
       ax.legend(fontsize="small")
-  window = "before first post contact, " if ds.attrs["terrain"] == "posts" else ""
   fig.suptitle(f"mean ± 1 s.d. over stable episodes ({window}from the end of cycle 1)")
 
 
@@ -186,7 +198,7 @@ def traverse_distributions(grid: _Grid, fig: Figure) -> None:
       for i, v in full:
         ax.scatter(i + rng.uniform(-0.15, 0.15, v.size), v, s=8, alpha=0.5, rasterized=True)
     else:
-      ax.text(0.5, 0.5, "no successful traversals", transform=ax.transAxes, ha="center")
+      no_data(ax, "no successful traversals")
     ax.set_xticks(range(len(grid.G)), [f"{g:g}\n(n={v.size})" for g, v in zip(grid.G, groups)])
     ax.set_xlim(-0.5, len(grid.G) - 0.5)
     ax.set_xlabel(G_LABEL)
@@ -418,38 +430,36 @@ def qpos_from_trajectory(sim: Simulator, markers: np.ndarray, joint_angles: np.n
 
 
 def gl_available() -> bool:
-  """Whether MuJoCo's renderer can open an OpenGL context here (MUJOCO_GL, read at import)."""
+  """Whether MuJoCo's renderer can open a headless OpenGL context here (`show.gl_platform`,
+  probed in a child process)."""
+  from mjx_sidewind import show  # noqa: PLC0415
+
   try:
-    with warnings.catch_warnings():  # GLFW warns before failing without a display
-      warnings.simplefilter("ignore")
-      with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 8, 8):
-        return True
-  except Exception:  # no display, no EGL/OSMesa library, ...
+    show.gl_platform()
+    return True
+  except RuntimeError:
     return False
 
 
 def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None = None,
                    size: tuple[int, int] = (240, 320), every: int = 1, distance: float = 2.2,
                    elevation_deg: float = -50.0) -> np.ndarray:
-  """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body.
+  """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body
+  (`show.render_frames`: posts, row line and path drawn).
 
-  Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts.
+  Needs an OpenGL backend (`gl_available`). post_xy (n_posts, 2) m places the posts. The
+  recorded qpos is drawn where the trajectory has it, else poses fitted to the markers
+  (`qpos_from_trajectory`).
   """
-  m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
-  if sim.n_posts:
-    d.mocap_pos[:] = np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
-  qpos = qpos_from_trajectory(sim, traj.markers[::every], traj.joint_angles[::every])
-  camera = mujoco.MjvCamera()
-  camera.distance, camera.elevation, camera.azimuth = distance, elevation_deg, 90.0
-  frames = []
-  with mujoco.Renderer(m, *size) as renderer:
-    for q, mk in zip(qpos, np.asarray(traj.markers[::every])):
-      d.qpos[:] = q
-      mujoco.mj_forward(m, d)
-      camera.lookat[:] = mk.mean(axis=0)
-      renderer.update_scene(d, camera)
-      frames.append(renderer.render())
-  return np.stack(frames)
+  from mjx_sidewind import show  # noqa: PLC0415
+
+  qpos = (np.asarray(traj.qpos) if traj.qpos is not None else
+          qpos_from_trajectory(sim, traj.markers, traj.joint_angles))
+  post_xyz = (np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
+              if sim.n_posts else np.zeros((0, 3)))
+  return show.render_frames(sim.mj_model, qpos, post_xyz, np.asarray(traj.markers),
+                            np.asarray(traj.time), show.gl_platform(), size, every, distance,
+                            elevation_deg)
 
 
 def backend_comparison(fig: Figure, a: Trajectory, b: Trajectory, labels=("MJX", "CPU MuJoCo"),
