@@ -188,7 +188,7 @@ def model_xml(ep: Episode) -> str:
   one = lambda a: a[0]  # noqa: E731
   gait, ic = jax.tree.map(one, ep.gait), jax.tree.map(one, ep.ic)
   qpos = np.asarray(jax.jit(sim.initial_qpos)(gait, ic, host), dtype=np.float64)
-  ctrl = np.asarray(sim.cable_targets(0.0, gait, host), dtype=np.float64)
+  ctrl = np.asarray(sim.cable_targets(0.0, gait, host, sim.template(gait)), dtype=np.float64)
   spec.add_key(name="initial", qpos=qpos.tolist(), ctrl=ctrl.tolist(),
                mpos=posts.reshape(-1).tolist())
   spec.compile()

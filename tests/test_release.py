@@ -53,7 +53,8 @@ def test_failure_codes_order():
                         jammed=np.array([f, f, t, t, t]), success=np.array([t, f, f, f, f]),
                         cycles_to_traverse=np.zeros(5), reorientation_deg=np.zeros(5),
                         unstable=np.array([f, f, f, t, f]),
-                        per_cycle_displacement_m=np.zeros((5, 1)))
+                        per_cycle_displacement_m=np.zeros((5, 1)),
+                        **{f: np.zeros(5) for f in ex.EpisodeMetrics._fields[11:]})
   codes = ex.failure_codes(m)
   assert codes.tolist() == [0, 3, 2, 1, 2]
   assert [ex.FAILURES[c] for c in codes] == ["traversed", "not_crossed", "jammed",
