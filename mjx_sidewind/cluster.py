@@ -42,22 +42,24 @@ def _import_ray():
 
 
 def _run_shard(text: str, source: str, overrides: dict, out_dir: str, backend: str,
-               batch_size: int | None, shard: tuple[int, int]) -> None:
+               batch_size: int | None, shard: tuple[int, int], force: bool) -> None:
   """A Ray task: shard (I, N) of the sweep file's text, with the driver's command-line
   overrides (`Sweep.overrides`), into out_dir."""
   sweep = parse_recorded(text, source, overrides)
-  sw.SweepRun(sweep, out_dir, backend, batch_size, quiet=True).run(shard)
+  sw.SweepRun(sweep, out_dir, backend, batch_size, quiet=True, force=force).run(shard)
 
 
 def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int | None = None,
             n_ic: int | None = None, n_shards: int | None = None, quiet: bool = False,
-            physical: dict[str, float] | None = None, profile: str | None = None):
+            physical: dict[str, float] | None = None, profile: str | None = None,
+            force: bool = False):
   """Runs the sweep file at `path` into `out_dir` as shards on the Ray cluster at `address`.
 
   Each shard is a task claiming one GPU (one CPU where the cluster has no GPU);
   n_shards defaults to the cluster's GPUs, else its CPUs. `n_ic`, `physical` ({name:
   value}) and `profile` replace the file's settings (`sweep_file.parse_sweep`), in every
-  shard alike. Returns the dataset.
+  shard alike; `force` starts a sweep of more than sweep.MAX_STEPS steps. Returns the
+  dataset.
   """
   if n_shards is not None:
     check_int_range("--shards", n_shards, 1, sw.MAX_SHARDS)
@@ -73,7 +75,7 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
       raise ValueError(f"the Ray cluster at {address} has no GPU or CPU to run shards on")
     task = ray.remote(_run_shard).options(num_gpus=1 if gpus else 0, max_retries=MAX_RETRIES)
     refs = [task.remote(sweep.text, sweep.source, sweep.overrides, str(out), backend,
-                        batch_size, (i, n))
+                        batch_size, (i, n), force)
             for i in range(n)]
     start, waiting = time.perf_counter(), refs
     with tqdm(total=n_episodes, unit="ep", disable=quiet, dynamic_ncols=True,

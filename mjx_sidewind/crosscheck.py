@@ -43,7 +43,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.rollout import device_description
 from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
-                                default_batch_size)
+                                check_writable, default_batch_size, read_manifest)
 from mjx_sidewind.sweep_file import parse_recorded
 from mjx_sidewind.validate import check_int_range
 
@@ -51,7 +51,7 @@ OUTCOMES = ("success", "jammed", "unstable")
 OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
 NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}
 DEFAULT_SAMPLES = 64
-EXIT_PASS, EXIT_DISAGREE = 0, 1  # bad input: 2, from cli.main
+EXIT_PASS, EXIT_DISAGREE = 0, 1  # other failures: cli.main's exit codes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,7 +210,8 @@ def find_cell(text: str, cells: list[dict]) -> int:
 
 
 def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
-  """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset."""
+  """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset,
+  every batch file and the dataset verified (`SweepRun.results`)."""
   out_dir = pathlib.Path(out_dir)
   if not (out_dir / MANIFEST).is_file():
     raise ValueError(f"{out_dir}: no {MANIFEST}: not a sweep directory (made by "
@@ -218,15 +219,12 @@ def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
   if not (out_dir / RESULTS).is_file():
     raise ValueError(f"{out_dir}: no {RESULTS}: the sweep has not finished; rerun its "
                      "`mjx-sidewind sweep` command to complete it")
-  try:
-    manifest = json.loads((out_dir / MANIFEST).read_text())
-    sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
-  except (json.JSONDecodeError, KeyError, AttributeError) as err:
-    raise ValueError(f"{out_dir / MANIFEST} is not a sweep manifest ({err!r})") from None
+  manifest = read_manifest(out_dir)
+  sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
   with warnings.catch_warnings():  # the reference's software is reported instead
     warnings.filterwarnings("ignore", "(?s).*was started under", UserWarning)
     run = SweepRun(sweep, out_dir, quiet=True)
-  return run, xr.load_dataset(out_dir / RESULTS, engine="h5netcdf")
+  return run, run.results()
 
 
 def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> ex.EpisodeMetrics:
@@ -289,10 +287,11 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   check_int_range("--seed", seed, 0, 2**32 - 1)
   overrides = dict(overrides or {})
   backend = OTHER[run.backend]
-  batch_size = batch_size or default_batch_size(backend, samples)
+  batch_size = default_batch_size(backend, samples) if batch_size is None else batch_size
   check_int_range("--batch-size", batch_size, 1, 10**5)
   episodes = np.sort(np.random.default_rng(seed).choice(pool, samples, replace=False))
   cells = episodes // run.sweep.n_ic
+  check_writable(run.dir, "crosscheck: the report's folder")  # before the re-run, not after
   if not quiet:
     print(f"re-running {samples} of {n_total} episodes of {run.dir} ({run.backend}) on "
           f"{backend}", file=sys.stderr)

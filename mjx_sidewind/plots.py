@@ -43,7 +43,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.rollout import Simulator, Trajectory
-from mjx_sidewind.sweep import RESULTS
+from mjx_sidewind.sweep import RESULTS, check_writable, load_results
 from mjx_sidewind.sweep_file import PARAMS
 
 MAX_LINES = 8  # more columns than this: speed and c_mt are pooled over them
@@ -224,13 +224,10 @@ def add_parser(sub) -> None:
 
 
 def run_cli(args) -> int:
-  path = pathlib.Path(args.dir) / RESULTS
-  if not path.exists():
-    raise ValueError(f"{path} not found: run (or finish) `mjx-sidewind sweep FILE --out "
-                     f"{args.dir}` first")
-  with xr.open_dataset(path) as ds:
-    ds = ds.load()
-  for f in plot_sweep(ds, args.out or pathlib.Path(args.dir) / "figures"):
+  ds = load_results(pathlib.Path(args.dir) / RESULTS)
+  out = pathlib.Path(args.out or pathlib.Path(args.dir) / "figures")
+  check_writable(out, "--out")
+  for f in plot_sweep(ds, out):
     print(f)
   return 0
 

@@ -26,11 +26,17 @@ DIR holds:
                        software versions, the profile's values and the travel-direction
                        calibration;
                        written first, once: the first writer wins (`_atomic_write`)
-  batches/batch_K.npz  per-episode metrics of batch K, each written atomically
+  batches/batch_K.npz  per-episode metrics of batch K, each written atomically, with its
+                       identity (`BatchFileError` lists what is verified): the sweep's
+                       identity `sweep_id`, backend, batch size, episode range and a
+                       checksum of the metrics
   results.nc           the labeled dataset (`SweepRun.dataset`), written once every
-                       batch is on disk
-Rerunning the same command skips the batches on disk (an interrupted batch is
-lost, nothing else); a different sweep into the same DIR is refused.
+                       batch is on disk; its attributes carry sweep_id and the checksum of
+                       the batches it was made from
+Rerunning the same command skips the batch files that verify and re-runs the others,
+naming each (an interrupted batch is lost, nothing else); a different sweep into the
+same DIR is refused, and so is a DIR without manifest.json whose batch files are not
+all of this sweep.
 
 Shards (`--shard I/N`): shard I runs batches k with k % N == I. Batches are
 the same whatever the shard count, so any mix of shards, in any order or at
@@ -47,6 +53,8 @@ depend on the thread count.
 from __future__ import annotations
 
 import dataclasses
+import errno
+import hashlib
 import importlib.metadata
 import json
 import math
@@ -55,8 +63,12 @@ import pathlib
 import socket
 import subprocess
 import sys
+import tempfile
 import time
+import tomllib
 import warnings
+import zipfile
+import zlib
 
 import jax
 import jax.numpy as jnp
@@ -69,17 +81,32 @@ import mjx_sidewind
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.gait import trackable_frequency
-from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
-                                  validate_gait)
+from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, GaitParams,
+                                  RobotParams, SimConfig, validate_gait)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (AUTO_BACKEND_HELP, BACKENDS, DEVICE_BACKENDS, InitialCondition,
                                    Simulator, default_backend, device_description, real_dtype)
-from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep, load_sweep
-from mjx_sidewind.validate import check_choice, check_int_range
+from mjx_sidewind.sweep_file import (OMEGA_KEY, PARAMS, PHYSICAL, Sweep, load_sweep,
+                                     parse_recorded)
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 IC_DIM, CYCLE_DIM, BATCH_AXIS = "ic", "cycle", "batch"
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
-MANIFEST_FORMAT = 3  # 2: records the device count; 3: the model and solver settings
+# 2: records the device count; 3: the model and solver settings; 4: the sweep identity
+# (batch files carry it, their episode range and a checksum)
+MANIFEST_FORMAT = 4
+MANIFEST_KEYS = ("format", "source", "text", "overrides", "config", "sweep_id", "backend",
+                 "batch_size", "n_devices", "device", "software", "physics", "travel_offset_rad")
+IDENTITY = "identity"  # the batch file entry of its JSON identity record
+# Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
+# about 5 h for MuJoCo Warp on an H100 at its 5.6 M steps/s (README "Backends").
+MAX_STEPS = 10**11
+# Steps per second each backend is expected to reach, for the estimate printed before a job
+# (README "Measured on this machine": CPU MuJoCo on a 2-core CPU, MJX on the same).
+# Steps per second assumed by the estimate printed before a job, as measured (README
+# "Measured on this machine"): CPU MuJoCo on a 2-core CPU (batches of 4-16), MJX on that
+# CPU, MJX and MuJoCo Warp on an H100 (batches of 4096 and 16384).
+ESTIMATED_STEPS_PER_S = {"mujoco": 4e4, "mjx on cpu": 3e3, "mjx": 7e5, "warp": 5.6e6}
 # Episodes per device when the batch size is not given: MJX on CPU peaks near
 # 4 (README throughput table); on an accelerator the batch should fill the
 # device: MuJoCo Warp on an H100 ran the post scene at 3.2 M steps/s at 4096 and
@@ -88,6 +115,7 @@ MANIFEST_FORMAT = 3  # 2: records the device count; 3: the model and solver sett
 MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
 WARP_PER_DEVICE = 16384
 MAX_SHARDS = 100_000
+MAX_BATCH_SIZE = 10**7
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_batch_fn
 # variable: (long name, units); flags have units "1"
 VARIABLES = {
@@ -133,14 +161,19 @@ def _atomic_write(path: pathlib.Path, write, first_wins: bool = False) -> bool:
 
   Readers see no file or a whole one, never a partial one. The temporary file is
   named after this host and process, so concurrent writers (shards on several
-  hosts, a retried task beside a stale one) never share it. first_wins: link
-  instead of replace, so that an existing path is kept (and False returned).
+  hosts, a retried task beside a stale one) never share it; a failed write (a full
+  disk) removes it. first_wins: link instead of replace, so that an existing path is
+  kept (and False returned).
   """
   tmp = path.with_name(f"{path.name}.{socket.gethostname()}-{os.getpid()}.tmp")
-  with open(tmp, "wb") as f:
-    write(f)
-    f.flush()
-    os.fsync(f.fileno())
+  try:
+    with open(tmp, "wb") as f:
+      write(f)
+      f.flush()
+      os.fsync(f.fileno())
+  except BaseException:
+    tmp.unlink(missing_ok=True)
+    raise
   if not first_wins:
     os.replace(tmp, path)
     return True
@@ -199,13 +232,151 @@ def _differences(old: dict, new: dict) -> list[str]:
   return out
 
 
+def check_writable(directory: pathlib.Path, flag: str) -> None:
+  """Creates `directory` (and its parents) and a file in it, removed again: a destination
+  that cannot be written fails here, before a long run, as an OSError naming it."""
+  try:
+    directory.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryFile(dir=directory):
+      pass
+  except OSError as err:
+    raise OSError(err.errno, f"{flag} {directory}: cannot write there ({err.strerror})") from None
+
+
+def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool) -> str:
+  """The job's size and a time estimate (one line); refuses beyond MAX_STEPS unless `force`."""
+  steps = n_episodes * steps_per_episode
+  key = "mjx on cpu" if backend == "mjx" and jax.default_backend() == "cpu" else backend
+  rate = ESTIMATED_STEPS_PER_S[key]
+  line = (f"{n_episodes} episodes x {steps_per_episode} steps = {steps:.3g} steps, about "
+          f"{_duration(steps / rate)} at {rate:.3g} steps/s ({key}, README \"Measured on this "
+          "machine\")")
+  if steps > MAX_STEPS and not force:
+    raise ValueError(f"{line}: more than the {MAX_STEPS:.0e} steps started without --force; "
+                     "make the job smaller or pass --force")
+  return line
+
+
+def _duration(seconds: float) -> str:
+  for unit, size in (("d", 86400), ("h", 3600), ("min", 60)):
+    if seconds >= size:
+      return f"{seconds / size:.3g} {unit}"
+  return f"{seconds:.2g} s"
+
+
+def _flags(overrides: dict) -> str:
+  """Command-line overrides (`Sweep.overrides`) as the flags that give them."""
+  flags = {"initial_conditions.n": "--n-ic {}", "profile": "--profile {}"}
+  return " ".join(flags[k].format(v) if k in flags else f"--set {k.removeprefix('fixed.')}={v}"
+                  for k, v in overrides.items())
+
+
+def read_manifest(out_dir: pathlib.Path) -> dict | None:
+  """DIR/manifest.json, or None where there is none; refuses one that is not a manifest of
+  this version (not UTF-8 JSON, not an object, a key missing, another format), naming it."""
+  path = out_dir / MANIFEST
+  try:
+    manifest = json.loads(path.read_text())
+  except FileNotFoundError:
+    return None
+  except NotADirectoryError:
+    raise NotADirectoryError(errno.ENOTDIR, "a file is in the way of this directory",
+                             str(out_dir)) from None
+  except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    raise ValueError(f"{path}: not a sweep manifest (not UTF-8 JSON: {err})") from None
+  if not isinstance(manifest, dict):
+    raise ValueError(f"{path}: not a sweep manifest (a JSON {type(manifest).__name__}, not an "
+                     "object)")
+  if manifest.get("format") != MANIFEST_FORMAT:
+    raise ValueError(f"{path}: manifest format {manifest.get('format')!r}, this version reads "
+                     f"{MANIFEST_FORMAT}: run the sweep into another --out directory")
+  missing = [k for k in MANIFEST_KEYS if k not in manifest]
+  if missing:
+    raise ValueError(f"{path}: not a sweep manifest (no {', '.join(missing)})")
+  return manifest
+
+
+def load_results(path) -> xr.Dataset:
+  """A sweep's results.nc, loaded; refuses, naming it, one that is missing, not netCDF
+  (truncated, foreign) or not a sweep dataset."""
+  path = pathlib.Path(path)
+  if not path.is_file():
+    raise ValueError(f"{path} not found: run (or finish) `mjx-sidewind sweep FILE --out "
+                     f"{path.parent}` first")
+  try:
+    ds = xr.load_dataset(path, engine="h5netcdf")
+  except PermissionError:
+    raise
+  except (OSError, ValueError) as err:
+    raise ValueError(f"{path}: not a readable netCDF dataset ({type(err).__name__}: "
+                     f"{str(err).splitlines()[0][:120]})") from None
+  missing = [v for v in ("speed_m_per_cycle", "success") if v not in ds]
+  missing += [a for a in ("terrain", "n_ic", "sweep_file") if a not in ds.attrs]
+  if missing:
+    raise ValueError(f"{path}: not a sweep dataset (no {', '.join(missing)})")
+  return ds
+
+
 def results_dir(out_dir) -> pathlib.Path:
   """--out as an absolute path; object-store URLs are refused (the layout needs rename and link)."""
+  if not str(out_dir).strip():
+    raise ValueError("--out must name a results directory, got an empty path")
   if "://" in str(out_dir):
     raise ValueError(f"--out = {str(out_dir)!r} must be a filesystem path, local or shared by "
                      "the hosts (object-store URLs are not supported: README \"Sweeps on a "
                      "cluster\")")
   return pathlib.Path(out_dir).absolute()
+
+
+def sweep_identity(sweep: Sweep) -> str:
+  """sha256 (hex) of what determines a sweep's episodes: its parsed file (`Sweep.config`:
+  every setting; the description and comments excluded), its command-line overrides and
+  the model, solver and profile values (`_physics`)."""
+  record = {"config": sweep.config(), "overrides": sweep.overrides,
+            "physics": _physics(sweep.profile)}
+  return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
+
+
+def _checksum(arrays: dict[str, np.ndarray]) -> str:
+  """sha256 (hex) of the metrics of a batch: each field's name, dtype, shape and bytes."""
+  digest = hashlib.sha256()
+  for name in ex.EpisodeMetrics._fields:
+    x = np.ascontiguousarray(arrays[name])
+    digest.update(f"{name} {x.dtype.str} {x.shape}".encode())
+    digest.update(x.tobytes())
+  return digest.hexdigest()
+
+
+class BatchFileError(ValueError):
+  """A batch file that does not verify; the message names it and what failed: unreadable
+  (truncated, empty, not an .npz), no identity record (another program or version), another
+  sweep, backend or batch size, another episode range, a missing metric, or metrics that
+  do not match their checksum."""
+
+
+def read_batch(path: pathlib.Path) -> tuple[dict, ex.EpisodeMetrics]:
+  """A batch file's identity record and metrics, checked against each other (episode
+  count, checksum); raises BatchFileError naming the file."""
+  try:
+    with np.load(path, allow_pickle=False) as z:
+      arrays = {name: z[name] for name in z.files}
+  except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as err:
+    raise BatchFileError(f"{path}: not a readable batch file ({type(err).__name__}: "
+                         f"{str(err)[:120]})") from None
+  try:
+    identity = json.loads(str(arrays.pop(IDENTITY)))
+    count = identity["n_episodes"]
+    missing = [f for f in ex.EpisodeMetrics._fields if f not in arrays]
+  except (KeyError, ValueError, TypeError):
+    raise BatchFileError(f"{path}: no identity record (written by another program or "
+                         "version)") from None
+  if missing:
+    raise BatchFileError(f"{path}: no {', '.join(missing)}")
+  if any(x.shape[:1] != (count,) for x in arrays.values()) or (
+      _checksum(arrays) != identity.get("checksum")):
+    raise BatchFileError(f"{path}: its metrics do not match the checksum of its identity "
+                         "record (changed or damaged)")
+  return identity, ex.EpisodeMetrics(*(arrays[f] for f in ex.EpisodeMetrics._fields))
 
 
 def default_batch_size(backend: str, n_episodes: int) -> int:
@@ -232,9 +403,13 @@ class SweepRun:
   """
 
   def __init__(self, sweep: Sweep, out_dir, backend: str = "auto",
-               batch_size: int | None = None, quiet: bool = False):
+               batch_size: int | None = None, quiet: bool = False, force: bool = False):
     check_choice("--backend", backend, ("auto", *BACKENDS))
+    if batch_size is not None:
+      check_int_range("--batch-size", batch_size, 1, MAX_BATCH_SIZE)
     self.sweep, self.dir, self.quiet = sweep, results_dir(out_dir), quiet
+    self._verified: set[int] = set()  # batch files that verified
+    self._failures: dict[int, str] = {}  # batch files that did not: why
     manifest = self._check_manifest(backend, batch_size)
     self.sim = Simulator(RobotParams(), SimConfig(), sweep.terrain,
                          physics.profile(sweep.profile))
@@ -243,14 +418,19 @@ class SweepRun:
     cells, physical = sweep.cells(), sweep.physical()
     for cell in cells:  # amplitudes first: the frequency divides by them
       validate_gait(_host_gait(cell, 1.0))
-    self.omega = sweep.omega or min(trackable_frequency(
-        self.sim.physical, _host_gait(cell, 1.0), REEL_SPEED_MARGIN) for cell in cells)
+    self.omega = sweep.omega or self._derived_omega(cells)
     gaits = [_host_gait(cell, self.omega) for cell in cells]
     self.horizon = self.exp.horizon(gaits[0])
     self.n_episodes = len(cells) * sweep.n_ic
     software = _software()
     if manifest is None:
-      manifest = self._publish_manifest(backend, batch_size, gaits, physical, software)
+      backend, batch_size = self._check_orphan_batches(backend, batch_size)
+      chosen = default_backend() if backend == "auto" else backend
+      self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1], chosen, force))
+      manifest = self._publish_manifest(chosen, batch_size, gaits, physical, software)
+    else:
+      self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1],
+                         manifest["backend"], True))
     self.manifest = manifest
     self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
         "backend", "batch_size", "n_devices", "travel_offset_rad"))
@@ -258,9 +438,27 @@ class SweepRun:
     if manifest["software"] != software:
       warnings.warn(f"{self.dir} was started under {manifest['software']}, resumed under "
                     f"{software}")
+    if sweep.text != manifest["text"]:
+      self._say(f"{sweep.source} differs from the sweep file {self.dir} was started with in "
+                "its description or comments only: the dataset keeps the recorded file")
     self._check_physics()
     self._inputs(cells, gaits, physical)
     self._device_fn = None  # built on the first device batch: opening a sweep needs no GPU
+
+  def _say(self, message: str) -> None:
+    if not self.quiet:
+      print(message, file=sys.stderr)
+
+  def _derived_omega(self, cells: list[dict]) -> float:
+    """The smallest trackable frequency over the cells' gaits, Hz, checked against its range."""
+    try:
+      omega = min(trackable_frequency(self.sim.physical, _host_gait(cell, 1.0),
+                                      REEL_SPEED_MARGIN) for cell in cells)
+    except ValueError as err:
+      raise ValueError(f"{self.sweep.source}: {err} as fixed.{OMEGA_KEY}") from None
+    return check_range(f"{self.sweep.source}: the gait frequency derived from the amplitudes "
+                       f"and the reel speed (set fixed.{OMEGA_KEY} to choose one), Hz", omega,
+                       0.0, FREQUENCY_MAX_HZ, low_inclusive=False)
 
   def _device_batch_fn(self):
     """jit(shard_map(batch of episodes)) over a 1-D mesh of every device, inputs NamedSharded.
@@ -302,19 +500,20 @@ class SweepRun:
 
   # --- directory ------------------------------------------------------------
   def _check_manifest(self, backend: str, batch_size: int | None) -> dict | None:
-    path = self.dir / MANIFEST
-    if not path.exists():
+    manifest = read_manifest(self.dir)
+    if manifest is None:
       return None
-    manifest = json.loads(path.read_text())
-    if manifest.get("format") != MANIFEST_FORMAT or manifest["config"] != self.sweep.config():
-      keys = _differences(manifest.get("config", {}), self.sweep.config())
-      started = manifest.get("overrides", {})
-      note = ("" if started == self.sweep.overrides else
-              f", started with command-line overrides {json.dumps(started)}, now "
-              f"{json.dumps(self.sweep.overrides)}")
-      raise ValueError(f"{self.dir} holds a different sweep ({manifest.get('source')}; settings "
-                       f"differ in {', '.join(keys) or 'format'}{note}): use another --out "
-                       f"directory or remove this one")
+    if manifest["config"] != self.sweep.config():
+      keys = _differences(manifest["config"], self.sweep.config())
+      started = manifest["overrides"]
+      if started != self.sweep.overrides and self._config_with(started) == manifest["config"]:
+        raise ValueError(f"{self.dir} was started with {_flags(started) or 'no overrides'}, "
+                         f"this command gives {_flags(self.sweep.overrides) or 'none'} (settings "
+                         f"differ in {', '.join(keys)}): resume with the flags it was started "
+                         "with, or use another --out directory")
+      raise ValueError(f"{self.dir} holds a different sweep ({manifest['source']}; settings "
+                       f"differ in {', '.join(keys)}): use another --out directory or remove "
+                       "this one")
     for name, asked, recorded in (("--backend", backend, manifest["backend"]),
                                   ("--batch-size", batch_size, manifest["batch_size"])):
       if asked not in (None, "auto", recorded):
@@ -322,27 +521,74 @@ class SweepRun:
                          f"(or leave {name} out), not {asked}")
     return manifest
 
-  def _publish_manifest(self, backend: str, batch_size: int | None, gaits: list[GaitParams],
+  def _config_with(self, overrides: dict) -> dict | None:
+    """This sweep file's settings under other command-line overrides (None: they do not
+    apply to it)."""
+    try:
+      return parse_recorded(self.sweep.text, self.sweep.source, overrides).config()
+    except ValueError:
+      return None
+
+  def _check_orphan_batches(self, backend: str, batch_size: int | None
+                            ) -> tuple[str, int | None]:
+    """A DIR without manifest whose batches/ holds batch files: refused unless every one
+    verifies as this sweep's; then their backend and batch size, else the ones asked."""
+    paths = sorted((self.dir / BATCHES).glob("batch_*.npz"))
+    if not paths:
+      return backend, batch_size
+    sweep_id, recorded = sweep_identity(self.sweep), set()
+    for path in paths:
+      try:
+        identity, _ = read_batch(path)
+        if identity["sweep_id"] != sweep_id:
+          raise BatchFileError(f"{path}: of another sweep")
+        first = int(path.stem.removeprefix("batch_")) * identity["batch_size"]
+        if identity["first_episode"] != first:
+          raise BatchFileError(f"{path}: holds episodes from {identity['first_episode']}, its "
+                               f"name says {first}")
+      except (ValueError, KeyError, TypeError) as err:  # BatchFileError is a ValueError
+        raise ValueError(f"{self.dir} has no {MANIFEST}, and its {BATCHES}/ holds "
+                         f"{len(paths)} batch files that are not all of this sweep ({err}): use "
+                         f"another --out directory, or remove {self.dir / BATCHES}") from None
+      recorded.add((identity["backend"], identity["batch_size"]))
+    if len(recorded) > 1:
+      raise ValueError(f"{self.dir} has no {MANIFEST}, and its batch files were run with "
+                       f"several backends or batch sizes {sorted(recorded)}: use another --out "
+                       "directory")
+    (chosen, size), = recorded
+    for name, asked, was in (("--backend", backend, chosen), ("--batch-size", batch_size, size)):
+      if asked not in (None, "auto", was):
+        raise ValueError(f"{self.dir}: its batch files were run with {name} {was}; resume "
+                         f"with that (or leave {name} out), not {asked}")
+    self._say(f"{self.dir} has no {MANIFEST}; its {len(paths)} batch files are of this sweep: "
+              "writing the manifest again")
+    return chosen, size
+
+  def _publish_manifest(self, chosen: str, batch_size: int | None, gaits: list[GaitParams],
                         physical: PhysicalParams, software: dict) -> dict:
-    """Calibrates and writes the manifest of a new sweep; returns the one on disk.
+    """Calibrates and writes the manifest of a new sweep on backend `chosen`; returns the one
+    on disk. The directory is checked writable first, before the calibration.
 
     A shard started at the same time may have written it first: then its manifest
     is checked (as on resume) and returned.
     """
-    chosen = default_backend() if backend == "auto" else backend
     n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
-    size = batch_size or default_batch_size(chosen, self.n_episodes)
-    check_int_range("--batch-size", size, 1, 10**7)
+    size = default_batch_size(chosen, self.n_episodes) if batch_size is None else batch_size
     if size % n_devices:
       raise ValueError(f"--batch-size = {size} must be a multiple of the {n_devices} devices "
                        "it is sharded over")
+    if size > self.n_episodes:
+      self._say(f"--batch-size {size} is larger than the sweep's {self.n_episodes} episodes: "
+                f"its one batch repeats the last episode {size - self.n_episodes} times "
+                "(padding, dropped from the results)")
+    check_writable(self.dir / BATCHES, "--out")
     s = self.sweep
     manifest = {"format": MANIFEST_FORMAT, "source": s.source, "text": s.text,
-                "overrides": s.overrides, "config": s.config(), "backend": chosen,
-                "batch_size": size, "n_devices": n_devices, "device": device_description(chosen),
-                "software": software, "physics": _physics(s.profile),
+                "overrides": s.overrides, "config": s.config(), "sweep_id": sweep_identity(s),
+                "backend": chosen, "batch_size": size, "n_devices": n_devices,
+                "device": device_description(chosen), "software": software,
+                "physics": _physics(s.profile),
                 "travel_offset_rad": self._calibrate(gaits, physical)}
-    (self.dir / BATCHES).mkdir(parents=True, exist_ok=True)
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                             .encode()), first_wins=True):
       return manifest
@@ -360,9 +606,41 @@ class SweepRun:
     return self.dir / BATCHES / f"batch_{k:06d}.npz"
 
   def pending(self, shard: tuple[int, int] | None = None) -> list[int]:
-    """Batches not on disk: all, or shard (I, N)'s, those k with k % N == I."""
+    """Batches without a batch file that verifies: all, or shard (I, N)'s, those k with
+    k % N == I. A file that fails is named (once) and left to be re-run."""
     i, n = shard or (0, 1)
-    return [k for k in range(i, self.n_batches, n) if not self._batch_path(k).exists()]
+    return [k for k in range(i, self.n_batches, n) if not self._verifies(k)]
+
+  def _verifies(self, k: int) -> bool:
+    if k in self._verified:
+      return True
+    if not self._batch_path(k).exists():
+      return False
+    try:
+      self._read_verified(k)
+    except BatchFileError as err:
+      if k not in self._failures:
+        warnings.warn(f"{err}: batch {k} will be re-run")
+      self._failures[k] = str(err)
+      return False
+    self._verified.add(k)
+    return True
+
+  def _read_verified(self, k: int) -> tuple[str, ex.EpisodeMetrics]:
+    """Batch k's checksum and metrics, its identity checked against this sweep's."""
+    path = self._batch_path(k)
+    identity, metrics = read_batch(path)
+    recorded = {key: identity.get(key) for key in ("sweep_id", "backend", "batch_size")}
+    expected = {"sweep_id": self.manifest["sweep_id"], "backend": self.backend,
+                "batch_size": self.batch_size}
+    if recorded != expected:
+      raise BatchFileError(f"{path}: of another sweep, backend or batch size ({recorded}, "
+                           f"this directory's: {expected})")
+    span = (identity.get("first_episode"), identity.get("n_episodes"))
+    if span != (k * self.batch_size, self._count(k)):
+      raise BatchFileError(f"{path}: holds {span[1]} episodes from {span[0]}, batch {k} is "
+                           f"{self._count(k)} from {k * self.batch_size}")
+    return identity["checksum"], metrics
 
   # --- inputs ---------------------------------------------------------------
   def _calibrate(self, gaits: list[GaitParams], physical: PhysicalParams) -> list[float]:
@@ -430,10 +708,16 @@ class SweepRun:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
 
   def run_batch(self, k: int) -> None:
-    """Runs batch k and saves its episodes' metrics (the padding dropped)."""
+    """Runs batch k and saves its episodes' metrics (the padding dropped) and identity."""
     m = self.metrics(self.episodes(k))
-    _atomic_write(self._batch_path(k), lambda f: np.savez(f, **{
-        name: x[:self._count(k)] for name, x in m._asdict().items()}))
+    arrays = {name: np.asarray(x[:self._count(k)]) for name, x in m._asdict().items()}
+    identity = {"sweep_id": self.manifest["sweep_id"], "backend": self.backend,
+                "batch_size": self.batch_size, "first_episode": k * self.batch_size,
+                "n_episodes": self._count(k), "checksum": _checksum(arrays)}
+    _atomic_write(self._batch_path(k), lambda f: np.savez(
+        f, **arrays, **{IDENTITY: np.array(json.dumps(identity))}))
+    self._verified.add(k)
+    self._failures.pop(k, None)
 
   def run(self, shard: tuple[int, int] | None = None) -> xr.Dataset | None:
     """Runs the pending batches (all, or shard (I, N)'s) with a progress bar.
@@ -444,6 +728,7 @@ class SweepRun:
     todo, steps = self.pending(shard), self.horizon[0] * self.horizon[1]
     if todo:
       self._check_device()
+    check_writable(self.dir / BATCHES, "--out")
     i, n = shard or (0, 1)
     total = sum(self._count(k) for k in range(i, self.n_batches, n))
     start, new = time.perf_counter(), 0
@@ -469,12 +754,34 @@ class SweepRun:
     return ds
 
   # --- results ----------------------------------------------------------------
-  def _load_batches(self) -> ex.EpisodeMetrics:
-    parts = []
+  def _load_batches(self) -> tuple[ex.EpisodeMetrics, str]:
+    """Every batch's metrics, concatenated, and a checksum of the batch files' checksums."""
+    parts, digest = [], hashlib.sha256()
     for k in range(self.n_batches):
-      with np.load(self._batch_path(k), allow_pickle=False) as z:
-        parts.append(ex.EpisodeMetrics(*(z[f] for f in ex.EpisodeMetrics._fields)))
-    return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
+      checksum, metrics = self._read_verified(k)
+      digest.update(checksum.encode())
+      parts.append(metrics)
+    return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts))), digest.hexdigest()
+
+  def results(self) -> xr.Dataset:
+    """results.nc of a finished sweep, once every batch file verifies and the dataset holds
+    their episodes (the same checksum of the batches, the same metrics); else refuses,
+    naming the file."""
+    path = self.dir / RESULTS
+    command = (f"rerun its `mjx-sidewind sweep {self.manifest['source']} --out {self.dir}` "
+               "command to re-run it and rewrite " + RESULTS)
+    for k in self.pending():
+      raise ValueError(f"{self._failures.get(k, f'{self._batch_path(k)}: missing')}: {command}")
+    ds = load_results(path)
+    metrics, checksum = self._load_batches()
+    order = (*self.sweep.dim_names, IC_DIM)
+    for name, x in metrics._asdict().items():
+      saved = ds[name].transpose(*order, ...).values if name in ds else None
+      if (ds.attrs.get("batches_checksum") != checksum or saved is None or saved.size != x.size
+          or not np.array_equal(saved.reshape(x.shape), x, equal_nan=True)):
+        raise ValueError(f"{path} was not made from the batch files beside it ({name} "
+                         f"differs): {command}")
+    return ds
 
   def _attrs(self) -> dict:
     """Dataset attributes; device and software as recorded when the sweep started.
@@ -483,13 +790,16 @@ class SweepRun:
     file's [fixed] and --set values applied); swept ones are coordinates instead.
     """
     manifest, s = self.manifest, self.sweep
+    recorded = tomllib.loads(manifest["text"])
     attrs = {
-        "title": s.description, "sweep_file": manifest["text"], "sweep_source": s.source,
+        "title": recorded.get("description", ""), "sweep_file": manifest["text"],
+        "sweep_source": manifest["source"], "sweep_id": manifest["sweep_id"],
         "overrides": json.dumps(s.overrides), "terrain": s.terrain, "n_cycles": s.n_cycles,
         "n_ic": s.n_ic, "seed": s.seed, "work": s.work, "omega_hz": self.omega,
         "omega_rule": ("fixed.omega of the sweep file" if s.omega else "smallest trackable "
                        f"frequency over the sweep's gaits (margin {REEL_SPEED_MARGIN})"),
-        "n_samples": self.horizon[0], "sample_every": self.horizon[1], "dt_s": self.sim.sim.dt,
+        "n_samples": self.horizon[0], "sample_every": self.horizon[1],
+        "dt_s": manifest["physics"]["sim"]["dt"],
         "backend": self.backend, "batch_size": self.batch_size, "device": manifest["device"],
         "n_devices": self.n_devices, "robot_params": json.dumps(manifest["physics"]["robot"]),
         "sim_config": json.dumps(manifest["physics"]["sim"]), "physical_profile": s.profile,
@@ -499,7 +809,7 @@ class SweepRun:
 
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
-    s, m = self.sweep, self._load_batches()
+    s, (m, batches_checksum) = self.sweep, self._load_batches()
     grid, shape = s.dim_names, s.shape
     ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
     data = {}
@@ -523,7 +833,8 @@ class SweepRun:
         coords[d.name] = np.arange(len(d))
       for p, v in d.values.items():
         coords[p] = ((d.name,), np.array(v), {"long_name": PARAMS[p][0], "units": PARAMS[p][1]})
-    ds = xr.Dataset(data, coords=coords, attrs=self._attrs())
+    ds = xr.Dataset(data, coords=coords, attrs=dict(self._attrs(),
+                                                    batches_checksum=batches_checksum))
     for name, (long_name, units) in VARIABLES.items():
       if name in ds:
         ds[name].attrs.update(long_name=long_name, units=units)
@@ -533,15 +844,16 @@ class SweepRun:
 def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
               n_ic: int | None = None, quiet: bool = False,
               shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
-              profile: str | None = None) -> xr.Dataset | None:
+              profile: str | None = None, force: bool = False) -> xr.Dataset | None:
   """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
 
   `n_ic`, `physical` ({name: value}) and `profile` replace the file's initial_conditions.n,
-  fixed physical values and profile (`sweep_file.parse_sweep`). Returns the dataset, or
-  None while other shards' batches are missing.
+  fixed physical values and profile (`sweep_file.parse_sweep`); `force` starts a sweep of
+  more than MAX_STEPS steps. Returns the dataset, or None while other shards' batches are
+  missing.
   """
   return SweepRun(load_sweep(path, n_ic, physical, profile), out_dir, backend, batch_size,
-                  quiet).run(shard)
+                  quiet, force).run(shard)
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -586,6 +898,8 @@ def add_parser(sub) -> None:
                  help=f"physical profile of the values not named ({', '.join(physics.PROFILES)}),"
                  f" replacing the file's (default: the file's, else {physics.DEFAULT_PROFILE})")
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+  p.add_argument("--force", action="store_true",
+                 help=f"start a sweep of more than {MAX_STEPS:.0e} simulated steps")
   p.add_argument("--shard", default=None, metavar="I/N",
                  help="run only batches k with k %% N == I (0 <= I < N) into the shared DIR, "
                  "e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
@@ -605,13 +919,13 @@ def run_cli(args) -> int:
         raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
       from mjx_sidewind import cluster
       cluster.run_ray(args.file, args.out, args.ray, args.backend, args.batch_size, args.n_ic,
-                      args.shards, args.quiet, physical, args.profile)
+                      args.shards, args.quiet, physical, args.profile, args.force)
     elif args.shards is not None:
       raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
     else:
       shard = None if args.shard is None else parse_shard(args.shard)
       run_sweep(args.file, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
-                physical, args.profile)
+                physical, args.profile, args.force)
   except KeyboardInterrupt:
     print("interrupted: rerun the same command to resume", file=sys.stderr)
     return 130

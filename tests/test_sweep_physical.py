@@ -138,8 +138,9 @@ def test_resume_with_other_physical_values_is_refused(yaw_run, yaw_file, capsys)
   args = ["sweep", str(yaw_file), "--out", str(run.dir), "--quiet"]
   assert cli.main([*args, "--set", "ground_friction=0.6"]) == 2
   err = capsys.readouterr().err
-  assert "different sweep" in err and "fixed.ground_friction" in err
-  assert '"fixed.ground_friction": 0.7' in err and '"fixed.ground_friction": 0.6' in err
+  assert "settings differ in fixed.ground_friction" in err
+  assert ("was started with --set ground_friction=0.7, this command gives --set "
+          "ground_friction=0.6" in err and "resume with the flags it was started with" in err)
   assert cli.main([*args, "--set", "yaw_limit_deg=60"]) == 2
   assert "'yaw_limit_deg' is swept in [grid] (grid.yaw_limit_deg)" in capsys.readouterr().err
   assert cli.main([*args, "--set", "ground_friction=0.7"]) == 0  # the same sweep: resumes
