@@ -522,17 +522,6 @@ def plot(result: dict, path) -> None:
   fig.savefig(path)
 
 
-def check_figure_path(path) -> None:
-  """Refuses a figure destination that cannot be written, before the run starts."""
-  if path is None:
-    return
-  parent = pathlib.Path(path).absolute().parent
-  if not parent.is_dir():
-    raise ValueError(f"--figure {path}: folder {parent} does not exist")
-  if pathlib.Path(path).suffix.lower() not in (".png", ".svg", ".pdf"):
-    raise ValueError(f"--figure {path}: the name must end in .png, .svg or .pdf")
-
-
 def as_profile(result: dict, base: PhysicalParams = physics.UNCALIBRATED) -> PhysicalParams:
   """The base profile with a calibration result's identified values."""
   return physics.with_values(base, result["parameters"])

@@ -1,7 +1,14 @@
 """Command line: `mjx-sidewind run` (a batch of episodes on flat ground or at a post row),
 `sweep` (a sweep file into a results directory), `plot` (figures from one), `crosscheck`
 (a sample of one re-run on the other backend), `tune` (gradient-based tuning of the gait)
-and `calibrate` (the unknown physical parameters from the source's flat-ground data)."""
+and `calibrate` (the unknown physical parameters from the source's flat-ground data).
+
+Exit status (README "Exit codes"): 0 done; 1 a check ran and failed (crosscheck
+disagreement, calibration misfit); 2 bad input (a flag, a sweep file, a directory or file
+that holds something else); 3 an environment or I/O failure (a destination not
+writable, a full disk, an unreachable cluster); 4 an unexpected error (a bug); 130
+interrupted. Failures print one line naming what and where; --debug adds the traceback.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +17,11 @@ import json
 import math
 import sys
 import time
+import traceback
 
 DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are measured
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_BUG = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED = 130
 
 
 def _add_run_parser(sub) -> None:
@@ -41,6 +51,7 @@ def _add_run_parser(sub) -> None:
                  help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
   _add_physical_arguments(p)
+  p.add_argument("--force", action="store_true", help="run a job of more than 1e11 steps")
   p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
@@ -57,6 +68,20 @@ def _physical(args):
   from mjx_sidewind import physics
   return physics.with_values(physics.profile(args.profile),
                              physics.parse_assignments(args.set_values))
+
+
+def _json(result: dict) -> str:
+  """`result` as JSON, non-finite numbers (no defined value, e.g. the spread of one
+  episode) as null: NaN and Infinity are not JSON."""
+  def finite(x):
+    if isinstance(x, float) and not math.isfinite(x):
+      return None
+    if isinstance(x, dict):
+      return {k: finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+      return [finite(v) for v in x]
+    return x
+  return json.dumps(finite(result), indent=2, allow_nan=False)
 
 
 def _print_table(result: dict, per_cycle, bl: float) -> None:
@@ -97,16 +122,26 @@ def _run(args) -> int:
   from mjx_sidewind import experiments as ex
   from mjx_sidewind import physics
   from mjx_sidewind.gait import trackable_frequency
-  from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
-                                   validate_gait)
+  from mjx_sidewind.params import (AMP_MAX_DEG, FREQUENCY_MAX_HZ, G_MAX, REEL_SPEED_MARGIN,
+                                   GaitParams, RobotParams, SimConfig)
   from mjx_sidewind.rollout import Simulator, default_backend, device_description
+  from mjx_sidewind.sweep import job_size
   from mjx_sidewind.validate import check_int_range, check_range
 
   cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
   check_int_range("--cycles", cycles, 2, 1000)
   check_int_range("--n-ic", args.n_ic, 1, 100_000)
+  check_int_range("--seed", args.seed, 0, 2**32 - 1)
   if args.terrain == "posts":
     check_range("--spacing", args.spacing, 0.1, 5.0)
+  for flag, value, high, low_inclusive in (
+      ("--amp-h (deg)", args.amp_h, AMP_MAX_DEG, True), ("--amp-v (deg)", args.amp_v,
+                                                           AMP_MAX_DEG, True),
+      ("--xi-h", args.xi_h, 10.0, False), ("--xi-v", args.xi_v, 10.0, False),
+      ("--G", args.G, G_MAX, True), ("--G-v", args.G_v, G_MAX, True),
+      ("--omega (Hz)", args.omega, FREQUENCY_MAX_HZ, False)):
+    if value is not None:
+      check_range(flag, value, 0.0, high, low_inclusive=low_inclusive)
   sim_kwargs = {k: v for k, v in (("dt", args.dt), ("phase_reference", args.phase_reference))
                 if v is not None}
   robot, sim_cfg = RobotParams(), SimConfig(**sim_kwargs)
@@ -114,11 +149,12 @@ def _run(args) -> int:
   gait = GaitParams(amp_h=math.radians(args.amp_h), xi_h=args.xi_h, amp_v=math.radians(args.amp_v),
                     xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v)
   if args.omega is None:
-    validate_gait(gait)  # amplitudes first: the derived frequency divides by them
-    gait = gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))
+    omega = trackable_frequency(physical, gait, REEL_SPEED_MARGIN)
+    check_range("the gait frequency derived from the amplitudes and the reel speed (give "
+                "--omega to choose one), Hz", omega, 0.0, FREQUENCY_MAX_HZ, low_inclusive=False)
+    gait = gait._replace(omega=omega)
   else:
     gait = gait._replace(omega=args.omega)
-  validate_gait(gait)
   backend = default_backend() if args.backend == "auto" else args.backend
 
   simulator = Simulator(robot, sim_cfg, args.terrain, physical)
@@ -128,6 +164,7 @@ def _run(args) -> int:
   ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
                                                simulator.n_posts, offset)
   horizon = experiment.horizon(gait)
+  print(job_size(args.n_ic, horizon[0] * horizon[1], backend, args.force), file=sys.stderr)
   start = time.perf_counter()
   m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
@@ -146,7 +183,7 @@ def _run(args) -> int:
   else:
     result["per_cycle_displacement_m"] = m.per_cycle_displacement_m.tolist()
   if args.json:
-    print(json.dumps(result, indent=2))
+    print(_json(result))
   else:
     _print_table(result, np.asarray(m.per_cycle_displacement_m), robot.body_length)
   return 0
@@ -190,6 +227,7 @@ def _add_tune_parser(sub) -> None:
 def _tune(args) -> int:
   from mjx_sidewind import tune
   from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind.validate import check_int_range, check_output_file
 
   backend = default_backend() if args.backend == "auto" else args.backend
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
@@ -200,8 +238,10 @@ def _tune(args) -> int:
                         backend="mjx" if args.estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
+  check_int_range("--seed", args.seed, 0, 2**32 - 2)  # random search takes seed + 1
+  check_output_file("--figure", args.figure, (".png", ".svg", ".pdf"))
   physical = _physical(args)
-  start = tune.start_gait(physical, args.start_amp_h, args.start_G)
+  start = tune.start_gait(physical, args.start_amp_h, args.start_G, cfg.params)
   tuner = tune.Tuner(cfg, sim=Simulator(terrain=cfg.terrain, physical=physical), start=start)
 
   def log(r):
@@ -221,10 +261,8 @@ def _tune(args) -> int:
     search = tune.random_search(tuner, max(1, budget // tuner.steps_per_evaluation), args.seed + 1)
     search["heldout_metric"], _ = tuner.heldout_metric(search["params"], backend)
     result["random_search"] = search
-  if args.figure:
-    tune.plot_history(result, args.figure)
   if args.json:
-    print(json.dumps(result, indent=2))
+    print(_json(result), flush=True)
   else:
     print(f"held-out {name}: {initial:.4g} (initial) -> {final:.4g} (tuned), "
           f"{cfg.heldout_n} initial conditions on {backend}")
@@ -232,6 +270,9 @@ def _tune(args) -> int:
       s = result["random_search"]
       print(f"random search, {len(s['objectives'])} candidates ({s['steps']} env-steps): best "
             f"objective {s['best_objective']:.4g}, held-out {name} {s['heldout_metric']:.4g}")
+  if args.figure:  # after the result is printed: a failure here loses nothing
+    sys.stdout.flush()
+    tune.plot_history(result, args.figure)
   return 0
 
 
@@ -275,6 +316,7 @@ def _calibrate(args) -> int:
   import pathlib
 
   from mjx_sidewind import calibrate
+  from mjx_sidewind.validate import check_output_file
 
   sizes = dict(calibrate.QUICK) if args.quick else {}
   for name in ("n_design", "n_ic", "refine_iterations", "points_per_batch"):
@@ -284,9 +326,8 @@ def _calibrate(args) -> int:
     sizes["n_cycles"] = args.cycles
   cfg = dataclasses.replace(calibrate.CalibrationConfig(backend=args.backend, seed=args.seed),
                             **sizes)
-  calibrate.check_figure_path(args.figure)
-  if args.out is not None and not pathlib.Path(args.out).absolute().parent.is_dir():
-    raise ValueError(f"--out {args.out}: folder {pathlib.Path(args.out).parent} does not exist")
+  check_output_file("--figure", args.figure, (".png", ".svg", ".pdf"))
+  check_output_file("--out", args.out)
   result = calibrate.calibrate(cfg, quiet=args.quiet, checkpoint=args.checkpoint)
   text = calibrate.to_json(result)
   if args.json:
@@ -300,8 +341,22 @@ def _calibrate(args) -> int:
   if args.max_objective is not None and result["objective"] > args.max_objective:
     print(f"mjx-sidewind: calibration misfit {result['objective']:.3g} exceeds "
           f"--max-objective {args.max_objective:g}", file=sys.stderr)
-    return 1
+    return EXIT_CHECK_FAILED
   return 0
+
+
+def _failure(err: BaseException) -> tuple[int, str]:
+  """The exit status of an exception escaping a command and its one-line message."""
+  if isinstance(err, KeyboardInterrupt):
+    return EXIT_INTERRUPTED, "interrupted"
+  if isinstance(err, ValueError):
+    return EXIT_BAD_INPUT, f"error: {err}"
+  if isinstance(err, OSError):
+    where = f": {err.filename}" if err.filename else ""
+    return EXIT_ENVIRONMENT, f"error: {err.strerror or err}{where}"
+  return EXIT_BUG, (f"unexpected error (a bug, please report it): {type(err).__name__}: "
+                    f"{str(err).splitlines()[0] if str(err) else ''} (--debug shows the "
+                    "traceback)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -315,14 +370,20 @@ def main(argv: list[str] | None = None) -> int:
   crosscheck.add_parser(sub)
   _add_tune_parser(sub)
   _add_calibrate_parser(sub)
+  for command in sub.choices.values():
+    command.add_argument("--debug", action="store_true",
+                         help="on a failure, print its traceback too")
   args = parser.parse_args(argv)
   handlers = {"run": _run, "sweep": sweep.run_cli, "plot": plots.run_cli,
               "crosscheck": crosscheck.run_cli, "tune": _tune, "calibrate": _calibrate}
   try:
     return handlers[args.command](args)
-  except ValueError as err:
-    print(f"mjx-sidewind: error: {err}", file=sys.stderr)
-    return 2
+  except (Exception, KeyboardInterrupt) as err:  # noqa: BLE001 (each failure its exit status)
+    status, message = _failure(err)
+    if args.debug:
+      traceback.print_exc()
+    print(f"mjx-sidewind: {message}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

@@ -284,7 +284,8 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
     overrides = {k: v for k, v in (("initial_conditions.n", n_ic), ("profile", profile))
                  if v is not None}
     overrides.update({f"fixed.{k}": v for k, v in set_values.items()})
-    n = check_int_range("initial_conditions.n", ic.get("n") if n_ic is None else n_ic, 1, MAX_IC)
+    n = (check_int_range("initial_conditions.n", ic.get("n"), 1, MAX_IC) if n_ic is None
+         else check_int_range("--n-ic", n_ic, 1, MAX_IC))
     seed = check_int_range("initial_conditions.seed", ic.get("seed", 0), 0, 2**32 - 1)
     ranges = {}
     for key in _RANGES:
@@ -345,4 +346,7 @@ def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | No
     text = path.read_text()
   except OSError as err:
     raise ValueError(f"cannot read sweep file {path}: {err.strerror}") from None
+  except UnicodeDecodeError as err:
+    raise ValueError(f"sweep file {path}: not UTF-8 text (byte {err.start}: "
+                     f"{err.object[err.start:err.start + 1]!r})") from None
   return parse_sweep(text, path.name, n_ic, physical, profile)

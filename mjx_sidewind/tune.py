@@ -47,7 +47,7 @@ import optax
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics
-from mjx_sidewind.params import GaitParams, reference_gait
+from mjx_sidewind.params import AMP_MAX_DEG, G_MAX, GaitParams, reference_gait
 from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
@@ -330,14 +330,21 @@ def random_search(tuner: Tuner, n_candidates: int, seed: int = 1) -> dict:
           "steps": n_candidates * tuner.steps_per_evaluation}
 
 
-def start_gait(physical, amp_h_deg: float | None = None, G: float | None = None) -> GaitParams:
-  """Reference gait with optional starting amplitude and compliance; omega stays the one
-  trackable with `physical` (host PhysicalParams)."""
+def start_gait(physical, amp_h_deg: float | None = None, G: float | None = None,
+               params=()) -> GaitParams:
+  """Reference gait with optional starting amplitude (deg) and compliance, each checked
+  as --start-amp-h / --start-G against BOUNDS where it is among the tuned `params`, else
+  against the gait's allowed range; omega stays the one trackable with `physical` (host
+  PhysicalParams)."""
   gait = reference_gait(physical)
   if amp_h_deg is not None:
-    gait = gait._replace(amp_h=math.radians(amp_h_deg))
+    low, high = ((math.degrees(b) for b in BOUNDS["amp_h"]) if "amp_h" in params
+                 else (0.0, AMP_MAX_DEG))
+    gait = gait._replace(amp_h=math.radians(check_range("--start-amp-h (deg)", amp_h_deg,
+                                                        low, high)))
   if G is not None:
-    gait = gait._replace(G=G)
+    low, high = BOUNDS["G"] if "G" in params else (0.0, G_MAX)
+    gait = gait._replace(G=check_range("--start-G", G, low, high))
   return gait  # omega stays the reference gait's trackable frequency
 
 

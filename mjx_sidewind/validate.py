@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import math
+import os
+import pathlib
 from collections.abc import Sequence
 
 
 def check_range(name: str, value: float, low: float, high: float, *,
                 low_inclusive: bool = True, high_inclusive: bool = True) -> float:
-  """Returns `value` as float if low <(=) value <(=) high, else raises ValueError."""
+  """Returns `value` as float if low <(=) value <(=) high, else raises ValueError.
+
+  Booleans and strings are refused, not read as numbers (`true` is not 1, "1.5" not 1.5).
+  """
   try:
+    if isinstance(value, (bool, str, bytes)) or type(value).__name__ == "bool_":
+      raise TypeError
     x = float(value)
   except (TypeError, ValueError):
     raise ValueError(f"{name} must be a number, got {value!r}") from None
@@ -29,6 +36,23 @@ def check_int_range(name: str, value: int, low: int, high: int) -> int:
   if not low <= value <= high:
     raise ValueError(f"{name} = {value} is outside the allowed range [{low}, {high}]")
   return value
+
+
+def check_output_file(flag: str, path, suffixes: Sequence[str] = ()) -> None:
+  """Refuses, before a long run, a destination file that cannot be written: its folder
+  missing or not writable, the path a directory, or its suffix not one of `suffixes`."""
+  if path is None:
+    return
+  path = pathlib.Path(path)
+  parent = path.absolute().parent
+  if not parent.is_dir():
+    raise ValueError(f"{flag} {path}: folder {parent} does not exist")
+  if path.is_dir():
+    raise ValueError(f"{flag} {path}: is a directory, not a file name")
+  if not os.access(parent, os.W_OK):
+    raise OSError(13, f"{flag} {path}: folder {parent} is not writable")
+  if suffixes and path.suffix.lower() not in suffixes:
+    raise ValueError(f"{flag} {path}: the name must end in {', '.join(suffixes)}")
 
 
 def check_choice(name: str, value: str, choices: Sequence[str]) -> str:

@@ -20,10 +20,10 @@ def test_run_table(capsys):
 
 
 @pytest.mark.parametrize("args, field", [
-    (["--G", "-0.5"], "gait.G"),
-    (["--amp-h", "91"], "gait.amp_h"),
-    (["--xi-h", "0"], "gait.xi_h"),
-    (["--omega", "-1"], "gait.omega"),
+    (["--G", "-0.5"], "--G = -0.5"),
+    (["--amp-h", "91"], "--amp-h (deg) = 91.0"),
+    (["--xi-h", "0"], "--xi-h = 0.0"),
+    (["--omega", "-1"], "--omega (Hz) = -1.0"),
     (["--dt", "0"], "dt"),
     (["--cycles", "1"], "--cycles"),
 ])
