@@ -403,7 +403,7 @@ def add_parser(sub) -> None:
                      "compare outcomes", description="Re-runs a seeded random sample of a "
                      "finished sweep's episodes on the other backend (MJX or Warp <-> C MuJoCo), "
                      "compares outcomes and statistics, writes DIR/crosscheck.md and .json. "
-                     "Exit status: 0 agreement, 1 disagreement, 2 bad input.")
+                     "Exit status: 0 agreement, 1 disagreement, 2 bad input, 3 an I/O failure.")
   p.add_argument("dir", help="results directory of a finished sweep")
   p.add_argument("--samples", type=int, default=None,
                  help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")

@@ -249,8 +249,8 @@ def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool)
   key = "mjx on cpu" if backend == "mjx" and jax.default_backend() == "cpu" else backend
   rate = ESTIMATED_STEPS_PER_S[key]
   line = (f"{n_episodes} episodes x {steps_per_episode} steps = {steps:.3g} steps, about "
-          f"{_duration(steps / rate)} at {rate:.3g} steps/s ({key}, README \"Measured on this "
-          "machine\")")
+          f"{_duration(steps / rate)} of stepping at {rate:.3g} steps/s ({key}, README "
+          "\"Measured on this machine\"; compile time excluded)")
   if steps > MAX_STEPS and not force:
     raise ValueError(f"{line}: more than the {MAX_STEPS:.0e} steps started without --force; "
                      "make the job smaller or pass --force")

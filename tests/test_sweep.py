@@ -211,11 +211,14 @@ def test_sigkill_then_resume_matches_uninterrupted(killed_run, posts_run, capsys
 
 def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
   before = sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir())
-  for args in ([str(SWEEPS / "flat_G_ci.toml")], [str(POSTS_CI), "--n-ic", "3"],
-               [str(POSTS_CI), "--batch-size", "4"]):
+  for args, message in (
+      ([str(SWEEPS / "flat_G_ci.toml")], "holds a different sweep"),
+      ([str(POSTS_CI), "--n-ic", "3"], "was started with no overrides, this command gives "
+       "--n-ic 3 (settings differ in n_ic): resume with the flags it was started with"),
+      ([str(POSTS_CI), "--batch-size", "4"], "was started with --batch-size 3")):
     assert cli.main(["sweep", *args, "--out", str(posts_run)]) == 2
     err = capsys.readouterr().err
-    assert str(posts_run) in err and ("different sweep" in err or "--batch-size" in err)
+    assert f"{posts_run} {message}" in err
   assert sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir()) == before
 
 
