@@ -1,0 +1,502 @@
+"""Fault injection: damaged, swapped and foreign files, unwritable and full destinations,
+wrong types. Each case asserts the exit status, the message (what failed and where) and
+that no data was lost or mislabeled.
+
+One tiny flat sweep (2 cells x 2 ICs, 2 cycles of a 2 Hz gait, CPU MuJoCo, batches of 2)
+runs once per module; each test works on a copy of its directory. Read-only and full
+destinations use a small tmpfs where the machine allows mounting one (root), chmod
+otherwise, and are skipped with the reason where neither works.
+"""
+
+import contextlib
+import errno
+import io
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from mjx_sidewind import cli, crosscheck, experiments, plots, sweep, tune
+
+FLAT = """
+description = "two flat cells"
+terrain = "flat"
+n_cycles = 2
+[initial_conditions]
+n = 2
+[fixed]
+omega = 2.0
+[grid]
+G = [0.0, 1.0]
+"""
+OTHER_G = FLAT.replace("G = [0.0, 1.0]", "G = [0.5, 1.5]")
+SWEEP_ARGS = ("--backend", "mujoco", "--batch-size", "2")
+PAGE = 4096
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+  """(sweep file, finished results directory, its dataset), made once."""
+  root = tmp_path_factory.mktemp("store")
+  (root / "flat.toml").write_text(FLAT)
+  (root / "other.toml").write_text(OTHER_G)
+  out = root / "D"
+  assert cli.main(["sweep", str(root / "flat.toml"), "--out", str(out), *SWEEP_ARGS,
+                   "--quiet"]) == 0
+  return root / "flat.toml", out, xr.load_dataset(out / sweep.RESULTS)
+
+
+@pytest.fixture
+def copy(store, tmp_path):
+  """A copy of the finished store, and the sweep file beside it."""
+  file, out, _ = store
+  shutil.copy(file, tmp_path / file.name)
+  shutil.copy(file.with_name("other.toml"), tmp_path / "other.toml")
+  return tmp_path / file.name, Path(shutil.copytree(out, tmp_path / "D"))
+
+
+def _sweep(file, out, *extra) -> int:
+  return cli.main(["sweep", str(file), "--out", str(out), *SWEEP_ARGS, *extra])
+
+
+def _batch(out: Path, k: int) -> Path:
+  return out / sweep.BATCHES / f"batch_{k:06d}.npz"
+
+
+def _assert_same_data(out: Path, original: xr.Dataset) -> None:
+  ds = xr.load_dataset(out / sweep.RESULTS)
+  np.testing.assert_array_equal(ds["G"].values, original["G"].values)
+  for name in experiments.EpisodeMetrics._fields:
+    np.testing.assert_array_equal(ds[name].values, original[name].values, err_msg=name)
+
+
+def _mount(path: Path, size: int) -> Path:
+  """A tmpfs of `size` bytes at `path`; skips the test where none can be mounted."""
+  path.mkdir()
+  if os.geteuid() != 0:
+    pytest.skip("needs root to mount a small tmpfs")
+  done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                        capture_output=True, text=True)
+  if done.returncode:
+    pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+  return path
+
+
+@contextlib.contextmanager
+def _read_only(directory: Path):
+  """`directory` made read-only: a read-only tmpfs copy as root, chmod otherwise."""
+  if os.geteuid() != 0:
+    os.chmod(directory, 0o555)
+    try:
+      yield directory
+    finally:
+      os.chmod(directory, 0o755)
+    return
+  mount = _mount(directory.with_name(directory.name + "_ro"), 1 << 20)
+  try:
+    shutil.copytree(directory, mount, dirs_exist_ok=True)
+    subprocess.run(["mount", "-o", "remount,ro", str(mount)], check=True)
+    yield mount
+  finally:
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+# --- 1. silently wrong data ---------------------------------------------------------------
+def test_missing_manifest_with_another_sweeps_batches_is_refused(copy, capsys):
+  file, out = copy
+  before = {p.name: p.read_bytes() for p in (out / sweep.BATCHES).iterdir()}
+  (out / sweep.MANIFEST).unlink()
+  (out / sweep.RESULTS).unlink()
+  assert _sweep(file.with_name("other.toml"), out, "--quiet") == 2
+  err = capsys.readouterr().err
+  assert f"{out} has no manifest.json" in err and "batch_000000.npz: of another sweep" in err
+  assert not (out / sweep.MANIFEST).exists() and not (out / sweep.RESULTS).exists()
+  assert {p.name: p.read_bytes() for p in (out / sweep.BATCHES).iterdir()} == before
+
+
+def test_missing_manifest_with_this_sweeps_batches_is_adopted(copy, store, capsys):
+  file, out = copy
+  (out / sweep.MANIFEST).unlink()
+  (out / sweep.RESULTS).unlink()
+  assert cli.main(["sweep", str(file), "--out", str(out)]) == 0  # batch size from the batches
+  err = capsys.readouterr().err
+  assert "its 2 batch files are of this sweep" in err and "0 new episodes" in err
+  _assert_same_data(out, store[2])
+
+
+def test_swapped_batch_file_is_refused_by_crosscheck_and_rerun_on_resume(copy, store, capsys):
+  file, out = copy
+  shutil.copy(_batch(out, 0), _batch(out, 1))
+  assert cli.main(["crosscheck", str(out), "--samples", "2", "--quiet"]) == 2
+  err = capsys.readouterr().err
+  assert "batch_000001.npz: holds 2 episodes from 0, batch 1 is 2 from 2" in err
+  assert "rerun its `mjx-sidewind sweep flat.toml" in err
+  with pytest.warns(UserWarning, match="batch_000001.npz: holds 2 episodes from 0"):
+    assert _sweep(file, out) == 0
+  assert "2 new episodes" in capsys.readouterr().err
+  _assert_same_data(out, store[2])
+
+
+def test_edited_results_are_refused_by_crosscheck(copy, capsys):
+  _, out = copy
+  ds = xr.load_dataset(out / sweep.RESULTS)
+  ds["speed_m_per_cycle"] += 0.01
+  ds.to_netcdf(out / sweep.RESULTS, engine="h5netcdf")
+  assert cli.main(["crosscheck", str(out), "--quiet"]) == 2
+  assert "results.nc was not made from the batch files beside it (speed_m_per_cycle" in (
+      capsys.readouterr().err)
+
+
+def test_edited_batch_metrics_fail_their_checksum(copy):
+  _, out = copy
+  with np.load(_batch(out, 1)) as z:
+    arrays = dict(z)
+  arrays["speed_m_per_cycle"] = arrays["speed_m_per_cycle"] + 1.0
+  np.savez(_batch(out, 1), **arrays)
+  with pytest.raises(sweep.BatchFileError, match="batch_000001.npz: its metrics do not match"):
+    sweep.read_batch(_batch(out, 1))
+
+
+# --- 2. corrupt batch files ---------------------------------------------------------------
+def _truncate(path):
+  path.write_bytes(path.read_bytes()[:len(path.read_bytes()) // 2])
+
+
+def _field_less(path):
+  np.savez(path, x=np.zeros(2))
+
+
+def _metrics_only(path):  # a batch file of the earlier layout: no identity record
+  with np.load(path) as z:
+    np.savez(path, **{k: z[k] for k in z.files if k != sweep.IDENTITY})
+
+
+def _pickled(path):
+  np.savez(path, identity=np.array([{"a": 1}], dtype=object))
+
+
+@pytest.mark.parametrize("damage, message", [
+    (_truncate, "not a readable batch file"),
+    (lambda p: p.write_bytes(b""), "not a readable batch file"),
+    (lambda p: p.write_bytes(np.random.default_rng(0).bytes(3000)), "not a readable batch"),
+    (_field_less, "no identity record"),
+    (_metrics_only, "no identity record"),
+    (_pickled, "not a readable batch file"),
+], ids=["truncated", "empty", "random", "field-less", "no-identity", "pickled"])
+def test_corrupt_batch_file_is_named(copy, damage, message):
+  _, out = copy
+  damage(_batch(out, 1))
+  with pytest.raises(sweep.BatchFileError, match=f"batch_000001.npz: {message}"):
+    sweep.read_batch(_batch(out, 1))
+
+
+def test_truncated_batch_file_is_rerun_on_resume(copy, store, capsys):
+  file, out = copy
+  _truncate(_batch(out, 0))
+  with pytest.warns(UserWarning, match="batch_000000.npz: not a readable batch file.*re-run"):
+    assert _sweep(file, out) == 0
+  assert "2 new episodes" in capsys.readouterr().err
+  _assert_same_data(out, store[2])
+
+
+# --- 3. results lost at the last step -------------------------------------------------------
+def test_tune_figure_destination_is_checked_before_tuning(capsys):
+  assert cli.main(["tune", "--iterations", "1", "--figure", "/nonexistent_dir/fig.png"]) == 2
+  out = capsys.readouterr()
+  assert "--figure /nonexistent_dir/fig.png: folder /nonexistent_dir does not exist" in out.err
+  assert "iter" not in out.out
+
+
+def test_tune_prints_its_result_before_drawing_the_figure(tmp_path, monkeypatch, capsys):
+  """The tuning itself replaced by a canned result: the order is what is tested."""
+  result = {"history": [], "steps_per_iteration": 0, "params_initial": {}, "params_final": {}}
+  monkeypatch.setattr(tune.Tuner, "__init__", lambda self, *a, **k: None)
+  monkeypatch.setattr(tune.Tuner, "run", lambda self, log: dict(result))
+  monkeypatch.setattr(tune.Tuner, "heldout_metric", lambda self, p, b: (1.5, "speed"))
+
+  def fail(*_):
+    raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "fig.png"))
+  monkeypatch.setattr(tune, "plot_history", fail)
+  assert cli.main(["tune", "--json", "--figure", str(tmp_path / "fig.png")]) == 3
+  out = capsys.readouterr()
+  assert json.loads(out.out)["heldout_metric_final"] == 1.5
+  assert f"No space left on device: {tmp_path / 'fig.png'}" in out.err
+
+
+def test_crosscheck_of_a_read_only_sweep_fails_before_rerunning(copy, capsys):
+  _, out = copy
+  with _read_only(out) as ro:
+    assert cli.main(["crosscheck", str(ro), "--samples", "2"]) == 3
+  err = capsys.readouterr().err
+  assert "cannot write there" in err and "re-running" not in err
+
+
+# --- 4. exit codes ---------------------------------------------------------------------------
+@pytest.mark.parametrize("error, status, message", [
+    (ValueError("bad --x"), 2, "mjx-sidewind: error: bad --x"),
+    (PermissionError(errno.EACCES, "Permission denied", "/x/y"), 3,
+     "mjx-sidewind: error: Permission denied: /x/y"),
+    (ConnectionError("no Ray cluster at 10.0.0.1:6379"), 3, "no Ray cluster at 10.0.0.1:6379"),
+    (ZeroDivisionError("float division by zero"), 4,
+     "unexpected error (a bug, please report it): ZeroDivisionError: float division by zero"),
+    (KeyboardInterrupt(), 130, "mjx-sidewind: interrupted"),
+])
+def test_each_failure_has_its_exit_status_and_one_line(error, status, message, monkeypatch,
+                                                       capsys, tmp_path):
+  def fail(args):
+    raise error
+  monkeypatch.setattr(plots, "run_cli", fail)
+  assert cli.main(["plot", str(tmp_path)]) == status
+  err = capsys.readouterr().err
+  assert message in err and "Traceback" not in err and err.count("\n") == 1
+  assert cli.main(["plot", str(tmp_path), "--debug"]) == status
+  assert "Traceback (most recent call last)" in capsys.readouterr().err
+
+
+def test_crosscheck_disagreement_exits_1_and_crash_does_not(copy, monkeypatch, capsys):
+  _, out = copy
+  monkeypatch.setattr(crosscheck, "crosscheck", lambda *a, **k: {"passed": False})
+  assert cli.main(["crosscheck", str(out), "--json"]) == 1
+  assert json.loads(capsys.readouterr().out) == {"passed": False}
+
+  def crash(*a, **k):
+    raise KeyError("speed")
+  monkeypatch.setattr(crosscheck, "crosscheck", crash)
+  assert cli.main(["crosscheck", str(out)]) == 4
+
+
+# --- 5. filesystem errors -----------------------------------------------------------------------
+@pytest.mark.parametrize("where", ["file", "under a file"])
+def test_out_that_cannot_be_a_directory_exits_3_before_calibrating(where, copy, monkeypatch,
+                                                                    capsys):
+  file, _ = copy
+  blocker = file.with_name("blocker")
+  blocker.write_text("")
+  out = blocker if where == "file" else blocker / "D"
+  monkeypatch.setattr(sweep.SweepRun, "_calibrate",
+                      lambda *a: pytest.fail("calibrated before checking --out"))
+  assert _sweep(file, out, "--quiet") == 3
+  err = capsys.readouterr().err
+  assert f"error: a file is in the way of this directory: {out}\n" == err.removeprefix(
+      "mjx-sidewind: ")
+
+
+def test_out_read_only_exits_3_naming_it(copy, capsys):
+  file, out = copy
+  empty = out.with_name("empty")
+  empty.mkdir()
+  with _read_only(empty) as ro:
+    assert _sweep(file, ro / "D", "--quiet") == 3
+  assert f"--out {ro / 'D' / sweep.BATCHES}: cannot write there" in capsys.readouterr().err
+
+
+def test_plot_out_a_file_exits_3(copy, capsys):
+  _, out = copy
+  (out / "figs").write_text("")
+  assert cli.main(["plot", str(out), "--out", str(out / "figs")]) == 3
+  assert f"--out {out / 'figs'}: cannot write there" in capsys.readouterr().err
+
+
+def test_full_disk_exits_3_and_leaves_no_temporary_file(copy, store, tmp_path, capsys):
+  file, out = copy
+  assert (out / sweep.RESULTS).stat().st_size > 2 * PAGE  # the results cannot fit
+  (out / sweep.RESULTS).unlink()
+  pages = sum(-(-p.stat().st_size // PAGE) for p in out.rglob("*") if p.is_file())
+  disk = _mount(tmp_path / "small", (pages + 2) * PAGE)
+  try:
+    shutil.copytree(out, disk / "D")
+    assert _sweep(file, disk / "D", "--quiet") == 3
+    assert "No space left on device" in capsys.readouterr().err
+    left = sorted(p.name for p in (disk / "D").iterdir())
+    assert left == ["batches", "manifest.json"]  # no results.nc.*.tmp
+    for k in (0, 1):
+      assert _batch(disk / "D", k).read_bytes() == _batch(out, k).read_bytes()
+  finally:
+    subprocess.run(["umount", str(disk)], check=True)
+
+
+def test_failed_atomic_write_removes_its_temporary_file(tmp_path):
+  def full(f):
+    f.write(b"partial")
+    raise OSError(errno.ENOSPC, "No space left on device")
+  with pytest.raises(OSError, match="No space left"):
+    sweep._atomic_write(tmp_path / "results.nc", full)
+  assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda p: p.write_bytes(p.read_bytes()[:1000]), "not a readable netCDF dataset"),
+    (lambda p: xr.Dataset({"x": ("t", [1.0])}).to_netcdf(p, engine="h5netcdf"),
+     "not a sweep dataset (no speed_m_per_cycle, success, terrain, n_ic, sweep_file)"),
+], ids=["truncated", "foreign"])
+def test_damaged_results_are_named_by_plot_and_crosscheck(damage, message, copy, capsys):
+  _, out = copy
+  damage(out / sweep.RESULTS)
+  for command in (["plot", str(out)], ["crosscheck", str(out), "--quiet"]):
+    assert cli.main(command) == 2
+    assert f"{out / sweep.RESULTS}: {message}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[1, 2]", "not a sweep manifest (a JSON list, not an object)"),
+    ("{not json", "not a sweep manifest (not UTF-8 JSON"),
+    (b"\xff\xfe", "not a sweep manifest (not UTF-8 JSON"),
+    ("drop sweep_id", "not a sweep manifest (no sweep_id)"),
+], ids=["list", "not-json", "not-utf8", "key-missing"])
+def test_damaged_manifest_is_named(text, message, copy, capsys):
+  file, out = copy
+  path = out / sweep.MANIFEST
+  if text == "drop sweep_id":
+    manifest = json.loads(path.read_text())
+    del manifest["sweep_id"]
+    path.write_text(json.dumps(manifest))
+  else:
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+  for command in (["sweep", str(file), "--out", str(out), "--quiet"],
+                  ["crosscheck", str(out), "--quiet"]):
+    assert cli.main(command) == 2
+    assert f"{path}: {message}" in capsys.readouterr().err
+
+
+def test_ctrl_c_in_run_exits_130(monkeypatch, capsys):
+  def interrupt(*a, **k):
+    raise KeyboardInterrupt
+  monkeypatch.setattr(experiments.Experiment, "run", interrupt)
+  assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-ic", "1",
+                   "--omega", "2"]) == 130
+  err = capsys.readouterr().err
+  assert "mjx-sidewind: interrupted" in err and "Traceback" not in err
+
+
+# --- 6. crashes on allowed values ------------------------------------------------------------
+@pytest.mark.parametrize("args, message", [
+    (["--params", "amp_h", "--start-G", "nan"], "--start-G = nan is outside the allowed range"),
+    (["--params", "G", "--start-amp-h", "200"],
+     "--start-amp-h (deg) = 200.0 is outside the allowed range [0, 90]"),
+    (["--params", "amp_h", "--start-amp-h", "10"],
+     "--start-amp-h (deg) = 10.0 is outside the allowed range [20, 82.5]"),
+    (["--params", "G", "--start-G", "5"], "--start-G = 5.0 is outside the allowed range [0, 1.5]"),
+], ids=["G-nan", "amp-200", "amp-below-bounds", "G-5"])
+def test_tune_start_is_validated_before_tuning(args, message, capsys):
+  assert cli.main(["tune", "--iterations", "1", *args]) == 2
+  assert message in capsys.readouterr().err
+
+
+def test_sweep_with_zero_amplitudes_needs_omega(tmp_path, capsys):
+  path = tmp_path / "still.toml"
+  path.write_text(FLAT.replace("omega = 2.0", "amp_h_deg = 0\namp_v_deg = 0"))
+  assert _sweep(path, tmp_path / "D", "--quiet") == 2
+  err = capsys.readouterr().err
+  assert "still.toml: the gait's amplitudes amp_h and amp_v are both 0" in err
+  assert "fixed.omega" in err and not (tmp_path / "D" / sweep.MANIFEST).exists()
+
+
+# --- 7. coerced values ------------------------------------------------------------------------
+@pytest.mark.parametrize("value, shown", [("true", "True"), ('"1.5"', "'1.5'")])
+def test_sweep_file_omega_must_be_a_number(value, shown, tmp_path, capsys):
+  path = tmp_path / "typed.toml"
+  path.write_text(FLAT.replace("omega = 2.0", f"omega = {value}"))
+  assert _sweep(path, tmp_path / "D", "--quiet") == 2
+  assert f"typed.toml: fixed.omega must be a number, got {shown}" in capsys.readouterr().err
+
+
+def test_batch_size_zero_is_refused(copy, capsys):
+  file, out = copy
+  assert cli.main(["sweep", str(file), "--out", str(out.with_name("new")), "--batch-size",
+                   "0"]) == 2
+  assert "--batch-size = 0 is outside the allowed range [1, 10000000]" in (
+      capsys.readouterr().err)
+
+
+def test_oversized_batch_is_said(copy, capsys):
+  file, out = copy
+  sweep.SweepRun(sweep.load_sweep(file), out.with_name("new"), "mujoco", 10)
+  assert ("--batch-size 10 is larger than the sweep's 4 episodes: its one batch repeats the "
+          "last episode 6 times") in capsys.readouterr().err
+
+
+# --- 8. huge jobs ------------------------------------------------------------------------------
+def test_huge_sweep_is_sized_and_refused_without_force(tmp_path, capsys):
+  path = tmp_path / "huge.toml"
+  path.write_text(FLAT.replace("n = 2", "n = 1000000").replace(
+      "G = [0.0, 1.0]", "G = {start = 0.0, stop = 3.0, step = 0.003}"))
+  assert _sweep(path, tmp_path / "D") == 2
+  err = capsys.readouterr().err
+  assert "1001000000 episodes x 480 steps = 4.8e+11 steps, about" in err
+  assert "more than the 1e+11 steps started without --force" in err
+  assert not (tmp_path / "D" / sweep.MANIFEST).exists()
+
+
+def test_huge_run_is_refused_without_force(capsys):
+  assert cli.main(["run", "--backend", "mujoco", "--n-ic", "100000", "--cycles", "1000",
+                   "--dt", "0.0005"]) == 2
+  assert "steps started without --force" in capsys.readouterr().err
+
+
+# --- 9. metadata ------------------------------------------------------------------------------
+def test_rerun_with_new_description_and_old_dt_keeps_the_recorded_ones(copy, capsys):
+  file, out = copy
+  file.write_text(FLAT.replace("two flat cells", "a new title"))
+  manifest = json.loads((out / sweep.MANIFEST).read_text())
+  manifest["physics"]["sim"]["dt"] = 0.004  # as if started under a version with another dt
+  (out / sweep.MANIFEST).write_text(json.dumps(manifest))
+  with pytest.warns(UserWarning, match="sim.dt"):
+    assert _sweep(file, out) == 0
+  assert "in its description or comments only" in capsys.readouterr().err
+  ds = xr.load_dataset(out / sweep.RESULTS)
+  assert ds.attrs["title"] == "two flat cells" and "two flat cells" in ds.attrs["sweep_file"]
+  assert ds.attrs["dt_s"] == json.loads(ds.attrs["sim_config"])["dt"] == 0.004
+
+
+def test_empty_out_is_refused(copy, capsys):
+  file, _ = copy
+  assert cli.main(["sweep", str(file), "--out", ""]) == 2
+  assert "--out must name a results directory, got an empty path" in capsys.readouterr().err
+
+
+# --- 10. messages -----------------------------------------------------------------------------
+@pytest.mark.parametrize("args, message", [
+    (["--amp-h", "91"], "--amp-h (deg) = 91.0 is outside the allowed range [0, 90]"),
+    (["--amp-h", "1", "--amp-v", "1"], "the gait frequency derived from the amplitudes and "
+     "the reel speed (give --omega to choose one), Hz = "),
+    (["--seed", "-1"], "--seed = -1 is outside the allowed range"),
+], ids=["degrees", "derived-omega", "seed"])
+def test_run_errors_name_the_flag(args, message, capsys):
+  assert cli.main(["run", "--backend", "mujoco", *args]) == 2
+  assert message in capsys.readouterr().err
+
+
+def test_forgotten_n_ic_is_named(copy, capsys):
+  file, out = copy
+  new = out.with_name("new")
+  sweep.SweepRun(sweep.load_sweep(file, n_ic=1), new, "mujoco", quiet=True)
+  assert cli.main(["sweep", str(file), "--out", str(new), "--quiet"]) == 2
+  err = capsys.readouterr().err
+  assert f"{new} was started with --n-ic 1, this command gives none" in err
+  assert "remove this one" not in err
+  assert cli.main(["sweep", str(file), "--out", str(new), "--n-ic", "0"]) == 2
+  assert "--n-ic = 0 is outside the allowed range" in capsys.readouterr().err
+
+
+def test_non_utf8_sweep_file_is_named(tmp_path, capsys):
+  path = tmp_path / "latin1.toml"
+  path.write_bytes(FLAT.replace("two flat cells", "caf\xe9").encode("latin-1"))
+  assert _sweep(path, tmp_path / "D") == 2
+  assert f"sweep file {path}: not UTF-8 text" in capsys.readouterr().err
+
+
+def test_run_json_is_strict_json():
+  out = io.StringIO()
+  with contextlib.redirect_stdout(out):
+    assert cli.main(["run", "--backend", "mujoco", "--cycles", "2", "--n-ic", "1", "--omega",
+                     "2", "--json"]) == 0
+
+  def refuse(name):
+    raise AssertionError(f"{name} in --json output")
+  result = json.loads(out.getvalue(), parse_constant=refuse)
+  assert result["speed_m_per_cycle_std"] is None  # one episode: no spread
