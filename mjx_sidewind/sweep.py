@@ -427,7 +427,8 @@ class SweepRun:
       backend, batch_size = self._check_orphan_batches(backend, batch_size)
       chosen = default_backend() if backend == "auto" else backend
       self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1], chosen, force))
-      manifest = self._publish_manifest(chosen, batch_size, gaits, physical, software)
+      manifest = self._publish_manifest(backend, chosen, batch_size, gaits, physical,
+                                        software)
     else:
       self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1],
                          manifest["backend"], True))
@@ -564,13 +565,15 @@ class SweepRun:
               "writing the manifest again")
     return chosen, size
 
-  def _publish_manifest(self, chosen: str, batch_size: int | None, gaits: list[GaitParams],
-                        physical: PhysicalParams, software: dict) -> dict:
-    """Calibrates and writes the manifest of a new sweep on backend `chosen`; returns the one
-    on disk. The directory is checked writable first, before the calibration.
+  def _publish_manifest(self, backend: str, chosen: str, batch_size: int | None,
+                        gaits: list[GaitParams], physical: PhysicalParams, software: dict
+                        ) -> dict:
+    """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
+    asked: "auto" or one); returns the one on disk. The directory is checked writable
+    first, before the calibration.
 
     A shard started at the same time may have written it first: then its manifest
-    is checked (as on resume) and returned.
+    is checked against what was asked (as on resume) and returned.
     """
     n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
     size = default_batch_size(chosen, self.n_episodes) if batch_size is None else batch_size
