@@ -623,7 +623,7 @@ class SweepRun:
       self._read_verified(k)
     except BatchFileError as err:
       if k not in self._failures:
-        warnings.warn(f"{err}: batch {k} will be re-run")
+        warnings.warn(f"{err}: batch {k} counts as not done (the sweep command re-runs it)")
       self._failures[k] = str(err)
       return False
     self._verified.add(k)

@@ -132,7 +132,8 @@ def test_missing_manifest_with_this_sweeps_batches_is_adopted(copy, store, capsy
 def test_swapped_batch_file_is_refused_by_crosscheck_and_rerun_on_resume(copy, store, capsys):
   file, out = copy
   shutil.copy(_batch(out, 0), _batch(out, 1))
-  assert cli.main(["crosscheck", str(out), "--samples", "2", "--quiet"]) == 2
+  with pytest.warns(UserWarning, match="batch_000001.npz: holds 2 episodes from 0"):
+    assert cli.main(["crosscheck", str(out), "--samples", "2", "--quiet"]) == 2
   err = capsys.readouterr().err
   assert "batch_000001.npz: holds 2 episodes from 0, batch 1 is 2 from 2" in err
   assert "rerun its `mjx-sidewind sweep flat.toml" in err
