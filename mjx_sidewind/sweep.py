@@ -137,6 +137,7 @@ VARIABLES = {
     "travel_offset_deg": ("flat-ground travel direction minus heading", "deg"),
 }
 _DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")
+_GAIT_KEYS = ("amp_h_deg", "xi_h", "amp_v_deg", "xi_v", "G", "G_v")  # the cells' gait values
 
 
 def _cell_attrs(key: str) -> dict:
@@ -151,8 +152,9 @@ def _cell_seed(seed: int, cell: int) -> int:
 
 
 def _host_gait(cell: dict, omega: float) -> GaitParams:
-  return GaitParams(amp_h=math.radians(cell["amp_h_deg"]), xi_h=cell["xi_h"],
-                    amp_v=math.radians(cell["amp_v_deg"]), xi_v=cell["xi_v"], omega=omega,
+  """The gait of a cell's values (floats), or of every cell's (arrays, `Sweep.values`)."""
+  return GaitParams(amp_h=np.radians(cell["amp_h_deg"]), xi_h=cell["xi_h"],
+                    amp_v=np.radians(cell["amp_v_deg"]), xi_v=cell["xi_v"], omega=omega,
                     G=cell["G"], G_v=cell["G_v"])
 
 
@@ -416,22 +418,22 @@ class SweepRun:
     self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(
         terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
     cells, physical = sweep.cells(), sweep.physical()
-    for cell in cells:  # amplitudes first: the frequency divides by them
-      validate_gait(_host_gait(cell, 1.0))
-    self.omega = sweep.omega or self._derived_omega(cells)
-    gaits = [_host_gait(cell, self.omega) for cell in cells]
-    self.horizon = self.exp.horizon(gaits[0])
+    every_cell = _host_gait({k: sweep.values(k) for k in _GAIT_KEYS}, 1.0)
+    validate_gait(every_cell)  # amplitudes first: the frequency divides by them
+    self.omega = sweep.omega or self._derived_omega(cells, every_cell)
+    self.horizon = self.exp.horizon(_host_gait(cells[0], self.omega))
     self.n_episodes = len(cells) * sweep.n_ic
     software = _software()
     if manifest is None:
       backend, batch_size = self._check_orphan_batches(backend, batch_size)
       chosen = default_backend() if backend == "auto" else backend
       self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1], chosen, force))
-      manifest = self._publish_manifest(backend, chosen, batch_size, gaits, physical,
+      manifest = self._publish_manifest(backend, chosen, batch_size, cells, physical,
                                         software)
     else:
       self._say(job_size(self.n_episodes, self.horizon[0] * self.horizon[1],
                          manifest["backend"], True))
+    gaits = [_host_gait(cell, self.omega) for cell in cells]
     self.manifest = manifest
     self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
         "backend", "batch_size", "n_devices", "travel_offset_rad"))
@@ -450,11 +452,14 @@ class SweepRun:
     if not self.quiet:
       print(message, file=sys.stderr)
 
-  def _derived_omega(self, cells: list[dict]) -> float:
-    """The smallest trackable frequency over the cells' gaits, Hz, checked against its range."""
+  def _derived_omega(self, cells: list[dict], every_cell: GaitParams) -> float:
+    """The smallest trackable frequency over the cells' gaits, Hz, checked against its range:
+    that of the cell with the largest amplitude (the frequency falls with the larger of
+    A_H and A_V, `gait.max_cable_rate_per_hz`)."""
+    widest = int(np.argmax(np.maximum(every_cell.amp_h, every_cell.amp_v)))
     try:
-      omega = min(trackable_frequency(self.sim.physical, _host_gait(cell, 1.0),
-                                      REEL_SPEED_MARGIN) for cell in cells)
+      omega = trackable_frequency(self.sim.physical, _host_gait(cells[widest], 1.0),
+                                  REEL_SPEED_MARGIN)
     except ValueError as err:
       raise ValueError(f"{self.sweep.source}: {err} as fixed.{OMEGA_KEY}") from None
     return check_range(f"{self.sweep.source}: the gait frequency derived from the amplitudes "
@@ -566,8 +571,7 @@ class SweepRun:
     return chosen, size
 
   def _publish_manifest(self, backend: str, chosen: str, batch_size: int | None,
-                        gaits: list[GaitParams], physical: PhysicalParams, software: dict
-                        ) -> dict:
+                        cells: list[dict], physical: PhysicalParams, software: dict) -> dict:
     """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
     asked: "auto" or one); returns the one on disk. The directory is checked writable
     first, before the calibration.
@@ -591,7 +595,8 @@ class SweepRun:
                 "backend": chosen, "batch_size": size, "n_devices": n_devices,
                 "device": device_description(chosen), "software": software,
                 "physics": _physics(s.profile),
-                "travel_offset_rad": self._calibrate(gaits, physical)}
+                "travel_offset_rad": self._calibrate(
+                    [_host_gait(cell, self.omega) for cell in cells], physical)}
     if _atomic_write(self.dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                             .encode()), first_wins=True):
       return manifest
