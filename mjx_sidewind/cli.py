@@ -44,7 +44,7 @@ def add_run_arguments(p) -> None:
   p.add_argument("--vertical-strategy", default="source", choices=tuple(VERTICAL_STRATEGIES),
                  help="how G_v loosens the vertical joints' cables (README \"Vertical "
                  "compliance\"); source: SPEC §4's law")
-  p.add_argument("--droop-ratio", type=float, default=0.5,
+  p.add_argument("--droop-ratio", type=float, default=0.75,
                  help="asymmetric strategy: looseness toward drooping / G_v [0, 4]")
   p.add_argument("--amp-h", type=float, default=75.0, help="horizontal amplitude A_H, deg")
   p.add_argument("--xi-h", type=float, default=1.0, help="horizontal waves per body")

@@ -194,14 +194,17 @@ AMP_MAX_DEG = 90.0
 #   one_sided   outside cable loosened by G_v, inside cable exact: a vertical joint may be
 #               pushed to a larger bend (its lifted segments lifted further), never flatter
 #               than commanded (never drooping)
-#   asymmetric  separate looseness toward lifting (G_v) and drooping (droop_ratio x G_v)
+#   asymmetric  separate looseness toward lifting (G_v) and drooping (droop_ratio x G_v); a
+#               looseness up to 0.5 keeps a cable exact on its inside side (SPEC §4 at
+#               G = 0.5 loosens the outside cable only), so it differs from one_sided only
+#               where droop_ratio x G_v > 0.5
 #   phased      the source's law while the template rests both of the joint's modules on
 #               the ground, exact lengths while it lifts one of them
 VERTICAL_STRATEGIES = {"source": (1.0, 0.0), "one_sided": (0.0, 0.0),
                        "asymmetric": (None, 0.0), "phased": (1.0, 1.0)}
 
 
-def vertical_strategy(name: str, droop_ratio: float = 0.5) -> dict[str, float]:
+def vertical_strategy(name: str, droop_ratio: float = 0.75) -> dict[str, float]:
   """The `GaitParams` fields (droop_ratio, vertical_phased) of a vertical compliance
   strategy (`VERTICAL_STRATEGIES`; the rules: `gait.commanded_lengths`); `droop_ratio`
   is used by "asymmetric" only."""

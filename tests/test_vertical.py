@@ -19,7 +19,7 @@ AMP_V = math.radians(25)
 ALPHAS = jnp.linspace(-AMP_V, AMP_V, 100)  # excludes 0, where no cable is inside
 
 
-def _vertical_lengths(strategy, G_v, alpha=ALPHAS, droop_ratio=0.5):
+def _vertical_lengths(strategy, G_v, alpha=ALPHAS, droop_ratio=0.75):
   """Lengths of one vertical joint's cables (left, right) at angles alpha under a strategy
   (not phased: the gate is the phased rule's, tested apart)."""
   ratio = vertical_strategy(strategy, droop_ratio)["droop_ratio"]
