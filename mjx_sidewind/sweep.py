@@ -148,7 +148,8 @@ VARIABLES = {
     "travel_offset_deg": ("flat-ground travel direction minus heading", "deg"),
 }
 _DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")
-_GAIT_KEYS = ("amp_h_deg", "xi_h", "amp_v_deg", "xi_v", "G", "G_v")  # the cells' gait values
+_GAIT_KEYS = ("amp_h_deg", "xi_h", "amp_v_deg", "xi_v", "G", "G_v", "droop_ratio",
+              "vertical_phased")  # the cells' gait values
 
 
 def _cell_attrs(key: str) -> dict:
