@@ -138,6 +138,10 @@ def test_mjx_batches_on_other_devices_are_refused(tmp_path):
   assert not _batches(tmp_path)
 
 
+# A Ray head and two worker nodes on a 2-core CPU: 402 s in the suite of 2026-12-17 (other
+# work running), most of it Ray's start-up; the kill-and-rerun logic it checks is also that
+# of test_three_concurrent_shards_one_killed_match_single_process, which runs in CI.
+@pytest.mark.slow
 def test_ray_cluster_with_a_killed_worker_matches_single_process(tiny, single, tmp_path,
                                                                  monkeypatch):
   """A Ray head (no CPUs) and 2 one-CPU worker nodes on loopback run 2 shards; one worker
