@@ -163,7 +163,7 @@ def pareto_figure(rows: list[dict]) -> Figure:
     order = front[np.argsort(points[front, 0])]
     ax.plot(points[order, 0], points[order, 1], "k--", lw=0.8,
             label="Pareto front" if G == Gs[0] else None)
-    ax.set(title=f"horizontal G = {G:g}", xlabel="speed (body lengths / cycle)")
+    ax.set(title=f"horizontal G = {G:g}", xlabel="speed (body lengths / cycle)", yscale="log")
     ax.grid(alpha=0.3)
   axes[0].set_ylabel("cost of transport c_mt (1)")
   axes[0].legend(fontsize=7)
