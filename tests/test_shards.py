@@ -47,8 +47,8 @@ def _batches(out) -> set[int]:
 
 def _assert_same_dataset(path, single: xr.Dataset) -> None:
   """Identical to the single-process dataset, attributes included but those of the process
-  and moment (sweep.PROCESS_ATTRS: start time, command line, ...; git_revision: other
-  engineers' commits may move a working checkout's HEAD between the two runs)."""
+  and moment (sweep.PROCESS_ATTRS: start time, command line, ...; git_revision: a commit
+  made while the suite runs moves a working checkout's HEAD between the two runs)."""
   ds, ref = xr.load_dataset(path), single.copy()
   for d in (ds, ref):
     d.attrs = {k: v for k, v in d.attrs.items() if k not in sweep.PROCESS_ATTRS}
