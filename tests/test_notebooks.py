@@ -32,9 +32,10 @@ def test_notebook_is_stored_without_outputs(name):
   assert not dirty, f"{name}: cells {dirty} hold outputs; clear them before committing"
 
 
-# The two longest (a sweep, two tuning runs: 60 s and 87 s on a shared 2-core CPU) run
-# with --runslow; the figure helpers they call are tested in test_plots_notebooks.py.
-SLOW = {"02_compliance_landscape.ipynb", "03_tuning.ipynb"}
+# The longest (a sweep, two tuning runs: 60 s and 87 s on a shared 2-core CPU; MJX and CPU
+# MuJoCo episodes side by side, 74 s) run with --runslow; the figure helpers they call are
+# tested in test_plots_notebooks.py, the cross-check itself in test_crosscheck.py.
+SLOW = {"02_compliance_landscape.ipynb", "03_tuning.ipynb", "04_crosscheck.ipynb"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW
