@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
+from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gl
 from mjx_sidewind import metrics, physics, vertical
 from mjx_sidewind.params import VERTICAL_STRATEGIES, vertical_strategy
+from mjx_sidewind.rollout import InitialCondition, Trajectory
 
 ROBOT = ms.RobotParams()
 PHYS = physics.profile()
@@ -173,3 +175,29 @@ def test_best_setting_needs_lower_cost_and_no_speed_loss():
   assert best[0]["G_v"] == 1.0 and not best[0]["saves_energy_keeps_speed"]  # slower
   best = vertical.best_settings([row(0.0, 0.30, 5.0), row(0.5, 0.31, 4.0)])
   assert best[0]["G_v"] == 0.5 and best[0]["saves_energy_keeps_speed"]
+
+
+def test_contact_pattern_error_of_handmade_trajectories(flat_sim):
+  """A straight body lying on the ground against a template that rests it everywhere (no
+  vertical wave): no error; the same body lifted 0.1 m: every module-sample differs."""
+  gait = ms.reference_gait()._replace(amp_v=0.0, omega=0.1)
+  n, pitch = 3 * 20, ROBOT.pitch
+  x = (np.arange(ROBOT.n_modules + 1)[::-1] - 6) * pitch
+  lying = np.stack([x, np.zeros_like(x), np.full_like(x, ROBOT.module_radius)], axis=1)
+  cfg = ex.ExperimentConfig(terrain="flat", n_cycles=3)
+  ic = InitialCondition(centre_xy=jnp.zeros(2), heading=jnp.zeros(()),
+                        post_xy=jnp.zeros((0, 2)))
+  for lift, error, share in ((0.0, 0.0, 1.0), (0.1, 1.0, 0.0)):
+    markers = np.broadcast_to(lying + [0.0, 0.0, lift], (n, *lying.shape))
+    time = (np.arange(n) + 1) / (20 * gait.omega)
+    traj = Trajectory(time=jnp.asarray(time, jnp.float32),
+                      markers=jnp.asarray(markers, jnp.float32),
+                      joint_angles=jnp.zeros((n, 11)), tensions=jnp.zeros((n, 11, 2)),
+                      cable_work_abs=jnp.asarray(time, jnp.float32),
+                      cable_work_signed=jnp.asarray(time, jnp.float32),
+                      max_speed=jnp.float32(0.01), unstable=jnp.asarray(False))
+    m = ex.episode_metrics(traj, ic, gait, flat_sim, cfg, flat_sim.physical)
+    np.testing.assert_allclose(m.template_contact_fraction, 1.0, atol=1e-6)  # float32 sums
+    np.testing.assert_allclose(m.ground_contact_fraction, share, atol=1e-6)
+    np.testing.assert_allclose(m.contact_pattern_error, error, atol=1e-6)
+    assert float(m.contact_patches) == (1.0 if lift == 0.0 else 0.0)
