@@ -541,7 +541,7 @@ def print_summary(result: dict) -> None:
     print(f"  {u['name']:18s} {u['value']:10.4g}  [{lo:9.4g}, {hi:9.4g}]  {u['pinned_down']}")
 
 
-def to_json(result: dict) -> str:
+def to_json(result: dict, indent: int = 1) -> str:
   """The result as strict JSON: NaN and infinities become null."""
   def clean(x):
     if isinstance(x, float) and not math.isfinite(x):
@@ -551,4 +551,4 @@ def to_json(result: dict) -> str:
     if isinstance(x, (list, tuple)):
       return [clean(v) for v in x]
     return x
-  return json.dumps(clean(result), indent=1, allow_nan=False)
+  return json.dumps(clean(result), indent=indent, allow_nan=False)

@@ -14,7 +14,6 @@ interrupted. Failures print one line naming what and where; --debug adds the tra
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -83,17 +82,10 @@ def _physical(args):
 
 
 def _json(result: dict) -> str:
-  """`result` as JSON, non-finite numbers (no defined value, e.g. the spread of one
-  episode) as null: NaN and Infinity are not JSON."""
-  def finite(x):
-    if isinstance(x, float) and not math.isfinite(x):
-      return None
-    if isinstance(x, dict):
-      return {k: finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-      return [finite(v) for v in x]
-    return x
-  return json.dumps(finite(result), indent=2, allow_nan=False)
+  """`result` as strict JSON (`calibrate.to_json`: NaN and infinities, e.g. the spread of
+  one episode, become null)."""
+  from mjx_sidewind.calibrate import to_json  # noqa: PLC0415 (jax is loaded by then)
+  return to_json(result, indent=2)
 
 
 def _print_table(result: dict, per_cycle, bl: float) -> None:
