@@ -16,13 +16,14 @@ import math
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
+from scipy import stats
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import VERTICAL_STRATEGIES
 
 FLAT_METRICS = ("speed_bl_per_cycle", "cost_of_transport", "contact_pattern_error",
                 "contact_patches", "slip_speed_m_per_s")
-Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal
+Z95 = float(stats.norm.ppf(0.975))  # two-sided 95 % quantile of the standard normal
 
 
 def strategy_name(droop_ratio: float, vertical_phased: float) -> str:
