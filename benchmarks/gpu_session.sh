@@ -19,6 +19,15 @@
 # not): a stage cut by the call's limit resumes where it stopped when run again.
 set -uo pipefail
 OUT=${OUT:-gpu_out}; RUNS=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$RUNS"
+
+# sweep_on_warp FILE N_IC NAME WALL: sweeps/FILE.toml at N_IC ICs per cell on Warp into
+# $RUNS/NAME (resuming it), its start and end times appended to $OUT/WALL.
+sweep_on_warp() {
+  local start; start=$(date +%s.%N)
+  python3 -m mjx_sidewind.cli sweep "sweeps/$1.toml" --backend warp --n-ic "$2" \
+    --out "$RUNS/$3" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
+  echo "$1 $2 $start $(date +%s.%N)" >> "$OUT/$4"
+}
 export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
 case "${1:-}" in
@@ -29,10 +38,7 @@ case "${1:-}" in
   sweep21)
     n_ic=${2:-1024}; shift $(( $# < 2 ? $# : 2 ))
     for file in ${@:-posts_G_spacing posts_G_wavelength}; do
-      start=$(date +%s.%N)
-      python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
-        --out "$RUNS/e2e_$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
-      echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/sweep21_wall.txt"
+      sweep_on_warp "$file" "$n_ic" "e2e_$file" sweep21_wall.txt
       tar czf "$OUT/e2e_$file.tgz" -C "$RUNS" "e2e_$file"
     done ;;
   gradient)
@@ -55,20 +61,14 @@ case "${1:-}" in
   predict)
     n_ic=${2:-256}
     for file in posts_G_spacing posts_G_wavelength; do
-      start=$(date +%s.%N)
-      python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
-        --out "$RUNS/predict_$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
-      echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/predict_wall.txt"
+      sweep_on_warp "$file" "$n_ic" "predict_$file" predict_wall.txt
       python3 -m mjx_sidewind.cli plot "$RUNS/predict_$file" > /dev/null
       tar czf "$OUT/predict_$file.tgz" -C "$RUNS" "predict_$file"
     done ;;
   vertical)
     n_ic=${2:-256}
     for file in vertical_flat vertical_posts; do
-      start=$(date +%s.%N)
-      python3 -m mjx_sidewind.cli sweep "sweeps/$file.toml" --backend warp --n-ic "$n_ic" \
-        --out "$RUNS/$file" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
-      echo "$file $n_ic $start $(date +%s.%N)" >> "$OUT/vertical_wall.txt"
+      sweep_on_warp "$file" "$n_ic" "$file" vertical_wall.txt
       tar czf "$OUT/$file.tgz" -C "$RUNS" "$file"
     done
     python3 benchmarks/vertical_report.py "$RUNS/vertical_flat" "$RUNS/vertical_posts" \
