@@ -1,7 +1,7 @@
 """Packs warp-lang for an offline GPU host whose uploads carry at most 64 MiB each.
 
 warp-lang's manylinux wheel is about 149 MB, nearly all of it `warp/bin/warp.so`
-(298 MB unpacked; xz -9e: 78 MB). This writes two carry folders (ignored by
+(298 MB unpacked; xz -9e: 78 MB). This writes two upload folders (ignored by
 git: add `/.warp_a/` and `/.warp_b/` to .git/info/exclude):
 
   .warp_a/warp.so.xz.part_a   the first PART_A_BYTES of the compressed warp.so

@@ -1,7 +1,7 @@
 """Seconds from a fresh process to a sweep's first batch, by phase.
 
 Imports (JAX, MuJoCo, the package), the JAX backend's start, and opening the sweep
-(`SweepRun`: model build, the post-row travel-direction calibration on CPU MuJoCo, the
+(`sweep.open_run`: model build, the post-row travel-direction calibration on CPU MuJoCo, the
 initial-condition draws), in a temporary results directory; no batch is run. Each call
 appends one row to `--out`, so two package versions can be compared in one device call:
 
@@ -48,7 +48,9 @@ def main():
   backend_up = time.perf_counter()
   sweep = load_sweep(args.sweep, n_ic=args.n_ic)
   with tempfile.TemporaryDirectory() as out_dir:
-    run = sweep_lib.SweepRun(sweep, out_dir, backend=args.backend, quiet=True)
+    # open_run (this version) or the SweepRun constructor (versions before it)
+    open_run = getattr(sweep_lib, "open_run", None) or sweep_lib.SweepRun
+    run = open_run(sweep, out_dir, backend=args.backend, quiet=True)
     opened = time.perf_counter()
   row = {"label": args.label, "package": str(pathlib.Path(mjx_sidewind.__file__).parent),
          "sweep": args.sweep, "n_ic": sweep.n_ic, "backend": run.backend,

@@ -9,7 +9,7 @@ import importlib
 from mjx_sidewind import _startup  # noqa: F401  (XLA flags before jax starts a backend)
 
 _EXPORTS = {"GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
-            "reference_gait": "params", "InitialCondition": "rollout", "Simulator": "rollout",
+            "reference_gait": "gait", "InitialCondition": "rollout", "Simulator": "rollout",
             "Trajectory": "rollout"}
 __all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"

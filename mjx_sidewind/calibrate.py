@@ -64,8 +64,8 @@ from scipy.stats import qmc
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.gait import trackable_frequency
-from mjx_sidewind.params import (REEL_SPEED_MARGIN, REFERENCE_AMP_V_DEG, REFERENCE_XI_V,
-                                  GaitParams, RobotParams, SimConfig)
+from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
+                                  gait_from_values)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_description,
                                   flat_initial_conditions)
@@ -227,9 +227,7 @@ class Calibration:
     self.evaluated: list[tuple[np.ndarray, float]] = []  # (unit point, misfit) of every set
 
   def _gait(self, c: Condition, omega: float) -> GaitParams:
-    return GaitParams(amp_h=math.radians(c.amp_h_deg), xi_h=c.xi_h,
-                      amp_v=math.radians(REFERENCE_AMP_V_DEG), xi_v=REFERENCE_XI_V,
-                      omega=omega, G=c.G, G_v=0.0)
+    return gait_from_values({"amp_h_deg": c.amp_h_deg, "xi_h": c.xi_h, "G": c.G}, omega)
 
   def values(self, unit: np.ndarray) -> dict[str, float]:
     """Unknowns (and the parameters tied to them) at a point of the unit cube."""

@@ -33,22 +33,31 @@ def _add_run_parser(sub) -> None:
 
 
 def add_run_arguments(p) -> None:
-  """The episode flags of `run` (`show` takes them too)."""
-  from mjx_sidewind.params import VERTICAL_STRATEGIES
-  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
-  p.add_argument("--terrain", default="flat", choices=("flat", "posts"))
-  p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
-  p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
-  p.add_argument("--G-v", type=float, default=0.0, help="compliance of vertical joints [0, 3]")
+  """The episode flags of `run` (`show` takes them too); defaults: params.GAIT_PARAMETERS,
+  SCENE_PARAMETERS."""
+  from mjx_sidewind.params import (ASYMMETRIC_DROOP_RATIO, GAIT_PARAMETERS, SCENE_PARAMETERS,
+                                   VERTICAL_STRATEGIES)
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS, TERRAINS
+
+  def gait_flag(flag: str, name: str, text: str) -> None:
+    row = GAIT_PARAMETERS[name]
+    p.add_argument(flag, type=float, default=row.default,
+                   help=f"{text} {row.range_text()}".replace("%", "%%"))
+  p.add_argument("--terrain", default="flat", choices=TERRAINS)
+  p.add_argument("--spacing", type=float, default=SCENE_PARAMETERS["spacing"].default,
+                 help="post spacing, m (posts only)")
+  gait_flag("--G", "G", "compliance of horizontal joints")
+  gait_flag("--G-v", "G_v", "compliance of vertical joints")
   p.add_argument("--vertical-strategy", default="source", choices=tuple(VERTICAL_STRATEGIES),
                  help="how G_v loosens the vertical joints' cables (README \"Vertical "
                  "compliance\"); source: SPEC §4's law")
-  p.add_argument("--droop-ratio", type=float, default=0.75,
-                 help="asymmetric strategy: looseness toward drooping / G_v [0, 4]")
-  p.add_argument("--amp-h", type=float, default=75.0, help="horizontal amplitude A_H, deg")
-  p.add_argument("--xi-h", type=float, default=1.0, help="horizontal waves per body")
-  p.add_argument("--amp-v", type=float, default=25.0, help="vertical amplitude A_V, deg")
-  p.add_argument("--xi-v", type=float, default=1.0, help="vertical waves per body")
+  p.add_argument("--droop-ratio", type=float, default=ASYMMETRIC_DROOP_RATIO,
+                 help="asymmetric strategy: looseness toward drooping / G_v "
+                 f"{GAIT_PARAMETERS['droop_ratio'].range_text()}")
+  gait_flag("--amp-h", "amp_h_deg", "horizontal amplitude A_H,")
+  gait_flag("--xi-h", "xi_h", "horizontal waves per body")
+  gait_flag("--amp-v", "amp_v_deg", "vertical amplitude A_V,")
+  gait_flag("--xi-v", "xi_v", "vertical waves per body")
   p.add_argument("--omega", type=float, default=None,
                  help="gait frequency, Hz (default: the fastest the servo tracks, see README)")
   p.add_argument("--cycles", type=int, default=None,
@@ -88,7 +97,7 @@ def _json(result: dict) -> str:
   return to_json(result, indent=2)
 
 
-def _print_table(result: dict, per_cycle, bl: float) -> None:
+def _print_table(result: dict, per_cycle) -> None:
   print(f"{result['terrain']} ground, backend {result['backend']} ({result['device']}), "
         f"dt {result['dt'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, "
         f"G {result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
@@ -122,15 +131,14 @@ def _print_table(result: dict, per_cycle, bl: float) -> None:
     print(f"  {name:22s} {value}")
 
 
-def run_setup(args) -> dict:
-  """The episodes `run` runs from its flags (validated): simulator, experiment, gait,
-  backend, initial conditions (ic, phase0), horizon, physical values, cycles, offset."""
+def _episode_batch(args):
+  """The episodes `run` (and `show`) runs from its flags, each checked against its range
+  (params.GAIT_PARAMETERS, SCENE_PARAMETERS): (experiments.EpisodeBatch, backend)."""
   from mjx_sidewind import experiments as ex
   from mjx_sidewind.gait import trackable_frequency
-  from mjx_sidewind.params import (AMP_MAX_DEG, DROOP_RATIO_MAX, FREQUENCY_MAX_HZ, G_MAX,
-                                   REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
-                                   vertical_strategy)
-  from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind.params import (GAIT_PARAMETERS, REEL_SPEED_MARGIN, SCENE_PARAMETERS,
+                                   SimConfig, gait_from_values, vertical_strategy)
+  from mjx_sidewind.rollout import default_backend
   from mjx_sidewind.sweep import job_size
   from mjx_sidewind.validate import check_int_range, check_range
 
@@ -138,107 +146,99 @@ def run_setup(args) -> dict:
   check_int_range("--cycles", cycles, 2, 1000)
   check_int_range("--n-ic", args.n_ic, 1, 100_000)
   check_int_range("--seed", args.seed, 0, 2**32 - 1)
+  flags = {"--G": ("G", args.G), "--G-v": ("G_v", args.G_v),
+           "--droop-ratio": ("droop_ratio", args.droop_ratio),
+           "--amp-h (deg)": ("amp_h_deg", args.amp_h), "--xi-h": ("xi_h", args.xi_h),
+           "--amp-v (deg)": ("amp_v_deg", args.amp_v), "--xi-v": ("xi_v", args.xi_v),
+           "--omega (Hz)": ("omega", args.omega)}
+  rows = dict(GAIT_PARAMETERS, spacing=SCENE_PARAMETERS["spacing"])
   if args.terrain == "posts":
-    check_range("--spacing", args.spacing, 0.1, 5.0)
-  for flag, value, high, low_inclusive in (
-      ("--amp-h (deg)", args.amp_h, AMP_MAX_DEG, True), ("--amp-v (deg)", args.amp_v,
-                                                           AMP_MAX_DEG, True),
-      ("--xi-h", args.xi_h, 10.0, False), ("--xi-v", args.xi_v, 10.0, False),
-      ("--G", args.G, G_MAX, True), ("--G-v", args.G_v, G_MAX, True),
-      ("--droop-ratio", args.droop_ratio, DROOP_RATIO_MAX, True),
-      ("--omega (Hz)", args.omega, FREQUENCY_MAX_HZ, False)):
+    flags["--spacing"] = ("spacing", args.spacing)
+  for flag, (name, value) in flags.items():
+    row = rows[name]
     if value is not None:
-      check_range(flag, value, 0.0, high, low_inclusive=low_inclusive)
+      check_range(flag, value, row.low, row.high, low_inclusive=row.low_inclusive)
   sim_kwargs = {k: v for k, v in (("dt", args.dt), ("phase_reference", args.phase_reference))
                 if v is not None}
-  robot, sim_cfg = RobotParams(), SimConfig(**sim_kwargs)
   physical = _physical(args)
-  gait = GaitParams(amp_h=math.radians(args.amp_h), xi_h=args.xi_h, amp_v=math.radians(args.amp_v),
-                    xi_v=args.xi_v, omega=1.0, G=args.G, G_v=args.G_v,
-                    **vertical_strategy(args.vertical_strategy, args.droop_ratio))
+  values = {"amp_h_deg": args.amp_h, "xi_h": args.xi_h, "amp_v_deg": args.amp_v,
+            "xi_v": args.xi_v, "G": args.G, "G_v": args.G_v,
+            **vertical_strategy(args.vertical_strategy, args.droop_ratio)}
+  gait = gait_from_values(values, 1.0 if args.omega is None else args.omega)
   if args.omega is None:
     omega = trackable_frequency(physical, gait, REEL_SPEED_MARGIN)
     check_range("the gait frequency derived from the amplitudes and the reel speed (give "
-                "--omega to choose one), Hz", omega, 0.0, FREQUENCY_MAX_HZ, low_inclusive=False)
+                "--omega to choose one), Hz", omega, 0.0, GAIT_PARAMETERS["omega"].high,
+                low_inclusive=False)
     gait = gait._replace(omega=omega)
-  else:
-    gait = gait._replace(omega=args.omega)
   backend = default_backend() if args.backend == "auto" else args.backend
-
-  simulator = Simulator(robot, sim_cfg, args.terrain, physical)
-  experiment = ex.Experiment(simulator, ex.ExperimentConfig(terrain=args.terrain,
-                                                            n_cycles=cycles, work=args.work))
-  offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
-  ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
-                                               simulator.n_posts, offset)
-  horizon = experiment.horizon(gait)
-  print(job_size(args.n_ic, horizon[0] * horizon[1], backend, args.force), file=sys.stderr)
-  return {"simulator": simulator, "experiment": experiment, "gait": gait, "backend": backend,
-          "ic": ic, "phase0": phase0, "horizon": horizon,
-          "physical": physical, "cycles": cycles, "offset": offset}
+  batch = ex.episode_batch(gait, args.terrain, args.n_ic, args.seed, cycles, args.spacing,
+                           physical, SimConfig(**sim_kwargs), args.work)
+  print(job_size(args.n_ic, batch.horizon[0] * batch.horizon[1], backend, args.force),
+        file=sys.stderr)
+  return batch, backend
 
 
 def _run(args) -> int:
   # Imports here keep `--help` and argument errors fast.
   import numpy as np
 
-  from mjx_sidewind import experiments as ex
   from mjx_sidewind import physics
+  from mjx_sidewind.experiments import summarize
   from mjx_sidewind.rollout import device_description
 
-  setup = run_setup(args)
-  simulator, experiment, gait, backend, ic, phase0, horizon, physical, cycles, offset = (
-      setup[k] for k in ("simulator", "experiment", "gait", "backend", "ic", "phase0",
-                         "horizon", "physical", "cycles", "offset"))
-  robot, sim_cfg = simulator.robot, simulator.sim
+  batch, backend = _episode_batch(args)
+  gait, horizon, cycles = batch.gait, batch.horizon, batch.experiment.cfg.n_cycles
   start = time.perf_counter()
-  m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
+  m = batch.experiment.run(batch.gaits(), batch.ic, backend, horizon)
   wall = time.perf_counter() - start
   result = {"terrain": args.terrain, "backend": backend,
             "device": device_description(backend),
-            "dt": sim_cfg.dt, "cycles": cycles, "seed": args.seed, "work": args.work,
-            "gait": {k: float(v) for k, v in gait._asdict().items()},
+            "dt": batch.simulator.sim.dt, "cycles": cycles, "seed": args.seed,
+            "work": args.work, "gait": {k: float(v) for k, v in gait._asdict().items()},
             "gait_period_s": 1.0 / gait.omega,
             "profile": args.profile or physics.DEFAULT_PROFILE,
             "set": physics.parse_assignments(args.set_values),
-            "physical": physics.as_dict(physical), **ex.summarize(m, args.terrain),
+            "physical": physics.as_dict(batch.simulator.physical),
+            **summarize(m, args.terrain),
             "wall_s": wall, "env_steps_per_s": args.n_ic * horizon[0] * horizon[1] / wall}
   if args.terrain == "posts":
     result["spacing_m"] = args.spacing
-    result["travel_offset_deg"] = math.degrees(offset)
+    result["travel_offset_deg"] = math.degrees(batch.travel_offset)
   else:
     result["per_cycle_displacement_m"] = m.per_cycle_displacement_m.tolist()
   if args.json:
     print(_json(result))
   else:
-    _print_table(result, np.asarray(m.per_cycle_displacement_m), robot.body_length)
+    _print_table(result, np.asarray(m.per_cycle_displacement_m))
   return 0
 
 
 def _add_tune_parser(sub) -> None:
   from mjx_sidewind.rollout import BACKENDS
-  from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES
+  from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES, TuneConfig
+  d = TuneConfig()
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
                      description="Optimizes gait parameters and compliance with optax, by "
                      "forward-mode gradients through MJX or randomized smoothing on any "
                      "backend; reports the true metric on held-out initial conditions.")
-  p.add_argument("--objective", default="flat_speed", choices=tuple(OBJECTIVES))
-  p.add_argument("--params", nargs="+", default=["amp_h", "G"], choices=tuple(BOUNDS))
-  p.add_argument("--iterations", type=int, default=10)
-  p.add_argument("--learning-rate", type=float, default=0.05)
-  p.add_argument("--n-ic", type=int, default=4, help="initial conditions per gradient")
-  p.add_argument("--horizon-cycles", type=float, default=1.5)
-  p.add_argument("--settle-cycles", type=float, default=0.5)
+  p.add_argument("--objective", default=d.objective, choices=tuple(OBJECTIVES))
+  p.add_argument("--params", nargs="+", default=list(d.params), choices=tuple(BOUNDS))
+  p.add_argument("--iterations", type=int, default=d.iterations)
+  p.add_argument("--learning-rate", type=float, default=d.learning_rate)
+  p.add_argument("--n-ic", type=int, default=d.n_ic, help="initial conditions per gradient")
+  p.add_argument("--horizon-cycles", type=float, default=d.horizon_cycles)
+  p.add_argument("--settle-cycles", type=float, default=d.settle_cycles)
   p.add_argument("--start-amp-h", type=float, default=None, help="starting A_H, deg")
   p.add_argument("--start-G", type=float, default=None, help="starting G")
-  p.add_argument("--heldout-n", type=int, default=8)
+  p.add_argument("--heldout-n", type=int, default=d.heldout_n)
   p.add_argument("--estimator", default=None, choices=tune_estimators,
                  help="forward: forward-mode gradients through MJX; smoothing: randomized "
                  "smoothing from batched rollouts on --backend (default: forward on a GPU or "
                  "TPU, smoothing on a CPU, where forward mode compiles for minutes)")
-  p.add_argument("--smoothing-sigma", type=float, default=0.2,
+  p.add_argument("--smoothing-sigma", type=float, default=d.smoothing_sigma,
                  help="std of the smoothing perturbations (logit space)")
-  p.add_argument("--smoothing-pairs", type=int, default=6,
+  p.add_argument("--smoothing-pairs", type=int, default=d.smoothing_pairs,
                  help="antithetic pairs per smoothed gradient")
   p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
                  help="backend of the held-out evaluation and of the smoothing rollouts "
@@ -373,6 +373,258 @@ def _calibrate(args) -> int:
   return 0
 
 
+def _add_sweep_parser(sub) -> None:
+  from mjx_sidewind import physics
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.sweep import MAX_SHARDS, MAX_STEPS
+  p = sub.add_parser("sweep", help=COMMANDS["sweep"],
+                     description="Runs a sweep file's grid x initial conditions in fixed-size "
+                     "batches into DIR (results.nc); rerun the same command to resume.")
+  p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml, or the "
+                 "name of a packaged one, e.g. posts_demo_ci (README \"Sweeps\" lists them)")
+  p.add_argument("--out", required=True, help="results directory")
+  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--batch-size", type=int, default=None,
+                 help="episodes per compiled batch (default: from the device)")
+  p.add_argument("--n-ic", type=int, default=None,
+                 help="initial conditions per cell, replacing the file's initial_conditions.n")
+  p.add_argument("--set", dest="set_values", action="append", default=[], metavar="NAME=VALUE",
+                 help="replace a fixed physical value, e.g. --set ground_friction=0.5 "
+                 "(repeatable; names, units and ranges: physics.PARAMETERS; not of a "
+                 "parameter in [grid])")
+  p.add_argument("--profile", default=None,
+                 help=f"physical profile of the values not named ({', '.join(physics.PROFILES)}),"
+                 f" replacing the file's (default: the file's, else {physics.DEFAULT_PROFILE})")
+  p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+  p.add_argument("--force", action="store_true",
+                 help=f"start a sweep of more than {MAX_STEPS:.0e} simulated steps")
+  p.add_argument("--shard", default=None, metavar="I/N",
+                 help="run only batches k with k %% N == I (0 <= I < N) into the shared DIR, "
+                 "e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
+  p.add_argument("--ray", default=None, metavar="ADDRESS",
+                 help="run the shards as tasks on this Ray cluster ('auto', 'HOST:PORT', or "
+                 "'local' for one on this host); needs the 'ray' extra")
+  p.add_argument("--shards", type=int, default=None,
+                 help="with --ray: number of shards [1, %d] (default: the cluster's GPUs, "
+                 "else its CPUs)" % MAX_SHARDS)
+
+
+def _parse_shard(text: str) -> tuple[int, int]:
+  """`--shard I/N` as (I, N), 0 <= I < N."""
+  from mjx_sidewind.sweep import MAX_SHARDS
+  from mjx_sidewind.validate import check_int_range
+  try:
+    i, n = (int(x) for x in text.split("/"))
+  except ValueError:
+    raise ValueError(f"--shard must be I/N, two integers with 0 <= I < N, got {text!r}") from None
+  check_int_range("--shard N", n, 1, MAX_SHARDS)
+  check_int_range("--shard I", i, 0, n - 1)
+  return i, n
+
+
+def _sweep(args) -> int:
+  from mjx_sidewind import physics
+  from mjx_sidewind.resources import resolve_sweep
+
+  path = str(resolve_sweep(args.file))
+  physical = physics.parse_assignments(args.set_values)
+  if args.ray is not None:
+    if args.shard is not None:
+      raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
+    from mjx_sidewind import cluster
+    cluster.run_ray(path, args.out, args.ray, args.backend, args.batch_size, args.n_ic,
+                    args.shards, args.quiet, physical, args.profile, args.force)
+    return 0
+  if args.shards is not None:
+    raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
+  from mjx_sidewind.sweep import run_sweep
+  shard = None if args.shard is None else _parse_shard(args.shard)
+  try:
+    run_sweep(path, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
+              physical, args.profile, args.force)
+  except KeyboardInterrupt:
+    print("interrupted: rerun the same command to resume", file=sys.stderr)
+    return EXIT_INTERRUPTED
+  return 0
+
+
+def _add_plot_parser(sub) -> None:
+  p = sub.add_parser("plot", help=COMMANDS["plot"],
+                     description="Draws the figures of a sweep from DIR/results.nc "
+                     "(PNG and SVG).")
+  p.add_argument("dir", help="results directory of `mjx-sidewind sweep`")
+  p.add_argument("--out", default=None, help="figure directory (default DIR/figures)")
+
+
+def _plot(args) -> int:
+  import pathlib
+
+  from mjx_sidewind.dataset import load_results
+  from mjx_sidewind.plots import plot_sweep
+  from mjx_sidewind.store import RESULTS, check_writable
+
+  ds = load_results(pathlib.Path(args.dir) / RESULTS)
+  out = pathlib.Path(args.out or pathlib.Path(args.dir) / "figures")
+  check_writable(out, "--out")
+  for f in plot_sweep(ds, out):
+    print(f)
+  return 0
+
+
+def _add_crosscheck_parser(sub) -> None:
+  from mjx_sidewind.crosscheck import DEFAULT_SAMPLES
+  p = sub.add_parser("crosscheck", help=COMMANDS["crosscheck"],
+                     description="Re-runs a seeded random sample of a finished sweep's episodes "
+                     "on the other backend (MJX or Warp <-> C MuJoCo), compares outcomes and "
+                     "statistics, writes DIR/crosscheck.md and .json. Exit status: 0 "
+                     "agreement, 1 disagreement, 2 bad input, 3 an I/O failure.")
+  p.add_argument("dir", help="results directory of a finished sweep")
+  p.add_argument("--samples", type=int, default=None,
+                 help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")
+  p.add_argument("--seed", type=int, default=0, help="seed of the sample")
+  p.add_argument("--override", "--set", dest="override", action="append", default=None,
+                 metavar="NAME=VALUE",
+                 help="change a physical value on the re-run side only, e.g. "
+                 "ground_friction=0.3 (a negative control: the check should fail); repeatable")
+  p.add_argument("--batch-size", type=int, default=None,
+                 help="episodes per re-run batch (default: from the backend)")
+  p.add_argument("--cell", default=None, metavar="NAME=VALUE,...",
+                 help="sample only this grid cell, e.g. 'G=0,spacing=0.6' (report: "
+                 "crosscheck_cell_*.md)")
+  p.add_argument("--json", action="store_true", help="print the summary as JSON")
+  p.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def _crosscheck(args) -> int:
+  import json
+
+  from mjx_sidewind import crosscheck, physics
+
+  result = crosscheck.crosscheck(args.dir, args.samples, args.seed,
+                                 physics.parse_assignments(args.override or (), "--override"),
+                                 args.batch_size, quiet=args.quiet, cell=args.cell)
+  if args.json:
+    print(json.dumps(crosscheck.summary(result), indent=2, allow_nan=False, default=str))
+  else:
+    print(crosscheck.report(result))
+  return 0 if result["passed"] else EXIT_CHECK_FAILED
+
+
+def _add_show_parser(sub) -> None:
+  from mjx_sidewind import show
+  p = sub.add_parser("show", help=COMMANDS["show"],
+                     description=show.__doc__.split("\n\n", 1)[1].split("\n\nOutputs")[0]
+                     .replace("%", "%%"))
+  add_run_arguments(p)
+  p.add_argument("--episode", type=int, default=0,
+                 help="which of run's --n-ic episodes [0, n_ic - 1] (default 0)")
+  p.add_argument("--sweep", default=None, metavar="DIR",
+                 help="replay an episode of this finished sweep instead (its flags only)")
+  p.add_argument("--cell", default=None, help="with --sweep: the cell, an index or "
+                 "NAME=VALUE,... of every swept parameter, e.g. 'G=1,spacing=0.6'")
+  p.add_argument("--ic", type=int, default=0, help="with --sweep: the cell's IC index")
+  p.add_argument("--out", default=None, metavar="FILE.gif",
+                 help="write the video (GIF) here")
+  p.add_argument("--save", default=None, metavar="FILE.nc",
+                 help="write the full trajectory (netCDF) here")
+  p.add_argument("--mjcf", default=None, metavar="FILE.xml",
+                 help="write the episode's model (MJCF) here")
+  p.add_argument("--every", type=int, default=1,
+                 help="one frame per this many samples [1, 1000] (20 samples per cycle)")
+  p.add_argument("--fps", type=float, default=20.0, help="frames per second (1, 100]")
+  p.add_argument("--size", default="320x240", metavar="WxH", help="frame size, pixels")
+  p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+  """`--size WxH` as (height, width), each in [16, show.MAX_PIXELS]."""
+  from mjx_sidewind.show import MAX_PIXELS
+  from mjx_sidewind.validate import check_int_range
+  try:
+    w, h = (int(x) for x in text.lower().split("x"))
+  except ValueError:
+    raise ValueError(f"--size must be WxH in pixels, e.g. 320x240, got {text!r}") from None
+  check_int_range("--size width", w, 16, MAX_PIXELS)
+  check_int_range("--size height", h, 16, MAX_PIXELS)
+  return h, w
+
+
+def _show(args) -> int:
+  import json
+  import pathlib
+
+  import numpy as np
+
+  from mjx_sidewind import physics
+  from mjx_sidewind import show
+  from mjx_sidewind.validate import check_int_range, check_output_file, check_range
+
+  for flag, path, suffix in (("--out", args.out, ".gif"), ("--save", args.save, ".nc"),
+                             ("--mjcf", args.mjcf, ".xml")):
+    check_output_file(flag, path, (suffix,))
+  if not (args.out or args.save or args.mjcf or args.json):
+    raise ValueError("show writes --out FILE.gif, --save FILE.nc or --mjcf FILE.xml (or "
+                     "prints --json): name at least one")
+  if args.backend not in ("auto", "mujoco"):
+    raise ValueError(f"--backend {args.backend}: show runs episodes on CPU MuJoCo "
+                     "(mujoco), which records qpos")
+  check_int_range("--every", args.every, 1, 1000)
+  check_range("--fps", args.fps, 1.0, 100.0, low_inclusive=False)
+  size = _parse_size(args.size)
+  if args.sweep is None and args.cell is not None:
+    raise ValueError("--cell and --ic need --sweep DIR")
+  try:
+    platform = show.gl_platform() if args.out else None  # fail before simulating
+  except RuntimeError as err:
+    print(f"mjx-sidewind: error: {err}", file=sys.stderr)
+    return EXIT_CHECK_FAILED
+  if args.sweep is None:
+    batch, _ = _episode_batch(args)
+    source = {"kind": "run", "terrain": args.terrain, "seed": args.seed, "n_ic": args.n_ic,
+              "cycles": batch.experiment.cfg.n_cycles,
+              "gait": {k: float(v) for k, v in batch.gait._asdict().items()},
+              "spacing_m": args.spacing if args.terrain == "posts" else None,
+              "profile": args.profile or physics.DEFAULT_PROFILE,
+              "set": physics.parse_assignments(args.set_values)}
+    ep = show.from_batch(batch, args.episode, source)
+  else:
+    ep = show.from_sweep(args.sweep, args.cell if args.cell is not None else "0", args.ic)
+  traj, metrics = show.simulate(ep)
+  result = {"source": ep.source, "n_samples": int(len(traj.time)),
+            "metrics": {k: show.json_float(v) for k, v in metrics._asdict().items()
+                        if np.ndim(v) == 0}}
+  if ep.stored is not None:
+    same = show.metrics_equal(ep.stored, metrics)
+    result["matches_sweep"] = bool(same)
+    if not same and ep.sweep_backend == "mujoco":
+      print("mjx-sidewind: warning: the replay's metrics differ from the sweep's stored ones "
+            "(was the sweep run by another version?)", file=sys.stderr)
+  if args.save:
+    show.trajectory_dataset(ep, traj, metrics).to_netcdf(args.save, engine="h5netcdf")
+    result["save"] = args.save
+  if args.mjcf:
+    pathlib.Path(args.mjcf).write_text(show.model_xml(ep))
+    result["mjcf"] = args.mjcf
+  if args.out:
+    frames = show.render_frames(show.episode_model(ep), traj.qpos, show.post_positions(ep),
+                                traj.markers, traj.time, platform, size, args.every)
+    show.write_gif(frames, args.out, args.fps)
+    result.update(out=args.out, frames=int(len(frames)), gl_platform=platform)
+  if args.json:
+    print(json.dumps(result, indent=2))
+  else:
+    for key in ("out", "save", "mjcf"):
+      if key in result:
+        print(result[key])
+    if "out" in result:
+      print(f"{result['frames']} frames, {size[1]}x{size[0]}, OpenGL platform {platform}")
+    if "matches_sweep" in result:
+      print("metrics equal the sweep's stored ones" if result["matches_sweep"] else
+            f"metrics differ from the sweep's ({ep.sweep_backend} there, CPU MuJoCo here)")
+  return 0
+
+
 # One line per command for the top-level --help, which imports none of their modules.
 COMMANDS = {
     "run": "run a batch of episodes and print the per-cell summary",
@@ -386,17 +638,11 @@ COMMANDS = {
 
 
 def _command(name: str):
-  """(add its parser to `sub`, handler) of a command; imports that command's module only."""
-  local = {"run": (_add_run_parser, _run), "tune": (_add_tune_parser, _tune),
-           "calibrate": (_add_calibrate_parser, _calibrate)}
-  if name in local:
-    return local[name]
-  import importlib  # noqa: PLC0415
-
-  module = importlib.import_module(f"mjx_sidewind.{'plots' if name == 'plot' else name}")
-  if name == "show":
-    return (lambda sub: module.add_parser(sub, add_run_arguments)), module.run_cli
-  return module.add_parser, module.run_cli
+  """(add its parser to `sub`, handler) of a command."""
+  return {"run": (_add_run_parser, _run), "sweep": (_add_sweep_parser, _sweep),
+          "plot": (_add_plot_parser, _plot), "crosscheck": (_add_crosscheck_parser, _crosscheck),
+          "tune": (_add_tune_parser, _tune), "calibrate": (_add_calibrate_parser, _calibrate),
+          "show": (_add_show_parser, _show)}[name]
 
 
 def version() -> str:

@@ -8,7 +8,7 @@ same code runs on a laptop (`--ray local`), a cluster started by hand
 or Kubernetes. Dask would need GPU resources declared per worker by hand,
 and job-array schedulers (SLURM) need no engine at all (`--shard I/N`).
 
-Each task runs one shard (`SweepRun.run(shard)`) in the worker process, so
+Each task runs one shard (`sweep.open_run(...).run(shard)`) in the worker process, so
 a killed worker takes its shard with it; the retried task skips the batches
 already on disk. This process (the driver) polls DIR/batches for one
 progress bar over the whole sweep, then writes results.nc from the batch
@@ -24,6 +24,7 @@ import time
 
 from tqdm import tqdm
 
+from mjx_sidewind import store
 from mjx_sidewind import sweep as sw
 from mjx_sidewind.sweep_file import load_sweep, parse_recorded
 from mjx_sidewind.validate import check_int_range
@@ -46,7 +47,7 @@ def _run_shard(text: str, source: str, overrides: dict, out_dir: str, backend: s
   """A Ray task: shard (I, N) of the sweep file's text, with the driver's command-line
   overrides (`Sweep.overrides`), into out_dir."""
   sweep = parse_recorded(text, source, overrides)
-  sw.SweepRun(sweep, out_dir, backend, batch_size, quiet=True, force=force).run(shard)
+  sw.open_run(sweep, out_dir, backend, batch_size, quiet=True, force=force).run(shard)
 
 
 def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int | None = None,
@@ -65,7 +66,7 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
     check_int_range("--shards", n_shards, 1, sw.MAX_SHARDS)
   ray = _import_ray()
   sweep = load_sweep(path, n_ic, physical, profile)  # refuse bad input before the cluster
-  out = sw.results_dir(out_dir)
+  out = store.results_dir(out_dir)
   n_episodes = len(sweep.cells()) * sweep.n_ic
   ray.init(address=address, logging_level=logging.WARNING)
   try:
@@ -91,11 +92,11 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
               raise ValueError(f"shard {shard}/{n}: {err.cause}") from None
             raise
         bar.set_postfix_str(f"{n - len(waiting)}/{n} shards done", refresh=False)
-        bar.update(sw.episodes_on_disk(out, n_episodes) - bar.n)
+        bar.update(store.episodes_on_disk(out, n_episodes) - bar.n)
   finally:
     ray.shutdown()
-  ds = sw.SweepRun(sweep, out, backend, batch_size, quiet=True).run()
+  ds = sw.open_run(sweep, out, backend, batch_size, quiet=True).run()
   if not quiet:
     print(f"{n} shards in {time.perf_counter() - start:.1f} s on Ray; {n_episodes} episodes "
-          f"in {out / sw.RESULTS}", file=sys.stderr)
+          f"in {out / store.RESULTS}", file=sys.stderr)
   return ds

@@ -2,7 +2,7 @@
 
 A sweep run in MJX (float32, XLA) is checked against C MuJoCo (float64), or
 one run on CPU MuJoCo against MJX; the report says which. Both sides get the
-same episode inputs (`SweepRun` rebuilds them from the manifest: they depend
+same episode inputs (`SweepRun` rebuilds them from the file and the manifest: they depend
 only on seed, cell and IC), model, controller and metrics. Over a 10-cycle
 episode with post contacts the two paths diverge chaotically from last-bit
 differences at the first step, so single episodes need not agree exactly and
@@ -32,7 +32,6 @@ import math
 import pathlib
 import sys
 import time
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -42,16 +41,17 @@ import xarray as xr
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.rollout import device_description
-from mjx_sidewind.sweep import (MANIFEST, RESULTS, SweepRun, _atomic_write, _software,
-                                check_writable, default_batch_size, read_manifest)
+from mjx_sidewind.provenance import software
+from mjx_sidewind.store import MANIFEST, RESULTS, atomic_write, check_writable, read_manifest
+from mjx_sidewind.sweep import SweepRun, default_batch_size
 from mjx_sidewind.sweep_file import parse_recorded
+from mjx_sidewind.sweep_inputs import plan_sweep
 from mjx_sidewind.validate import check_int_range
 
 OUTCOMES = ("success", "jammed", "unstable")
 OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
 NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}
 DEFAULT_SAMPLES = 64
-EXIT_PASS, EXIT_DISAGREE = 0, 1  # other failures: cli.main's exit codes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,11 +166,6 @@ def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
 
 
 # --- the sweep and the re-run ---------------------------------------------------
-def parse_overrides(items: list[str] | None) -> dict:
-  """`NAME=VALUE` strings -> physical values (physics.PARAMETERS), each name and range checked."""
-  return physics.parse_assignments(items or (), flag="--override")
-
-
 def swept_values(run: SweepRun) -> list[dict]:
   """Each grid cell's swept parameters, {name: value}, in cell order."""
   return [{p: cell[p] for d in run.sweep.dims for p in d.values} for cell in run.sweep.cells()]
@@ -212,9 +207,8 @@ def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
                      "`mjx-sidewind sweep` command to complete it")
   manifest = read_manifest(out_dir)
   sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
-  with warnings.catch_warnings():  # the reference's software is reported instead
-    warnings.filterwarnings("ignore", "(?s).*was started under", UserWarning)
-    run = SweepRun(sweep, out_dir, quiet=True)
+  run = SweepRun(plan_sweep(sweep), out_dir, manifest, quiet=True)
+  run.check_physics()
   return run, run.results()
 
 
@@ -303,7 +297,7 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
       "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,
       "wall_s": wall, "check_env_steps_per_s": steps / wall,
       "reference_software": json.loads((run.dir / MANIFEST).read_text())["software"],
-      "check_software": _software(),
+      "check_software": software(),
       **compare(ref, check, cells, labels, thresholds)}
   result["episodes"] = [
       {"episode": int(e), "cell": int(e // run.sweep.n_ic), "ic": int(e % run.sweep.n_ic),
@@ -315,10 +309,10 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   if chosen is not None:
     stem += "_cell_" + chosen.replace(", ", "_")
   result["report"] = str(run.dir / f"{stem}.md")
-  _atomic_write(run.dir / f"{stem}.json",
+  atomic_write(run.dir / f"{stem}.json",
                 lambda f: f.write(json.dumps(result, indent=1, allow_nan=False,
                                              default=str).encode()))
-  _atomic_write(run.dir / f"{stem}.md", lambda f: f.write(report(result).encode()))
+  atomic_write(run.dir / f"{stem}.md", lambda f: f.write(report(result).encode()))
   return result
 
 
@@ -387,36 +381,3 @@ def report(result: dict) -> str:
             "p = 2^(1-k): small samples can only fail on outcome agreement. Every sampled "
             "episode: the JSON beside this file.", ""]
   return "\n".join(lines)
-
-
-def add_parser(sub) -> None:
-  p = sub.add_parser("crosscheck", help="re-run a sample of a sweep on the other backend and "
-                     "compare outcomes", description="Re-runs a seeded random sample of a "
-                     "finished sweep's episodes on the other backend (MJX or Warp <-> C MuJoCo), "
-                     "compares outcomes and statistics, writes DIR/crosscheck.md and .json. "
-                     "Exit status: 0 agreement, 1 disagreement, 2 bad input, 3 an I/O failure.")
-  p.add_argument("dir", help="results directory of a finished sweep")
-  p.add_argument("--samples", type=int, default=None,
-                 help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")
-  p.add_argument("--seed", type=int, default=0, help="seed of the sample")
-  p.add_argument("--override", "--set", dest="override", action="append", default=None,
-                 metavar="NAME=VALUE",
-                 help="change a physical value on the re-run side only, e.g. "
-                 "ground_friction=0.3 (a negative control: the check should fail); repeatable")
-  p.add_argument("--batch-size", type=int, default=None,
-                 help="episodes per re-run batch (default: from the backend)")
-  p.add_argument("--cell", default=None, metavar="NAME=VALUE,...",
-                 help="sample only this grid cell, e.g. 'G=0,spacing=0.6' (report: "
-                 "crosscheck_cell_*.md)")
-  p.add_argument("--json", action="store_true", help="print the summary as JSON")
-  p.add_argument("--quiet", action="store_true", help="no progress messages")
-
-
-def run_cli(args) -> int:
-  result = crosscheck(args.dir, args.samples, args.seed, parse_overrides(args.override),
-                      args.batch_size, quiet=args.quiet, cell=args.cell)
-  if args.json:
-    print(json.dumps(summary(result), indent=2, allow_nan=False, default=str))
-  else:
-    print(report(result))
-  return EXIT_PASS if result["passed"] else EXIT_DISAGREE

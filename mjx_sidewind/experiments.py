@@ -49,7 +49,7 @@ import numpy as np
 
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics, physics
-from mjx_sidewind.params import GaitParams
+from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
                                   batch_gait, on_host, per_episode, real_dtype, row_of_posts)
@@ -328,6 +328,37 @@ class Experiment:
     traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
                         traj._replace(qpos=None))  # the metrics need no qpos
     return self._metrics_fn()(traj, ic, gaits, physical, self.sim.host_templates(gaits))
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeBatch:
+  """Episodes of one gait from sampled initial conditions (`mjx-sidewind run`, `show`)."""
+
+  simulator: Simulator
+  experiment: Experiment
+  gait: GaitParams  # host values, one gait
+  ic: InitialCondition  # leading episode axis
+  phase0: jax.Array  # (n,) each episode's starting gait phase, rad
+  horizon: tuple[int, int]  # (n_samples, sample_every)
+  travel_offset: float  # rad, travel direction minus heading (0 on flat ground)
+
+  def gaits(self) -> GaitParams:
+    """The gait of every episode, each with its starting phase."""
+    return gait_batch(self.gait, self.phase0)
+
+
+def episode_batch(gait: GaitParams, terrain: str, n_ic: int, seed: int, n_cycles: int,
+                  spacing: float, physical: PhysicalParams, sim_cfg, work: str = "absolute"
+                  ) -> EpisodeBatch:
+  """`n_ic` episodes of `gait` (host values) on `terrain`, initial conditions drawn with
+  `seed` (`sample_initial_conditions`; at a post row of `spacing` m, headed by the gait's
+  travel offset), on a simulator compiled with `physical` and `sim_cfg` (`SimConfig`)."""
+  simulator = Simulator(RobotParams(), sim_cfg, terrain, physical)
+  experiment = Experiment(simulator, ExperimentConfig(terrain=terrain, n_cycles=n_cycles,
+                                                      work=work))
+  offset = experiment.travel_offset(gait) if terrain == "posts" else 0.0
+  ic, phase0, _ = sample_initial_conditions(seed, n_ic, spacing, simulator.n_posts, offset)
+  return EpisodeBatch(simulator, experiment, gait, ic, phase0, experiment.horizon(gait), offset)
 
 
 def wilson_interval(successes, trials, confidence: float = 0.95):

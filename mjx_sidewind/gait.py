@@ -23,7 +23,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_sidewind.params import HORIZONTAL, VERTICAL, GaitParams, RobotParams
+from mjx_sidewind import physics
+from mjx_sidewind.params import (HORIZONTAL, REEL_SPEED_MARGIN, VERTICAL, GaitParams,
+                                  RobotParams, gait_from_values)
 from mjx_sidewind.physics import PhysicalParams
 
 
@@ -243,3 +245,12 @@ def trackable_frequency(physical: PhysicalParams, gait: GaitParams, margin: floa
     raise ValueError("the gait's amplitudes amp_h and amp_v are both 0: no cable moves, so no "
                      "trackable frequency follows; give omega")
   return margin * float(physical.reel_speed) / rate
+
+
+def reference_gait(physical: PhysicalParams | None = None, G: float = 0.0, G_v: float = 0.0,
+                   phase0: float = 0.0) -> GaitParams:
+  """SPEC §2 reference gait (params.GAIT_PARAMETERS's defaults) at the frequency the servo
+  can track with `physical`'s anchors and reel speed (default: the default profile's)."""
+  physical = physics.profile() if physical is None else physical
+  gait = gait_from_values({"G": G, "G_v": G_v}, 1.0, phase0)
+  return gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))

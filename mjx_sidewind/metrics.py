@@ -20,9 +20,8 @@ def body_axis(markers):
 
   The sign is fixed so that the axis points from tail toward head. The major
   eigenvector of the 2 x 2 scatter matrix comes in closed form, at angle
-  atan2(2 s_xy, s_xx - s_yy) / 2: no batched eigensolver (on an H100,
-  cuSolver's rejected the 3.1 M matrices of a sweep batch of 15,360 episodes
-  x 200 samples; 2.0 M ran).
+  atan2(2 s_xy, s_xx - s_yy) / 2, so a batch of any size needs no batched
+  eigensolver (whose workspace limits the batch on a GPU: benchmarks/README.md).
   """
   xy = markers[..., :2] - markers[..., :2].mean(axis=-2, keepdims=True)
   s_xx, s_yy = jnp.sum(xy[..., 0] ** 2, axis=-1), jnp.sum(xy[..., 1] ** 2, axis=-1)

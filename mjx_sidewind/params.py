@@ -182,11 +182,94 @@ REEL_SPEED_MARGIN = 0.8
 G_MAX = 3.0  # largest compliance accepted; SPEC §5 sweeps go to 1.5.
 DROOP_RATIO_MAX = 4.0  # droop looseness up to 4 x G_v: beyond G_MAX for any G_v > 0.75
 FREQUENCY_MAX_HZ = 2.0
+ASYMMETRIC_DROOP_RATIO = 0.75  # the "asymmetric" strategy's default droop_ratio: assumption
 
 
 # Largest amplitude accepted: the outside cable's moment arm r sin(phi - |alpha|/2)
 # vanishes at |alpha| = 2 phi >= 82.5 deg (SPEC §3), and no bend limit exceeds 90 deg.
 AMP_MAX_DEG = 90.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+  """One row of a parameter table: what validation, sweep files, the command line and tuning
+  read about a parameter, in the table's units."""
+
+  unit: str
+  low: float  # allowed range
+  high: float
+  source: str  # where the default (or the range) comes from
+  label: str = ""  # long name (datasets); the table key where empty
+  default: float | None = None  # None: from elsewhere (a profile, a derivation)
+  low_inclusive: bool = True  # the high end is always inclusive
+  field: str | None = None  # the `GaitParams` field it sets (gait parameters)
+  scale: float = 1.0  # the field's value = the table's value x scale (deg -> rad)
+  tune: tuple[float, float] | None = None  # tuning box (`tune`), table units
+
+  def range_text(self, scale: float = 1.0) -> str:
+    """"[low, high] unit" (or "(low, high]"), the bounds times `scale`."""
+    unit = "" if self.unit == "1" else f" {self.unit}"
+    return (f"{'[' if self.low_inclusive else '('}{self.low * scale:g}, "
+            f"{self.high * scale:g}]{unit}")
+
+  def contains(self, values, scale: float = 1.0) -> np.ndarray:
+    """Whether each value (the table's units times `scale`) is finite and in range."""
+    x = np.asarray(values, dtype=float)
+    low = x >= self.low * scale if self.low_inclusive else x > self.low * scale
+    return np.isfinite(x) & low & (x <= self.high * scale)
+
+
+_DEG = math.pi / 180  # np.radians's factor
+# The gait's parameters in the units sweep files and the command line use (degrees for
+# amplitudes); `gait_from_values` maps them onto `GaitParams`. omega's default is derived
+# (`gait.trackable_frequency`). `tune` is the box gradient tuning searches, inside the
+# allowed range: A_H up to 82.5 deg (SPEC §3: the outside cable's moment arm vanishes at
+# 2 phi = 82.5 deg), G up to SPEC §5's sweep range (1.5); the other ends bracket the
+# reference gait (assumption).
+GAIT_PARAMETERS = {
+    "G": Parameter("1", 0.0, G_MAX, "SPEC §4 (0: rigid); range: G_MAX", "compliance G", 0.0,
+                   field="G", tune=(0.0, 1.5)),
+    "G_v": Parameter("1", 0.0, G_MAX, "SPEC §4: the source leaves vertical joints rigid",
+                     "vertical compliance G_v", 0.0, field="G_v", tune=(0.0, 1.0)),
+    "droop_ratio": Parameter("1", 0.0, DROOP_RATIO_MAX,
+                             "1: SPEC §4's law (VERTICAL_STRATEGIES)",
+                             "vertical looseness toward drooping / G_v", 1.0,
+                             field="droop_ratio"),
+    "vertical_phased": Parameter("1", 0.0, 1.0, "0: SPEC §4's law (VERTICAL_STRATEGIES)",
+                                 "share of G_v withheld while the template lifts", 0.0,
+                                 field="vertical_phased"),
+    "amp_h_deg": Parameter("deg", 0.0, AMP_MAX_DEG, "SPEC §2 reference gait; range: AMP_MAX_DEG",
+                           "horizontal amplitude A_H", REFERENCE_AMP_H_DEG, field="amp_h",
+                           scale=_DEG, tune=(20.0, 82.5)),
+    "xi_h": Parameter("1", 0.0, 10.0, "SPEC §2 reference gait", "horizontal waves per body xi_H",
+                      REFERENCE_XI_H, low_inclusive=False, field="xi_h", tune=(0.5, 1.5)),
+    "amp_v_deg": Parameter("deg", 0.0, AMP_MAX_DEG, "SPEC §2 reference gait; range: AMP_MAX_DEG",
+                           "vertical amplitude A_V", REFERENCE_AMP_V_DEG, field="amp_v",
+                           scale=_DEG, tune=(5.0, 40.0)),
+    "xi_v": Parameter("1", 0.0, 10.0, "SPEC §2 reference gait", "vertical waves per body xi_V",
+                      REFERENCE_XI_V, low_inclusive=False, field="xi_v"),
+    "omega": Parameter("Hz", 0.0, FREQUENCY_MAX_HZ, "derived: the fastest the servo tracks "
+                       "(gait.trackable_frequency)", "gait frequency", None, low_inclusive=False,
+                       field="omega", tune=(0.02, 0.1)),
+}
+# The gait values of a sweep's cells (all but omega, which a sweep shares).
+SWEPT_GAIT = tuple(k for k in GAIT_PARAMETERS if k != "omega")
+# Scene parameters of the post row.
+SCENE_PARAMETERS = {
+    "spacing": Parameter("m", 0.1, 5.0, "SPEC §5.2: 0.70 m is the source's spacing",
+                         "post spacing", 0.70),
+}
+
+
+def gait_from_values(values, omega, phase0=0.0) -> GaitParams:
+  """The `GaitParams` of gait values in GAIT_PARAMETERS's units (degrees for amplitudes),
+  floats or arrays; a parameter not given takes its default."""
+  fields = {}
+  for name, p in GAIT_PARAMETERS.items():
+    if name != "omega":
+      value = values.get(name, p.default)
+      fields[p.field] = value * p.scale if p.scale != 1.0 else value
+  return GaitParams(**fields, omega=omega, phase0=phase0)
 
 
 # Vertical compliance strategies (`GaitParams` fields they set; G_v sets the looseness):
@@ -204,7 +287,8 @@ VERTICAL_STRATEGIES = {"source": (1.0, 0.0), "one_sided": (0.0, 0.0),
                        "asymmetric": (None, 0.0), "phased": (1.0, 1.0)}
 
 
-def vertical_strategy(name: str, droop_ratio: float = 0.75) -> dict[str, float]:
+def vertical_strategy(name: str, droop_ratio: float = ASYMMETRIC_DROOP_RATIO
+                      ) -> dict[str, float]:
   """The `GaitParams` fields (droop_ratio, vertical_phased) of a vertical compliance
   strategy (`VERTICAL_STRATEGIES`; the rules: `gait.commanded_lengths`); `droop_ratio`
   is used by "asymmetric" only."""
@@ -215,35 +299,15 @@ def vertical_strategy(name: str, droop_ratio: float = 0.75) -> dict[str, float]:
   return {"droop_ratio": droop_ratio if ratio is None else ratio, "vertical_phased": phased}
 
 
-def reference_gait(physical=None, G: float = 0.0, G_v: float = 0.0,
-                   phase0: float = 0.0) -> GaitParams:
-  """SPEC §2 reference gait at the frequency the servo can track with `physical`'s
-  anchors and reel speed (default: the default profile's)."""
-  from mjx_sidewind import physics  # noqa: PLC0415 (physics imports params)
-  from mjx_sidewind.gait import trackable_frequency  # noqa: PLC0415 (gait imports params)
-
-  physical = physics.profile() if physical is None else physical
-  gait = GaitParams(amp_h=math.radians(REFERENCE_AMP_H_DEG), xi_h=REFERENCE_XI_H,
-                    amp_v=math.radians(REFERENCE_AMP_V_DEG), xi_v=REFERENCE_XI_V,
-                    omega=1.0, G=G, G_v=G_v, phase0=phase0)
-  return gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))
-
-
 def validate_gait(gait: GaitParams) -> None:
-  """Checks a concrete (host) gait against its allowed ranges; raises ValueError."""
-  limit = math.radians(AMP_MAX_DEG)
-  for name, low, high in (("amp_h", 0.0, limit), ("amp_v", 0.0, limit),
-                          ("xi_h", 0.0, 10.0), ("xi_v", 0.0, 10.0),
-                          ("omega", 0.0, FREQUENCY_MAX_HZ), ("G", 0.0, G_MAX),
-                          ("G_v", 0.0, G_MAX), ("droop_ratio", 0.0, DROOP_RATIO_MAX),
-                          ("vertical_phased", 0.0, 1.0)):
-    values = np.asarray(getattr(gait, name), dtype=float)
-    low_ok = values > low if name in ("xi_h", "xi_v", "omega") else values >= low
-    if not (np.all(np.isfinite(values)) and np.all(low_ok) and np.all(values <= high)):
-      bracket = "(" if name in ("xi_h", "xi_v", "omega") else "["
-      unit = " rad" if name.startswith("amp") else ""
-      raise ValueError(f"gait.{name} = {values} is outside the allowed range "
-                       f"{bracket}{low:g}, {high:g}]{unit}")
+  """Checks a concrete (host) gait against GAIT_PARAMETERS's ranges; raises ValueError naming
+  the field and its range in the field's units."""
+  for p in GAIT_PARAMETERS.values():
+    values = np.asarray(getattr(gait, p.field), dtype=float)
+    if not np.all(p.contains(values, p.scale)):
+      unit = " rad" if p.scale != 1.0 else ""
+      raise ValueError(f"gait.{p.field} = {values} is outside the allowed range "
+                       f"{p.range_text(p.scale).removesuffix(' ' + p.unit)}{unit}")
   phase = np.asarray(gait.phase0, dtype=float)
   if not np.all(np.isfinite(phase)):
     raise ValueError(f"gait.phase0 = {phase} must be finite")

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_sidewind.params import (HORIZONTAL, PULLEY_INNER_DIAMETER_M, SERVO_MASS_KG,
+from mjx_sidewind.params import (HORIZONTAL, Parameter, PULLEY_INNER_DIAMETER_M, SERVO_MASS_KG,
                                   SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM, RobotParams)
 from mjx_sidewind.validate import check_choice, check_range
 
@@ -84,16 +84,6 @@ class PhysicalParams(NamedTuple):
 def _namespace(x):
   """jax.numpy for jax arrays and tracers, numpy for host values."""
   return jnp if isinstance(x, jax.Array) else np
-
-
-@dataclasses.dataclass(frozen=True)
-class Parameter:
-  """One row of the parameter table."""
-
-  unit: str
-  low: float  # allowed range (validation), inclusive
-  high: float
-  source: str  # where the uncalibrated value comes from
 
 
 # --- Uncalibrated values and their sources ---------------------------------------------

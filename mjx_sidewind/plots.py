@@ -42,7 +42,6 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.rollout import Simulator, Trajectory
-from mjx_sidewind.sweep import RESULTS, check_writable, load_results
 from mjx_sidewind.sweep_file import PARAMS
 
 MAX_LINES = 8  # more columns than this: speed and c_mt are pooled over them
@@ -225,23 +224,6 @@ def plot_sweep(ds: xr.Dataset, out_dir) -> list[pathlib.Path]:
       written.append(out_dir / f"{name}.{fmt}")
       fig.savefig(written[-1], dpi=150)
   return written
-
-
-def add_parser(sub) -> None:
-  p = sub.add_parser("plot", help="draw a finished sweep's figures",
-                     description="Draws the figures of a sweep from DIR/results.nc "
-                     "(PNG and SVG).")
-  p.add_argument("dir", help="results directory of `mjx-sidewind sweep`")
-  p.add_argument("--out", default=None, help="figure directory (default DIR/figures)")
-
-
-def run_cli(args) -> int:
-  ds = load_results(pathlib.Path(args.dir) / RESULTS)
-  out = pathlib.Path(args.out or pathlib.Path(args.dir) / "figures")
-  check_writable(out, "--out")
-  for f in plot_sweep(ds, out):
-    print(f)
-  return 0
 
 
 def sweep_figure(ds: xr.Dataset, name: str) -> Figure:

@@ -475,9 +475,9 @@ def _template_fn(robot: RobotParams, phase_reference: str):
 
 def per_episode(fn):
   """jit of `fn` mapped over a leading batch axis one episode at a time (`lax.map`), not
-  vectorized: each episode's floats then do not depend on the batch (a vmapped scan of
-  the spool controls differed by one float32 ulp between batch sizes 1 and 7, which the
-  contact dynamics grow into different episodes)."""
+  vectorized: each episode's floats then do not depend on the batch it runs in (a vmapped
+  computation may round differently per batch size, and contact dynamics grow a last-bit
+  difference into a different episode: benchmarks/README.md)."""
   return jax.jit(lambda *args: jax.lax.map(lambda a: fn(*a), args))
 
 

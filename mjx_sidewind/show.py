@@ -70,23 +70,15 @@ class Episode:
                                                                   sweep_backend)
 
 
-def from_run_flags(args, episode: int = 0) -> Episode:
-  """Episode `episode` of the batch `mjx-sidewind run` runs with the same flags."""
-  from mjx_sidewind.cli import run_setup  # noqa: PLC0415 (cli imports this module lazily)
-
-  setup = run_setup(args)
-  check_int_range("--episode", episode, 0, args.n_ic - 1)
-  sim, gait = setup["simulator"], setup["gait"]
+def from_batch(batch: ex.EpisodeBatch, episode: int, source: dict) -> Episode:
+  """Episode `episode` of a batch (`experiments.episode_batch`, as `mjx-sidewind run` runs
+  it); `source`: how the batch was asked for (the flags), recorded with the episode."""
+  check_int_range("--episode", episode, 0, int(np.shape(batch.ic.heading)[0]) - 1)
   pick = lambda a: jnp.asarray(a)[episode:episode + 1]  # noqa: E731
-  gaits = jax.tree.map(pick, ex.gait_batch(gait, setup["phase0"]))
-  source = {"kind": "run", "terrain": args.terrain, "seed": args.seed, "n_ic": args.n_ic,
-            "episode": episode, "cycles": setup["cycles"],
-            "gait": {k: float(v) for k, v in gait._asdict().items()},
-            "spacing_m": args.spacing if args.terrain == "posts" else None,
-            "profile": args.profile or physics.DEFAULT_PROFILE,
-            "set": physics.parse_assignments(args.set_values)}
-  return Episode(sim, setup["experiment"], gaits, jax.tree.map(pick, setup["ic"]),
-                 sim.episode_physical(None, 1), setup["horizon"], source)
+  sim = batch.simulator
+  return Episode(sim, batch.experiment, jax.tree.map(pick, batch.gaits()),
+                 jax.tree.map(pick, batch.ic), sim.episode_physical(None, 1), batch.horizon,
+                 dict(source, episode=episode))
 
 
 def from_sweep(out_dir, cell: str, ic: int) -> Episode:
@@ -297,111 +289,6 @@ def write_gif(frames: np.ndarray, path, fps: float) -> None:
                  optimize=False, disposal=1)
 
 
-# --- command line ---------------------------------------------------------------
-def add_parser(sub, add_run_arguments) -> None:
-  p = sub.add_parser("show", help="one episode as a video, its trajectory and model",
-                     description=__doc__.split("\n\n", 1)[1].split("\n\nOutputs")[0]
-                     .replace("%", "%%"))
-  add_run_arguments(p)
-  p.add_argument("--episode", type=int, default=0,
-                 help="which of run's --n-ic episodes [0, n_ic - 1] (default 0)")
-  p.add_argument("--sweep", default=None, metavar="DIR",
-                 help="replay an episode of this finished sweep instead (its flags only)")
-  p.add_argument("--cell", default=None, help="with --sweep: the cell, an index or "
-                 "NAME=VALUE,... of every swept parameter, e.g. 'G=1,spacing=0.6'")
-  p.add_argument("--ic", type=int, default=0, help="with --sweep: the cell's IC index")
-  p.add_argument("--out", default=None, metavar="FILE.gif",
-                 help="write the video (GIF) here")
-  p.add_argument("--save", default=None, metavar="FILE.nc",
-                 help="write the full trajectory (netCDF) here")
-  p.add_argument("--mjcf", default=None, metavar="FILE.xml",
-                 help="write the episode's model (MJCF) here")
-  p.add_argument("--every", type=int, default=1,
-                 help="one frame per this many samples [1, 1000] (20 samples per cycle)")
-  p.add_argument("--fps", type=float, default=20.0, help="frames per second (1, 100]")
-  p.add_argument("--size", default="320x240", metavar="WxH", help="frame size, pixels")
-  p.add_argument("--json", action="store_true", help="print the result as JSON")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-  """`--size WxH` as (height, width), each in [16, MAX_PIXELS]."""
-  try:
-    w, h = (int(x) for x in text.lower().split("x"))
-  except ValueError:
-    raise ValueError(f"--size must be WxH in pixels, e.g. 320x240, got {text!r}") from None
-  check_int_range("--size width", w, 16, MAX_PIXELS)
-  check_int_range("--size height", h, 16, MAX_PIXELS)
-  return h, w
-
-
-def _check_output(flag: str, path: str | None, suffixes: tuple[str, ...]) -> None:
-  if path is None:
-    return
-  if pathlib.Path(path).suffix.lower() not in suffixes:
-    raise ValueError(f"{flag} {path}: the file name must end in {' or '.join(suffixes)}")
-  if not pathlib.Path(path).absolute().parent.is_dir():
-    raise ValueError(f"{flag} {path}: folder {pathlib.Path(path).parent} does not exist")
-
-
-def run_cli(args) -> int:
-  from mjx_sidewind.validate import check_range  # noqa: PLC0415
-
-  _check_output("--out", args.out, (".gif",))
-  _check_output("--save", args.save, (".nc",))
-  _check_output("--mjcf", args.mjcf, (".xml",))
-  if not (args.out or args.save or args.mjcf or args.json):
-    raise ValueError("show writes --out FILE.gif, --save FILE.nc or --mjcf FILE.xml (or "
-                     "prints --json): name at least one")
-  if args.backend not in ("auto", "mujoco"):
-    raise ValueError(f"--backend {args.backend}: show runs episodes on CPU MuJoCo "
-                     "(mujoco), which records qpos")
-  check_int_range("--every", args.every, 1, 1000)
-  check_range("--fps", args.fps, 1.0, 100.0, low_inclusive=False)
-  size = parse_size(args.size)
-  if args.sweep is None and args.cell is not None:
-    raise ValueError("--cell and --ic need --sweep DIR")
-  try:
-    platform = gl_platform() if args.out else None  # fail before simulating
-  except RuntimeError as err:
-    print(f"mjx-sidewind: error: {err}", file=sys.stderr)
-    return 1
-  ep = (from_run_flags(args, args.episode) if args.sweep is None else
-        from_sweep(args.sweep, args.cell if args.cell is not None else "0", args.ic))
-  traj, metrics = simulate(ep)
-  result = {"source": ep.source, "n_samples": int(len(traj.time)),
-            "metrics": {k: _json_float(v) for k, v in metrics._asdict().items()
-                        if np.ndim(v) == 0}}
-  if ep.stored is not None:
-    same = metrics_equal(ep.stored, metrics)
-    result["matches_sweep"] = bool(same)
-    if not same and ep.sweep_backend == "mujoco":
-      print("mjx-sidewind: warning: the replay's metrics differ from the sweep's stored ones "
-            "(was the sweep run by another version?)", file=sys.stderr)
-  if args.save:
-    trajectory_dataset(ep, traj, metrics).to_netcdf(args.save, engine="h5netcdf")
-    result["save"] = args.save
-  if args.mjcf:
-    pathlib.Path(args.mjcf).write_text(model_xml(ep))
-    result["mjcf"] = args.mjcf
-  if args.out:
-    frames = render_frames(episode_model(ep), traj.qpos, post_positions(ep), traj.markers,
-                           traj.time, platform, size, args.every)
-    write_gif(frames, args.out, args.fps)
-    result.update(out=args.out, frames=int(len(frames)), gl_platform=platform)
-  if args.json:
-    print(json.dumps(result, indent=2))
-  else:
-    for key in ("out", "save", "mjcf"):
-      if key in result:
-        print(result[key])
-    if "out" in result:
-      print(f"{result['frames']} frames, {size[1]}x{size[0]}, OpenGL platform {platform}")
-    if "matches_sweep" in result:
-      print("metrics equal the sweep's stored ones" if result["matches_sweep"] else
-            f"metrics differ from the sweep's ({ep.sweep_backend} there, CPU MuJoCo here)")
-  return 0
-
-
 def metrics_equal(stored: ex.EpisodeMetrics, replayed: ex.EpisodeMetrics) -> bool:
   """Whether a sweep's stored metrics of one episode (leading axis of 1) equal a replay's,
   bit for bit (NaN equal to NaN)."""
@@ -412,6 +299,7 @@ def metrics_equal(stored: ex.EpisodeMetrics, replayed: ex.EpisodeMetrics) -> boo
   return all(same(a, b) for a, b in zip(stored, replayed))
 
 
-def _json_float(x) -> float | bool | None:
+def json_float(x) -> float | bool | None:
+  """A metric as JSON: the float or bool, None where not finite."""
   x = np.asarray(x).item()
   return x if isinstance(x, bool) or math.isfinite(x) else None

@@ -49,28 +49,16 @@ import numpy as np
 
 from mjx_sidewind import physics
 from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
-from mjx_sidewind.params import (AMP_MAX_DEG, DROOP_RATIO_MAX, FREQUENCY_MAX_HZ, G_MAX,
-                                  REFERENCE_AMP_H_DEG, REFERENCE_AMP_V_DEG, REFERENCE_XI_H,
-                                  REFERENCE_XI_V, RobotParams, SimConfig)
+from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, SCENE_PARAMETERS,
+                                  SWEPT_GAIT, RobotParams, SimConfig)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
-# name: (label, units, low, high, low inclusive, default); a physical parameter's default
-# (None here) is the sweep's profile's value.
-PARAMS = {
-    "G": ("compliance G", "1", 0.0, G_MAX, True, 0.0),
-    "G_v": ("vertical compliance G_v", "1", 0.0, G_MAX, True, 0.0),
-    "droop_ratio": ("vertical looseness toward drooping / G_v", "1", 0.0, DROOP_RATIO_MAX, True,
-                    1.0),
-    "vertical_phased": ("share of G_v withheld while the template lifts", "1", 0.0, 1.0, True,
-                        0.0),
-    "amp_h_deg": ("horizontal amplitude A_H", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_H_DEG),
-    "xi_h": ("horizontal waves per body xi_H", "1", 0.0, 10.0, False, REFERENCE_XI_H),
-    "amp_v_deg": ("vertical amplitude A_V", "deg", 0.0, AMP_MAX_DEG, True, REFERENCE_AMP_V_DEG),
-    "xi_v": ("vertical waves per body xi_V", "1", 0.0, 10.0, False, REFERENCE_XI_V),
-    "spacing": ("post spacing", "m", 0.1, 5.0, True, 0.70),
-    **{name: (name, p.unit, p.low, p.high, True, None) for name, p in physics.PARAMETERS.items()},
-}
+# Every parameter a sweep file may name (`params.Parameter` rows): the gait's but omega
+# (OMEGA_KEY), the scene's and the physical ones; a physical parameter's default (None) is
+# the sweep's profile's value.
+PARAMS = {**{k: GAIT_PARAMETERS[k] for k in SWEPT_GAIT}, **SCENE_PARAMETERS,
+          **physics.PARAMETERS}
 PHYSICAL = tuple(physics.PARAMETERS)  # the physical parameters among PARAMS
 OMEGA_KEY = "omega"  # Hz, [fixed] only: every episode of a sweep shares one horizon
 RESERVED_DIMS = ("ic", "cycle")
@@ -172,11 +160,8 @@ def _number(key: str, value) -> float:
 def _param(key: str, name: str, value) -> float:
   """`value` of parameter `name` as a float, checked against its PARAMS range."""
   x = _number(key, value)
-  _, units, low, high, low_inclusive, _ = PARAMS[name]
-  if not (math.isfinite(x) and (x >= low if low_inclusive else x > low) and x <= high):
-    unit = "" if units == "1" else f" {units}"
-    raise ValueError(f"{key} = {x:g} is outside the allowed range {'[' if low_inclusive else '('}"
-                     f"{low:g}, {high:g}]{unit}")
+  if not PARAMS[name].contains(x):
+    raise ValueError(f"{key} = {x:g} is outside the allowed range {PARAMS[name].range_text()}")
   return x
 
 
@@ -311,7 +296,7 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
     swept = {p for d in dims for p in d.values}
     base = physics.profile(name)
     values = {}
-    for key, (_, _, _, _, _, default) in PARAMS.items():
+    for key, param in PARAMS.items():
       if key in fixed and key in swept:
         raise ValueError(f"fixed.{key}: '{key}' is also in [grid]")
       if key in swept or (key == "spacing" and exp.terrain != "posts"):
@@ -319,7 +304,7 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
       if key in set_values:
         values[key] = set_values[key]
       else:
-        default = getattr(base, key) if default is None else default
+        default = getattr(base, key) if param.default is None else param.default
         values[key] = _param(f"fixed.{key}", key, fixed.get(key, default))
     omega = fixed.get(OMEGA_KEY)
     if omega is not None:

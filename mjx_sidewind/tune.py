@@ -47,18 +47,15 @@ import optax
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics
-from mjx_sidewind.params import AMP_MAX_DEG, G_MAX, GaitParams, reference_gait
+from mjx_sidewind.gait import reference_gait
+from mjx_sidewind.params import GAIT_PARAMETERS, GaitParams
 from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
-BOUNDS = {  # allowed ranges of tunable parameters (rad, waves per body, Hz, -)
-    "amp_h": (math.radians(20.0), math.radians(82.5)),
-    "G": (0.0, 1.5),
-    "amp_v": (math.radians(5.0), math.radians(40.0)),
-    "xi_h": (0.5, 1.5),
-    "omega": (0.02, 0.1),
-    "G_v": (0.0, 1.0),
-}
+# The tunable parameters (GaitParams fields) and their boxes, in the fields' units (rad,
+# waves per body, Hz, 1): params.GAIT_PARAMETERS's `tune` column.
+BOUNDS = {p.field: (p.tune[0] * p.scale, p.tune[1] * p.scale)
+          for p in GAIT_PARAMETERS.values() if p.tune is not None}
 ESTIMATORS = ("forward", "smoothing")
 
 
@@ -339,18 +336,16 @@ def random_search(tuner: Tuner, n_candidates: int, seed: int = 1) -> dict:
 def start_gait(physical, amp_h_deg: float | None = None, G: float | None = None,
                params=()) -> GaitParams:
   """Reference gait with optional starting amplitude (deg) and compliance, each checked
-  as --start-amp-h / --start-G against BOUNDS where it is among the tuned `params`, else
-  against the gait's allowed range; omega stays the one trackable with `physical` (host
-  PhysicalParams)."""
+  as --start-amp-h / --start-G against its tuning box where it is among the tuned `params`,
+  else against its allowed range (params.GAIT_PARAMETERS); omega stays the one trackable
+  with `physical` (host PhysicalParams)."""
   gait = reference_gait(physical)
-  if amp_h_deg is not None:
-    low, high = ((math.degrees(b) for b in BOUNDS["amp_h"]) if "amp_h" in params
-                 else (0.0, AMP_MAX_DEG))
-    gait = gait._replace(amp_h=math.radians(check_range("--start-amp-h (deg)", amp_h_deg,
-                                                        low, high)))
-  if G is not None:
-    low, high = BOUNDS["G"] if "G" in params else (0.0, G_MAX)
-    gait = gait._replace(G=check_range("--start-G", G, low, high))
+  for flag, name, value in (("--start-amp-h (deg)", "amp_h_deg", amp_h_deg),
+                            ("--start-G", "G", G)):
+    if value is not None:
+      p = GAIT_PARAMETERS[name]
+      low, high = p.tune if p.field in params else (p.low, p.high)
+      gait = gait._replace(**{p.field: check_range(flag, value, low, high) * p.scale})
   return gait  # omega stays the reference gait's trackable frequency
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mjx_sidewind import cli, crosscheck, sweep
+from mjx_sidewind import cli, crosscheck, store, sweep
 from mjx_sidewind.experiments import EpisodeMetrics
 from mjx_sidewind.sweep_file import parse_sweep
 
@@ -39,7 +39,7 @@ PERTURBATION = "ground_friction=0.3"
 @pytest.fixture(scope="module")
 def mjx_sweep(tmp_path_factory):
   out = tmp_path_factory.mktemp("cc") / "tiny"
-  sweep.SweepRun(parse_sweep(TINY, "tiny.toml"), out, backend="mjx", batch_size=4,
+  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out, backend="mjx", batch_size=4,
                  quiet=True).run()
   return out
 
@@ -177,7 +177,7 @@ def test_bad_input_exits_2_naming_the_field(mjx_sweep, args, message, capsys):
 def test_not_a_finished_sweep_exits_2(mjx_sweep, tmp_path, capsys):
   assert cli.main(["crosscheck", str(tmp_path)]) == 2
   assert "not a sweep directory" in capsys.readouterr().err
-  (tmp_path / sweep.MANIFEST).write_text((mjx_sweep / sweep.MANIFEST).read_text())
+  (tmp_path / store.MANIFEST).write_text((mjx_sweep / store.MANIFEST).read_text())
   assert cli.main(["crosscheck", str(tmp_path)]) == 2
   assert "has not finished" in capsys.readouterr().err
 
@@ -187,7 +187,7 @@ def test_cpu_sweep_is_checked_against_mjx(tmp_path):
   """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
                      '[fixed]\nomega = 2.0\n[grid]\nG = [0.0, 1.0]\n', "flat.toml")
-  sweep.SweepRun(flat, tmp_path, backend="mujoco", quiet=True).run()
+  sweep.open_run(flat, tmp_path, backend="mujoco", quiet=True).run()
   result = crosscheck.crosscheck(tmp_path, quiet=True)
   assert result["reference_backend"] == "mujoco" and result["check_backend"] == "mjx"
   assert "reverse" in result["direction"] and result["n_samples"] == 4

@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mjx_sidewind import cli, crosscheck, experiments, plots, sweep, tune
+from mjx_sidewind import cli, crosscheck, experiments, plots, sweep, sweep_file, tune
+from mjx_sidewind import store as store_lib
 
 FLAT = """
 description = "two flat cells"
@@ -48,7 +49,7 @@ def store(tmp_path_factory):
   out = root / "D"
   assert cli.main(["sweep", str(root / "flat.toml"), "--out", str(out), *SWEEP_ARGS,
                    "--quiet"]) == 0
-  return root / "flat.toml", out, xr.load_dataset(out / sweep.RESULTS)
+  return root / "flat.toml", out, xr.load_dataset(out / store_lib.RESULTS)
 
 
 @pytest.fixture
@@ -65,11 +66,11 @@ def _sweep(file, out, *extra) -> int:
 
 
 def _batch(out: Path, k: int) -> Path:
-  return out / sweep.BATCHES / f"batch_{k:06d}.npz"
+  return out / store_lib.BATCHES / f"batch_{k:06d}.npz"
 
 
 def _assert_same_data(out: Path, original: xr.Dataset) -> None:
-  ds = xr.load_dataset(out / sweep.RESULTS)
+  ds = xr.load_dataset(out / store_lib.RESULTS)
   np.testing.assert_array_equal(ds["G"].values, original["G"].values)
   for name in experiments.EpisodeMetrics._fields:
     np.testing.assert_array_equal(ds[name].values, original[name].values, err_msg=name)
@@ -109,20 +110,20 @@ def _read_only(directory: Path):
 # --- 1. silently wrong data ---------------------------------------------------------------
 def test_missing_manifest_with_another_sweeps_batches_is_refused(copy, capsys):
   file, out = copy
-  before = {p.name: p.read_bytes() for p in (out / sweep.BATCHES).iterdir()}
-  (out / sweep.MANIFEST).unlink()
-  (out / sweep.RESULTS).unlink()
+  before = {p.name: p.read_bytes() for p in (out / store_lib.BATCHES).iterdir()}
+  (out / store_lib.MANIFEST).unlink()
+  (out / store_lib.RESULTS).unlink()
   assert _sweep(file.with_name("other.toml"), out, "--quiet") == 2
   err = capsys.readouterr().err
   assert f"{out} has no manifest.json" in err and "batch_000000.npz: of another sweep" in err
-  assert not (out / sweep.MANIFEST).exists() and not (out / sweep.RESULTS).exists()
-  assert {p.name: p.read_bytes() for p in (out / sweep.BATCHES).iterdir()} == before
+  assert not (out / store_lib.MANIFEST).exists() and not (out / store_lib.RESULTS).exists()
+  assert {p.name: p.read_bytes() for p in (out / store_lib.BATCHES).iterdir()} == before
 
 
 def test_missing_manifest_with_this_sweeps_batches_is_adopted(copy, store, capsys):
   file, out = copy
-  (out / sweep.MANIFEST).unlink()
-  (out / sweep.RESULTS).unlink()
+  (out / store_lib.MANIFEST).unlink()
+  (out / store_lib.RESULTS).unlink()
   assert cli.main(["sweep", str(file), "--out", str(out)]) == 0  # batch size from the batches
   err = capsys.readouterr().err
   assert "its 2 batch files are of this sweep" in err and "0 new episodes" in err
@@ -145,9 +146,9 @@ def test_swapped_batch_file_is_refused_by_crosscheck_and_rerun_on_resume(copy, s
 
 def test_edited_results_are_refused_by_crosscheck(copy, capsys):
   _, out = copy
-  ds = xr.load_dataset(out / sweep.RESULTS)
+  ds = xr.load_dataset(out / store_lib.RESULTS)
   ds["speed_m_per_cycle"] += 0.01
-  ds.to_netcdf(out / sweep.RESULTS, engine="h5netcdf")
+  ds.to_netcdf(out / store_lib.RESULTS, engine="h5netcdf")
   assert cli.main(["crosscheck", str(out), "--quiet"]) == 2
   assert "results.nc was not made from the batch files beside it (speed_m_per_cycle" in (
       capsys.readouterr().err)
@@ -159,8 +160,8 @@ def test_edited_batch_metrics_fail_their_checksum(copy):
     arrays = dict(z)
   arrays["speed_m_per_cycle"] = arrays["speed_m_per_cycle"] + 1.0
   np.savez(_batch(out, 1), **arrays)
-  with pytest.raises(sweep.BatchFileError, match="batch_000001.npz: its metrics do not match"):
-    sweep.read_batch(_batch(out, 1))
+  with pytest.raises(store_lib.BatchFileError, match="batch_000001.npz: its metrics do not match"):
+    store_lib.read_batch(_batch(out, 1))
 
 
 # --- 2. corrupt batch files ---------------------------------------------------------------
@@ -174,7 +175,7 @@ def _field_less(path):
 
 def _metrics_only(path):  # a batch file of the earlier layout: no identity record
   with np.load(path) as z:
-    np.savez(path, **{k: z[k] for k in z.files if k != sweep.IDENTITY})
+    np.savez(path, **{k: z[k] for k in z.files if k != store_lib.IDENTITY})
 
 
 def _pickled(path):
@@ -192,8 +193,8 @@ def _pickled(path):
 def test_corrupt_batch_file_is_named(copy, damage, message):
   _, out = copy
   damage(_batch(out, 1))
-  with pytest.raises(sweep.BatchFileError, match=f"batch_000001.npz: {message}"):
-    sweep.read_batch(_batch(out, 1))
+  with pytest.raises(store_lib.BatchFileError, match=f"batch_000001.npz: {message}"):
+    store_lib.read_batch(_batch(out, 1))
 
 
 def test_truncated_batch_file_is_rerun_on_resume(copy, store, capsys):
@@ -251,7 +252,7 @@ def test_each_failure_has_its_exit_status_and_one_line(error, status, message, m
                                                        capsys, tmp_path):
   def fail(args):
     raise error
-  monkeypatch.setattr(plots, "run_cli", fail)
+  monkeypatch.setattr(cli, "_plot", fail)
   assert cli.main(["plot", str(tmp_path)]) == status
   err = capsys.readouterr().err
   assert message in err and "Traceback" not in err and err.count("\n") == 1
@@ -279,7 +280,7 @@ def test_out_that_cannot_be_a_directory_exits_3_before_calibrating(where, copy, 
   blocker = file.with_name("blocker")
   blocker.write_text("")
   out = blocker if where == "file" else blocker / "D"
-  monkeypatch.setattr(sweep.SweepRun, "_calibrate",
+  monkeypatch.setattr(sweep, "travel_offsets",
                       lambda *a: pytest.fail("calibrated before checking --out"))
   assert _sweep(file, out, "--quiet") == 3
   err = capsys.readouterr().err
@@ -293,7 +294,7 @@ def test_out_read_only_exits_3_naming_it(copy, capsys):
   empty.mkdir()
   with _read_only(empty) as ro:
     assert _sweep(file, ro / "D", "--quiet") == 3
-  assert f"--out {ro / 'D' / sweep.BATCHES}: cannot write there" in capsys.readouterr().err
+  assert f"--out {ro / 'D' / store_lib.BATCHES}: cannot write there" in capsys.readouterr().err
 
 
 def test_plot_out_a_file_exits_3(copy, capsys):
@@ -305,8 +306,8 @@ def test_plot_out_a_file_exits_3(copy, capsys):
 
 def test_full_disk_exits_3_and_leaves_no_temporary_file(copy, store, tmp_path, capsys):
   file, out = copy
-  assert (out / sweep.RESULTS).stat().st_size > 2 * PAGE  # the results cannot fit
-  (out / sweep.RESULTS).unlink()
+  assert (out / store_lib.RESULTS).stat().st_size > 2 * PAGE  # the results cannot fit
+  (out / store_lib.RESULTS).unlink()
   pages = sum(-(-p.stat().st_size // PAGE) for p in out.rglob("*") if p.is_file())
   disk = _mount(tmp_path / "small", (pages + 2) * PAGE)
   try:
@@ -326,7 +327,7 @@ def test_failed_atomic_write_removes_its_temporary_file(tmp_path):
     f.write(b"partial")
     raise OSError(errno.ENOSPC, "No space left on device")
   with pytest.raises(OSError, match="No space left"):
-    sweep._atomic_write(tmp_path / "results.nc", full)
+    store_lib.atomic_write(tmp_path / "results.nc", full)
   assert list(tmp_path.iterdir()) == []
 
 
@@ -337,10 +338,10 @@ def test_failed_atomic_write_removes_its_temporary_file(tmp_path):
 ], ids=["truncated", "foreign"])
 def test_damaged_results_are_named_by_plot_and_crosscheck(damage, message, copy, capsys):
   _, out = copy
-  damage(out / sweep.RESULTS)
+  damage(out / store_lib.RESULTS)
   for command in (["plot", str(out)], ["crosscheck", str(out), "--quiet"]):
     assert cli.main(command) == 2
-    assert f"{out / sweep.RESULTS}: {message}" in capsys.readouterr().err
+    assert f"{out / store_lib.RESULTS}: {message}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("text, message", [
@@ -351,7 +352,7 @@ def test_damaged_results_are_named_by_plot_and_crosscheck(damage, message, copy,
 ], ids=["list", "not-json", "not-utf8", "key-missing"])
 def test_damaged_manifest_is_named(text, message, copy, capsys):
   file, out = copy
-  path = out / sweep.MANIFEST
+  path = out / store_lib.MANIFEST
   if text == "drop sweep_id":
     manifest = json.loads(path.read_text())
     del manifest["sweep_id"]
@@ -394,7 +395,7 @@ def test_sweep_with_zero_amplitudes_needs_omega(tmp_path, capsys):
   assert _sweep(path, tmp_path / "D", "--quiet") == 2
   err = capsys.readouterr().err
   assert "still.toml: the gait's amplitudes amp_h and amp_v are both 0" in err
-  assert "fixed.omega" in err and not (tmp_path / "D" / sweep.MANIFEST).exists()
+  assert "fixed.omega" in err and not (tmp_path / "D" / store_lib.MANIFEST).exists()
 
 
 # --- 7. coerced values ------------------------------------------------------------------------
@@ -416,7 +417,7 @@ def test_batch_size_zero_is_refused(copy, capsys):
 
 def test_oversized_batch_is_said(copy, capsys):
   file, out = copy
-  sweep.SweepRun(sweep.load_sweep(file), out.with_name("new"), "mujoco", 10)
+  sweep.open_run(sweep_file.load_sweep(file), out.with_name("new"), "mujoco", 10)
   assert ("--batch-size 10 is larger than the sweep's 4 episodes: its one batch repeats the "
           "last episode 6 times") in capsys.readouterr().err
 
@@ -430,7 +431,7 @@ def test_huge_sweep_is_sized_and_refused_without_force(tmp_path, capsys):
   err = capsys.readouterr().err
   assert "1001000000 episodes x 480 steps = 4.8e+11 steps, about" in err
   assert "more than the 1e+11 steps started without --force" in err
-  assert not (tmp_path / "D" / sweep.MANIFEST).exists()
+  assert not (tmp_path / "D" / store_lib.MANIFEST).exists()
 
 
 def test_huge_run_is_refused_without_force(capsys):
@@ -443,13 +444,13 @@ def test_huge_run_is_refused_without_force(capsys):
 def test_rerun_with_new_description_and_old_dt_keeps_the_recorded_ones(copy, capsys):
   file, out = copy
   file.write_text(FLAT.replace("two flat cells", "a new title"))
-  manifest = json.loads((out / sweep.MANIFEST).read_text())
+  manifest = json.loads((out / store_lib.MANIFEST).read_text())
   manifest["physics"]["sim"]["dt"] = 0.004  # as if started under a version with another dt
-  (out / sweep.MANIFEST).write_text(json.dumps(manifest))
+  (out / store_lib.MANIFEST).write_text(json.dumps(manifest))
   with pytest.warns(UserWarning, match="sim.dt"):
     assert _sweep(file, out) == 0
   assert "in its description or comments only" in capsys.readouterr().err
-  ds = xr.load_dataset(out / sweep.RESULTS)
+  ds = xr.load_dataset(out / store_lib.RESULTS)
   assert ds.attrs["title"] == "two flat cells" and "two flat cells" in ds.attrs["sweep_file"]
   assert ds.attrs["dt_s"] == json.loads(ds.attrs["sim_config"])["dt"] == 0.004
 
@@ -475,7 +476,7 @@ def test_run_errors_name_the_flag(args, message, capsys):
 def test_forgotten_n_ic_is_named(copy, capsys):
   file, out = copy
   new = out.with_name("new")
-  sweep.SweepRun(sweep.load_sweep(file, n_ic=1), new, "mujoco", quiet=True)
+  sweep.open_run(sweep_file.load_sweep(file, n_ic=1), new, "mujoco", quiet=True)
   assert cli.main(["sweep", str(file), "--out", str(new), "--quiet"]) == 2
   err = capsys.readouterr().err
   assert f"{new} was started with --n-ic 1, this command gives none" in err

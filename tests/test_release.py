@@ -15,7 +15,7 @@ import matplotlib
 import numpy as np
 import pytest
 
-from mjx_sidewind import cli, resources, sweep, tune
+from mjx_sidewind import cli, provenance, resources, sweep, tune
 from mjx_sidewind import experiments as ex
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -87,7 +87,7 @@ def test_dataset_provenance(tiny_posts_sweep):
     assert when.utcoffset() == datetime.timedelta(0)
     assert abs(datetime.datetime.now(datetime.timezone.utc) - when).total_seconds() < 3600
   assert a["started_utc"] <= a["written_utc"]
-  assert set(sweep.PROCESS_ATTRS) <= set(a)
+  assert set(provenance.PROCESS_ATTRS) <= set(a)
 
 
 def test_git_revision_only_of_this_package_checkout(tmp_path, monkeypatch):
@@ -97,16 +97,16 @@ def test_git_revision_only_of_this_package_checkout(tmp_path, monkeypatch):
   package.mkdir(parents=True)
   (user / "pyproject.toml").write_text('[project]\nname = "user_project"\n')
   subprocess.run(["git", "init", "-q", str(user)], check=True)
-  monkeypatch.setattr(sweep, "__file__", str(package / "sweep.py"))
-  assert sweep._git_revision() == "not a source checkout"
+  monkeypatch.setattr(provenance, "__file__", str(package / "provenance.py"))
+  assert provenance.git_revision() == "not a source checkout"
   # A copy of this package's source inside the user's repository: not its checkout either.
   nested = user / "vendor" / "mjx_sidewind"
   nested.mkdir(parents=True)
   (nested.parent / "pyproject.toml").write_text('[project]\nname = "mjx_sidewind"\n')
-  monkeypatch.setattr(sweep, "__file__", str(nested / "sweep.py"))
-  assert sweep._git_revision() == "not a source checkout"
+  monkeypatch.setattr(provenance, "__file__", str(nested / "provenance.py"))
+  assert provenance.git_revision() == "not a source checkout"
   monkeypatch.undo()
-  assert sweep._git_revision() != "not a source checkout"  # this checkout: its HEAD
+  assert provenance.git_revision() != "not a source checkout"  # this checkout: its HEAD
 
 
 def test_help_imports_no_simulator_module():

@@ -15,7 +15,7 @@ import time
 import pytest
 import xarray as xr
 
-from mjx_sidewind import cli, sweep
+from mjx_sidewind import cli, provenance, store, sweep
 from mjx_sidewind.sweep_file import parse_sweep
 
 TINY = """
@@ -42,16 +42,16 @@ def _sweep_cmd(*args) -> list[str]:
 
 
 def _batches(out) -> set[int]:
-  return {int(p.stem.removeprefix("batch_")) for p in (out / sweep.BATCHES).glob("*.npz")}
+  return {int(p.stem.removeprefix("batch_")) for p in (out / store.BATCHES).glob("*.npz")}
 
 
 def _assert_same_dataset(path, single: xr.Dataset) -> None:
   """Identical to the single-process dataset, attributes included but those of the process
-  and moment (sweep.PROCESS_ATTRS: start time, command line, ...; git_revision: a commit
+  and moment (provenance.PROCESS_ATTRS: start time, command line, ...; git_revision: a commit
   made while the suite runs moves a working checkout's HEAD between the two runs)."""
   ds, ref = xr.load_dataset(path), single.copy()
   for d in (ds, ref):
-    d.attrs = {k: v for k, v in d.attrs.items() if k not in sweep.PROCESS_ATTRS}
+    d.attrs = {k: v for k, v in d.attrs.items() if k not in provenance.PROCESS_ATTRS}
   xr.testing.assert_identical(ds, ref)
 
 
@@ -76,7 +76,7 @@ def single(tiny):
   """The tiny sweep in one process: the dataset every sharded run must reproduce."""
   out = tiny.parent / "single"
   assert cli.main(["sweep", str(tiny), "--out", str(out), *RUN]) == 0
-  ds = xr.load_dataset(out / sweep.RESULTS)
+  ds = xr.load_dataset(out / store.RESULTS)
   assert json.loads(ds.attrs["physical_params"])["ground_friction"] == 0.6
   return ds
 
@@ -113,7 +113,7 @@ def test_three_concurrent_shards_one_killed_match_single_process(tiny, single, t
     for proc in procs:
       proc.kill()
   assert _batches(out) == set(range(N_BATCHES))
-  _assert_same_dataset(out / sweep.RESULTS, single)
+  _assert_same_dataset(out / store.RESULTS, single)
 
 
 def test_other_settings_into_a_shard_dir_are_refused(tiny, single, capsys):
@@ -129,12 +129,12 @@ def test_mjx_batches_on_other_devices_are_refused(tmp_path):
   """A shard on another GPU kind (here: a manifest edited to claim one) must not add batches."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 1\n'
                      '[grid]\nG = [0.0]\n')
-  sweep.SweepRun(flat, tmp_path, backend="mjx", batch_size=1, quiet=True)
-  path = tmp_path / sweep.MANIFEST
+  sweep.open_run(flat, tmp_path, backend="mjx", batch_size=1, quiet=True)
+  path = tmp_path / store.MANIFEST
   manifest = json.loads(path.read_text())
   path.write_text(json.dumps(dict(manifest, device="1 x Other GPU")))
   with pytest.raises(ValueError, match=f"started on 1 x Other GPU.*has {manifest['device']}"):
-    sweep.SweepRun(flat, tmp_path, quiet=True).run((0, 2))
+    sweep.open_run(flat, tmp_path, quiet=True).run((0, 2))
   assert not _batches(tmp_path)
 
 
@@ -168,4 +168,4 @@ def test_ray_cluster_with_a_killed_worker_matches_single_process(tiny, single, t
     if proc is not None:
       proc.kill()
     cluster.shutdown()
-  _assert_same_dataset(out / sweep.RESULTS, single)
+  _assert_same_dataset(out / store.RESULTS, single)

@@ -103,7 +103,7 @@ def test_run_flags_episode_matches_run(cli_json):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--out", "x.mp4"], "--out x.mp4: the file name must end in .gif"),
+    (["--out", "x.mp4"], "--out x.mp4: the name must end in .gif"),
     (["--save", "x.nc", "--backend", "mjx"], "--backend mjx: show runs episodes on CPU MuJoCo"),
     (["--save", "x.nc", "--every", "0"], "--every"),
     (["--save", "x.nc", "--size", "10x10"], "--size width"),

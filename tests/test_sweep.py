@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mjx_sidewind import cli, sweep
+from mjx_sidewind import cli, dataset, provenance, store, sweep
 from mjx_sidewind.experiments import EpisodeMetrics
 from mjx_sidewind.sweep_file import load_sweep, parse_sweep
 
@@ -50,7 +50,7 @@ from mjx_sidewind.sweep_file import load_sweep
 compiles = []
 jax.monitoring.register_event_duration_secs_listener(lambda e, *a, **k: compiles.append(e)
     if e == "/jax/core/compile/backend_compile_duration" else None)
-run = sweep.SweepRun(load_sweep(sys.argv[1]), sys.argv[2], backend="mjx", batch_size=4,
+run = sweep.open_run(load_sweep(sys.argv[1]), sys.argv[2], backend="mjx", batch_size=4,
                      quiet=True)
 per_batch = []
 for k in range(run.n_batches):
@@ -89,7 +89,7 @@ def killed_run(tmp_path_factory):
                                      "--quiet"), stderr=subprocess.PIPE, text=True)
 
   def watch():
-    while proc.poll() is None and not list((out / sweep.BATCHES).glob("*.npz")):
+    while proc.poll() is None and not list((out / store.BATCHES).glob("*.npz")):
       time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
 
@@ -117,7 +117,7 @@ def mjx_runs(two_devices):
   root, proc = two_devices
   out, err = proc.communicate(timeout=900)
   assert proc.returncode == 0, err
-  return root, json.loads(out), xr.load_dataset(root / "two" / sweep.RESULTS)
+  return root, json.loads(out), xr.load_dataset(root / "two" / store.RESULTS)
 
 
 @pytest.mark.parametrize("path", sorted(SWEEPS.glob("*.toml")), ids=lambda p: p.name)
@@ -166,13 +166,13 @@ def test_bad_key_is_rejected_naming_it(old, new, key, tmp_path, capsys):
 
 
 def test_end_to_end_dataset_and_figures(posts_run, capsys):
-  ds = xr.open_dataset(posts_run / sweep.RESULTS)
+  ds = xr.open_dataset(posts_run / store.RESULTS)
   assert dict(ds.sizes) == {"G": 2, "spacing": 2, "ic": 2, "cycle": 2, "module": 12}
   np.testing.assert_array_equal(ds["G"], [0.0, 1.0])
   np.testing.assert_array_equal(ds["spacing"], [0.6, 0.8])
   np.testing.assert_array_equal(ds["cycle"], [2, 3])
   for name in EpisodeMetrics._fields:
-    extra = (sweep.METRIC_DIMS[name],) if name in sweep.METRIC_DIMS else ()
+    extra = (dataset.METRIC_DIMS[name],) if name in dataset.METRIC_DIMS else ()
     assert ds[name].dims == ("G", "spacing", "ic", *extra) and "units" in ds[name].attrs
   for name in ("ic_distance", "ic_attack_angle_deg", "ic_lattice_offset", "ic_phase"):
     assert ds[name].dims == ("G", "spacing", "ic")
@@ -186,7 +186,7 @@ def test_end_to_end_dataset_and_figures(posts_run, capsys):
               "git_revision", "omega_hz", "backend"):
     assert ds.attrs[key] != ""
   assert ds.attrs["batch_size"] == int(CI_BATCH)
-  assert len(list((posts_run / sweep.BATCHES).glob("*.npz"))) == 3
+  assert len(list((posts_run / store.BATCHES).glob("*.npz"))) == 3
 
   assert cli.main(["plot", str(posts_run)]) == 0
   for name in ("traverse_heatmap", "traverse_vs_spacing", "speed_cot_vs_G",
@@ -200,19 +200,19 @@ def test_sigkill_then_resume_matches_uninterrupted(killed_run, posts_run, capsys
   out, proc, watcher = killed_run
   watcher.join(timeout=600)
   assert proc.wait(timeout=60) == -signal.SIGKILL, proc.stderr.read()
-  done = len(list((out / sweep.BATCHES).glob("*.npz")))
-  assert 1 <= done < 3 and not (out / sweep.RESULTS).exists()
+  done = len(list((out / store.BATCHES).glob("*.npz")))
+  assert 1 <= done < 3 and not (out / store.RESULTS).exists()
 
   assert cli.main(["sweep", str(POSTS_CI), "--out", str(out)]) == 0  # batch size recorded
   assert "steps/s" in capsys.readouterr().err  # the progress bar
-  resumed, ref = xr.load_dataset(out / sweep.RESULTS), xr.load_dataset(posts_run / sweep.RESULTS)
+  resumed, ref = xr.load_dataset(out / store.RESULTS), xr.load_dataset(posts_run / store.RESULTS)
   for ds in (resumed, ref):  # the start time and command line (--out) differ
-    ds.attrs = {k: v for k, v in ds.attrs.items() if k not in sweep.PROCESS_ATTRS}
+    ds.attrs = {k: v for k, v in ds.attrs.items() if k not in provenance.PROCESS_ATTRS}
   xr.testing.assert_identical(resumed, ref)
 
 
 def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
-  before = sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir())
+  before = sorted(p.name for p in (posts_run / store.BATCHES).iterdir())
   for args, message in (
       ([str(SWEEPS / "flat_G_ci.toml")], "holds a different sweep"),
       ([str(POSTS_CI), "--n-ic", "3"], "was started with no overrides, this command gives "
@@ -221,7 +221,7 @@ def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
     assert cli.main(["sweep", *args, "--out", str(posts_run)]) == 2
     err = capsys.readouterr().err
     assert f"{posts_run} {message}" in err
-  assert sorted(p.name for p in (posts_run / sweep.BATCHES).iterdir()) == before
+  assert sorted(p.name for p in (posts_run / store.BATCHES).iterdir()) == before
 
 
 def test_batch_out_of_device_memory_names_batch_size(tmp_path, capsys, monkeypatch):
@@ -249,16 +249,16 @@ def test_other_solver_settings_refused_while_batches_are_pending(posts_run, tmp_
   only warns once finished, and refuses to add batches while any is missing."""
   finished = tmp_path / "finished"
   shutil.copytree(posts_run, finished)
-  manifest = json.loads((finished / sweep.MANIFEST).read_text())
+  manifest = json.loads((finished / store.MANIFEST).read_text())
   manifest["physics"]["sim"]["ls_iterations"] = 8
-  (finished / sweep.MANIFEST).write_text(json.dumps(manifest))
+  (finished / store.MANIFEST).write_text(json.dumps(manifest))
   with pytest.warns(UserWarning, match="sim.ls_iterations"):
     assert cli.main(["sweep", str(POSTS_CI), "--out", str(finished), "--quiet"]) == 0
-  next(iter(sorted((finished / sweep.BATCHES).glob("*.npz")))).unlink()
+  next(iter(sorted((finished / store.BATCHES).glob("*.npz")))).unlink()
   assert cli.main(["sweep", str(POSTS_CI), "--out", str(finished), "--quiet"]) == 2
   assert "sim.ls_iterations" in capsys.readouterr().err
   # the dataset names the settings its batches ran with, not this version's
-  assert json.loads(xr.load_dataset(finished / sweep.RESULTS).attrs["sim_config"])[
+  assert json.loads(xr.load_dataset(finished / store.RESULTS).attrs["sim_config"])[
       "ls_iterations"] == 8
 
 
@@ -278,7 +278,7 @@ def test_sharded_over_two_devices(mjx_runs):
   """
   root, info, two = mjx_runs
   assert info["devices"] == 2 and two.attrs["n_devices"] == 2 and info["swap_exact"]
-  one = sweep.SweepRun(load_sweep(root / "tiny.toml"), root / "one", backend="mjx",
+  one = sweep.open_run(load_sweep(root / "tiny.toml"), root / "one", backend="mjx",
                        batch_size=4, quiet=True)
   assert one.n_devices == 1
   for name, draws in one.draws.items():

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mjx_sidewind import cli, physics, sweep
+from mjx_sidewind import cli, physics, store, sweep
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import RobotParams, SimConfig
 from mjx_sidewind.rollout import Simulator
@@ -47,11 +47,11 @@ def yaw_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def yaw_run(yaw_file):
   """The sweep, batch by batch, with the XLA compilations of each batch."""
-  run = sweep.SweepRun(load_sweep(yaw_file, physical=SET), yaw_file.parent / "run",
+  run = sweep.open_run(load_sweep(yaw_file, physical=SET), yaw_file.parent / "run",
                        backend="mujoco", batch_size=2, quiet=True)
   compiles = [count_compiles(lambda k=k: run.run_batch(k)) for k in range(run.n_batches)]
   run.run()
-  return run, compiles, xr.load_dataset(run.dir / sweep.RESULTS)
+  return run, compiles, xr.load_dataset(run.dir / store.RESULTS)
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +96,7 @@ def test_physical_grid_runs_compiles_once_and_is_recorded(yaw_run):
   profile = physics.as_dict(physics.profile())
   assert fixed == {k: v for k, v in profile.items() if k != "yaw_limit_deg"}
   assert "fixed_amp_h_deg" in ds.attrs and "fixed_ground_friction" not in ds.attrs
-  manifest = json.loads((run.dir / sweep.MANIFEST).read_text())
+  manifest = json.loads((run.dir / store.MANIFEST).read_text())
   assert manifest["overrides"] == {"fixed.ground_friction": 0.7}
   assert manifest["config"]["profile"] == physics.DEFAULT_PROFILE
   assert manifest["config"]["fixed"]["ground_friction"] == 0.7
@@ -134,7 +134,7 @@ def test_each_episode_equals_a_simulator_compiled_with_its_values(yaw_run, exper
 
 def test_resume_with_other_physical_values_is_refused(yaw_run, yaw_file, capsys):
   run, _, _ = yaw_run
-  before = sorted(p.name for p in (run.dir / sweep.BATCHES).iterdir())
+  before = sorted(p.name for p in (run.dir / store.BATCHES).iterdir())
   args = ["sweep", str(yaw_file), "--out", str(run.dir), "--quiet"]
   assert cli.main([*args, "--set", "ground_friction=0.6"]) == 2
   err = capsys.readouterr().err
@@ -144,7 +144,7 @@ def test_resume_with_other_physical_values_is_refused(yaw_run, yaw_file, capsys)
   assert cli.main([*args, "--set", "yaw_limit_deg=60"]) == 2
   assert "'yaw_limit_deg' is swept in [grid] (grid.yaw_limit_deg)" in capsys.readouterr().err
   assert cli.main([*args, "--set", "ground_friction=0.7"]) == 0  # the same sweep: resumes
-  assert sorted(p.name for p in (run.dir / sweep.BATCHES).iterdir()) == before
+  assert sorted(p.name for p in (run.dir / store.BATCHES).iterdir()) == before
 
 
 def test_recorded_profile_values_are_checked(yaw_run, tmp_path):
@@ -153,18 +153,18 @@ def test_recorded_profile_values_are_checked(yaw_run, tmp_path):
   run, _, _ = yaw_run
   copy = tmp_path / "copy"
   shutil.copytree(run.dir, copy)
-  path = copy / sweep.MANIFEST
+  path = copy / store.MANIFEST
   manifest = json.loads(path.read_text())
-  next(iter(sorted((copy / sweep.BATCHES).glob("*.npz")))).unlink()
+  next(iter(sorted((copy / store.BATCHES).glob("*.npz")))).unlink()
   changed = json.loads(json.dumps(manifest))
   changed["physics"]["physical"]["reel_speed"] = 0.02
   path.write_text(json.dumps(changed))
   with pytest.raises(ValueError, match="physical.reel_speed.*new batches would not match"):
-    sweep.SweepRun(run.sweep, copy, quiet=True)
+    sweep.open_run(run.sweep, copy, quiet=True)
   old = json.loads(json.dumps(manifest))
   del old["physics"]["physical"], old["physics"]["profile"]
   path.write_text(json.dumps(old))
-  assert sweep.SweepRun(run.sweep, copy, quiet=True).pending() == [0]
+  assert sweep.open_run(run.sweep, copy, quiet=True).pending() == [0]
 
 
 def test_fixed_set_and_zipped_values_reach_each_episode(tmp_path):
@@ -177,7 +177,7 @@ def test_fixed_set_and_zipped_values_reach_each_episode(tmp_path):
   assert s.dim_names == ("stop", "module_mass") and s.shape == (2, 2)
   assert s.overrides == {"initial_conditions.n": 2, "profile": physics.DEFAULT_PROFILE,
                          "fixed.ground_friction": 0.5}
-  run = sweep.SweepRun(s, tmp_path / "zip", backend="mujoco", quiet=True)
+  run = sweep.open_run(s, tmp_path / "zip", backend="mujoco", quiet=True)
   p = run.physical  # episodes: (stop, module_mass, ic) in C order
   np.testing.assert_array_equal(p.yaw_limit_deg, np.repeat([50, 60], 4))
   np.testing.assert_array_equal(p.stop_timeconst, np.repeat([0.01, 0.02], 4))

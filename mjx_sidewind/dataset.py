@@ -1,0 +1,158 @@
+"""A finished sweep's labeled dataset (results.nc): per-episode metrics on the grid's
+dimensions x IC, the sampled IC values, per-cell summaries with their intervals, and the
+attributes that say what was run, how and by what (CF-style long names and units)."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import tomllib
+
+import numpy as np
+import xarray as xr
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind.params import REEL_SPEED_MARGIN
+from mjx_sidewind.provenance import invocation
+from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
+
+IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
+# The dimension of each per-episode metric with one (the others are scalars per episode).
+METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,
+               "template_contact_fraction": MODULE_DIM}
+# variable: (long name, units); flags have units "1"
+VARIABLES = {
+    "speed_m_per_cycle": ("speed", "m/cycle"),
+    "speed_bl_per_cycle": ("speed", "body lengths/cycle"),
+    "cost_of_transport": ("mechanical cost of transport c_mt", "1"),
+    "wavelength_m": ("measured body wavelength", "m"),
+    "crossed": ("whole body crossed the row", "1"),
+    "jammed": ("jammed between posts", "1"),
+    "success": ("traversed (crossed, not jammed, stable)", "1"),
+    "cycles_to_traverse": ("cycles to traverse", "cycles"),
+    "reorientation_deg": ("reorientation", "deg"),
+    "unstable": ("simulation unstable", "1"),
+    "per_cycle_displacement_m": ("centre-of-geometry displacement per cycle", "m"),
+    "ground_contact_fraction": ("share of the steady window in ground contact", "1"),
+    "template_contact_fraction": ("share of the steady window the template rests on the ground",
+                                  "1"),
+    "contact_pattern_error": ("share of module-samples whose contact differs from the template's",
+                              "1"),
+    "contact_patches": ("mean number of separate ground-contact patches", "1"),
+    "slip_speed_m_per_s": ("mean speed of modules in ground contact", "m/s"),
+    "ic_distance": ("initial distance from the row line", "m"),
+    "ic_attack_angle_deg": ("initial attack angle", "deg"),
+    "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
+    "ic_phase": ("initial gait phase", "rad"),
+    "travel_offset_deg": ("flat-ground travel direction minus heading", "deg"),
+}
+
+
+def cell_attrs(key: str) -> dict:
+  """Attributes of a per-cell summary variable (a key of experiments.summarize)."""
+  base = key.removesuffix("_std").removesuffix("_mean")
+  return {"long_name": f"{key.replace('_', ' ')} per cell (experiments.summarize)",
+          "units": VARIABLES[base][1] if base in VARIABLES else "1"}
+
+
+def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int, int]
+                  ) -> dict:
+  """The dataset's attributes; device and software as recorded when the sweep started
+  (`manifest`).
+
+  physical_params: JSON of the physical values every cell shares (the profile's, with the
+  file's [fixed] and --set values applied); swept ones are coordinates instead.
+  """
+  s = sweep
+  recorded = tomllib.loads(manifest["text"])
+  attrs = {
+      "title": recorded.get("description", ""), "sweep_file": manifest["text"],
+      "sweep_source": manifest["source"], "sweep_id": manifest["sweep_id"],
+      "overrides": json.dumps(s.overrides), "terrain": s.terrain, "n_cycles": s.n_cycles,
+      "n_ic": s.n_ic, "seed": s.seed, "work": s.work, "omega_hz": omega,
+      "omega_rule": ("fixed.omega of the sweep file" if s.omega else "smallest trackable "
+                     f"frequency over the sweep's gaits (margin {REEL_SPEED_MARGIN})"),
+      "n_samples": horizon[0], "sample_every": horizon[1],
+      "dt_s": manifest["physics"]["sim"]["dt"],
+      "backend": manifest["backend"], "batch_size": manifest["batch_size"],
+      "device": manifest["device"], "n_devices": manifest["n_devices"],
+      "robot_params": json.dumps(manifest["physics"]["robot"]),
+      "sim_config": json.dumps(manifest["physics"]["sim"]), "physical_profile": s.profile,
+      "physical_params": json.dumps({p: s.fixed[p] for p in PHYSICAL if p in s.fixed}),
+      **manifest["software"]}
+  started = manifest.get("started", {})
+  attrs.update({f"started_{k}": started.get(k, "not recorded")
+                 for k in ("utc", "command_line", "xla_flags")},
+                written_utc=invocation()["utc"])
+  return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
+
+
+def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics,
+                  draws: dict[str, np.ndarray], travel: list[float], omega: float,
+                  horizon: tuple[int, int], n_modules: int, batches_checksum: str
+                  ) -> xr.Dataset:
+  """The labeled results of a finished sweep: every episode's `metrics` (cell-major, then
+  IC), the IC `draws` ((cells, n_ic) each), each cell's `travel` offset (rad), the sweep's
+  gait frequency (Hz) and horizon, and the checksum of the batch files they came from."""
+  s, m = sweep, metrics
+  grid, shape = s.dim_names, s.shape
+  ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
+  data = {}
+  for name, x in m._asdict().items():
+    extra = (METRIC_DIMS[name],) if name in METRIC_DIMS else ()
+    data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
+  for name, x in draws.items():
+    data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
+  if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code
+    data["failure"] = (ep_dims, ex.failure_codes(m).reshape(ep_shape), {
+        "long_name": "why the episode did not traverse", "units": "1",
+        "flag_values": np.array(list(ex.FAILURES), np.int8),
+        "flag_meanings": " ".join(ex.FAILURES.values())})
+  data["travel_offset_deg"] = (grid, np.degrees(np.reshape(travel, shape)))
+  n = s.n_ic
+  cells = [ex.summarize(ex.EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
+           for c in range(math.prod(shape))]
+  for key in cells[0]:
+    values = np.array([cell[key] for cell in cells]).reshape(*shape, -1)
+    for suffix, column in zip(("_low", "_high") if values.shape[-1] == 2 else ("",),
+                              np.moveaxis(values, -1, 0)):
+      data[f"cell_{key}{suffix}"] = (grid, column, cell_attrs(key + suffix))
+  coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1),
+            MODULE_DIM: np.arange(n_modules)}
+  for d in s.dims:
+    if list(d.values) != [d.name]:
+      coords[d.name] = np.arange(len(d))
+    for p, v in d.values.items():
+      coords[p] = ((d.name,), np.array(v), {"long_name": PARAMS[p].label or p,
+                                            "units": PARAMS[p].unit})
+  ds = xr.Dataset(data, coords=coords, attrs=dict(
+      dataset_attrs(manifest, sweep, omega, horizon), batches_checksum=batches_checksum))
+  for name, (long_name, units) in VARIABLES.items():
+    if name in ds:
+      ds[name].attrs.update(long_name=long_name, units=units)
+  for name in ("cycles_to_traverse", "reorientation_deg"):
+    if "failure" in ds:
+      ds[name].attrs["comment"] = "NaN where the row was not crossed (variable failure)"
+  return ds
+
+
+def load_results(path) -> xr.Dataset:
+  """A sweep's results.nc, loaded; refuses, naming it, one that is missing, not netCDF
+  (truncated, foreign) or not a sweep dataset."""
+  path = pathlib.Path(path)
+  if not path.is_file():
+    raise ValueError(f"{path} not found: run (or finish) `mjx-sidewind sweep FILE --out "
+                     f"{path.parent}` first")
+  try:
+    ds = xr.load_dataset(path, engine="h5netcdf")
+  except PermissionError:
+    raise
+  except (OSError, ValueError) as err:
+    raise ValueError(f"{path}: not a readable netCDF dataset ({type(err).__name__}: "
+                     f"{str(err).splitlines()[0][:120]})") from None
+  missing = [v for v in ("speed_m_per_cycle", "success") if v not in ds]
+  missing += [a for a in ("terrain", "n_ic", "sweep_file") if a not in ds.attrs]
+  if missing:
+    raise ValueError(f"{path}: not a sweep dataset (no {', '.join(missing)})")
+  return ds

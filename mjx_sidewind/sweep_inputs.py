@@ -1,0 +1,132 @@
+"""A sweep's episodes as inputs: the model it runs, its one gait frequency and horizon, and
+every episode's gait, initial condition and physical values.
+
+Episodes are laid out in C order (cell-major, then IC). Their inputs depend only on
+(seed, cell index, IC index), never on batching: cell c draws its ICs with seed
+SeedSequence([seed, c]). Nothing here reads or writes a results directory; the one
+costly step, the post row's travel-direction calibration (`travel_offsets`), runs CPU
+MuJoCo and is recorded in the manifest so that it runs once per sweep.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from typing import NamedTuple
+
+import numpy as np
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import physics
+from mjx_sidewind.gait import trackable_frequency
+from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT, GaitParams,
+                                  RobotParams, SimConfig, gait_from_values, validate_gait)
+from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.rollout import InitialCondition, Simulator, real_dtype
+from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
+from mjx_sidewind.validate import check_range
+
+DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepPlan:
+  """What a sweep runs, built from its file alone (no results directory, no simulation)."""
+
+  sweep: Sweep
+  simulator: Simulator
+  experiment: ex.Experiment
+  cells: tuple[dict, ...]  # each cell's parameter values (`Sweep.cells`)
+  physical: PhysicalParams  # per cell (leading cell axis), float64
+  omega: float  # Hz, every episode's gait frequency
+  horizon: tuple[int, int]  # (n_samples, sample_every), every episode's
+
+  @property
+  def n_episodes(self) -> int:
+    return len(self.cells) * self.sweep.n_ic
+
+  @property
+  def steps_per_episode(self) -> int:
+    return self.horizon[0] * self.horizon[1]
+
+  def gaits(self) -> list[GaitParams]:
+    """Each cell's (host) gait at the sweep's frequency."""
+    return [gait_from_values(cell, self.omega) for cell in self.cells]
+
+
+def plan_sweep(sweep: Sweep) -> SweepPlan:
+  """The sweep's simulator (compiled at its profile's values), experiment, cells, gait
+  frequency (the file's `omega`, else `derived_omega`) and horizon."""
+  simulator = Simulator(RobotParams(), SimConfig(), sweep.terrain, physics.profile(sweep.profile))
+  experiment = ex.Experiment(simulator, ex.ExperimentConfig(
+      terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
+  cells = tuple(sweep.cells())
+  every_cell = gait_from_values({k: sweep.values(k) for k in SWEPT_GAIT}, 1.0)
+  validate_gait(every_cell)  # amplitudes first: the frequency divides by them
+  omega = sweep.omega or derived_omega(sweep, simulator.physical, cells, every_cell)
+  return SweepPlan(sweep, simulator, experiment, cells, sweep.physical(), omega,
+                   experiment.horizon(gait_from_values(cells[0], omega)))
+
+
+def derived_omega(sweep: Sweep, physical: PhysicalParams, cells, every_cell: GaitParams
+                  ) -> float:
+  """The smallest trackable frequency over the cells' gaits at `physical`'s anchors and reel
+  speed, Hz, checked against its range: that of the cell with the largest amplitude (the
+  frequency falls with the larger of A_H and A_V, `gait.max_cable_rate_per_hz`)."""
+  widest = int(np.argmax(np.maximum(every_cell.amp_h, every_cell.amp_v)))
+  try:
+    omega = trackable_frequency(physical, gait_from_values(cells[widest], 1.0), REEL_SPEED_MARGIN)
+  except ValueError as err:
+    raise ValueError(f"{sweep.source}: {err} as fixed.{OMEGA_KEY}") from None
+  return check_range(f"{sweep.source}: the gait frequency derived from the amplitudes "
+                     f"and the reel speed (set fixed.{OMEGA_KEY} to choose one), Hz", omega,
+                     0.0, FREQUENCY_MAX_HZ, low_inclusive=False)
+
+
+def travel_offsets(plan: SweepPlan, quiet: bool = False) -> list[float]:
+  """Per cell: travel direction minus heading (rad), so post-row ICs head at the row;
+  measured on CPU MuJoCo once per distinct (gait, physical values) of the cells. Zero on
+  flat ground."""
+  gaits = plan.gaits()
+  if plan.sweep.terrain != "posts":
+    return [0.0] * len(gaits)
+  points = [(g, PhysicalParams(*(float(x[c]) for x in plan.physical)))
+            for c, g in enumerate(gaits)]
+  if not quiet:
+    print(f"calibrating the travel direction of {len(set(points))} gaits and physical "
+          "values (CPU MuJoCo)", file=sys.stderr)
+  return [plan.experiment.travel_offset(g, p) for g, p in points]
+
+
+def cell_seed(seed: int, cell: int) -> int:
+  """The seed of cell `cell`'s initial conditions."""
+  return int(np.random.SeedSequence([seed, cell]).generate_state(1)[0])
+
+
+class EpisodeInputs(NamedTuple):
+  """Every episode's inputs (host arrays, leading episode axis)."""
+
+  gait: GaitParams  # JAX's default float
+  ic: InitialCondition
+  physical: PhysicalParams  # float64: CPU MuJoCo's per-episode models take them exactly
+  draws: dict[str, np.ndarray]  # the sampled IC values (DRAWS), (cells, n_ic)
+
+
+def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
+  """Every episode's gait, IC and physical values, the ICs drawn per cell (`cell_seed`) and
+  headed by the cell's travel offset (`travel_offsets`, rad)."""
+  sweep, n = plan.sweep, plan.sweep.n_ic
+  ics, phases, draws = [], [], []
+  for c, cell in enumerate(plan.cells):
+    ic, phase0, draw = ex.sample_initial_conditions(
+        cell_seed(sweep.seed, c), n, cell.get("spacing", 1.0), plan.simulator.n_posts,
+        travel[c], sweep.ranges)
+    ics.append(ic), phases.append(phase0), draws.append(draw)
+  ic = InitialCondition(*(np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
+                          for f in InitialCondition._fields))
+  gaits = plan.gaits()
+  fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)
+            for f in GaitParams._fields[:-1]}
+  gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
+  return EpisodeInputs(gait, ic, PhysicalParams(*(np.repeat(x, n) for x in plan.physical)),
+                       {k: np.stack([d[k] for d in draws]) for k in DRAWS})
