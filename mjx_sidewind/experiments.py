@@ -40,6 +40,7 @@ Definitions (all measured from the markers, on the device):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import NamedTuple
 
@@ -48,7 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_sidewind import gait as gait_lib
-from mjx_sidewind import metrics, physics
+from mjx_sidewind import geometry, metrics, physics
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
@@ -183,18 +184,14 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   # gait's within-cycle wobble, so they are NaN (left out of the cell means).
   start = spc - 1
   stop = jnp.maximum(jnp.minimum(first_touch, n_samples) - 1, start + 1)
-  cog = metrics.centre_of_geometry(markers)[:, :2]
-  disp = cog[stop] - cog[start]
-  distance = jnp.linalg.norm(disp)
-  elapsed = time[stop] - time[start]
   whole_cycle = stop - start >= spc
-  speed = jnp.where(whole_cycle, distance / elapsed * period, jnp.nan)
+  speed, distance, _ = metrics.window_speed(time, markers, start, stop, period)
+  speed = jnp.where(whole_cycle, speed, jnp.nan)
   work = traj.cable_work_abs if cfg.work == "absolute" else traj.cable_work_signed
   cot = jnp.where(whole_cycle, metrics.cost_of_transport(
       work[stop] - work[start], physical.total_mass(robot), distance), jnp.nan)
   in_window = (idx >= start) & (idx <= stop)
-  per_sample_wl = metrics.wavelength_per_sample(markers)  # (S,)
-  wavelength = jnp.sum(jnp.where(in_window, per_sample_wl, 0.0)) / jnp.sum(in_window)
+  wavelength = metrics.wavelength(markers, in_window)
 
   # Ground contact against the template's pattern.
   contact = metrics.ground_clearance(markers, robot.pitch, robot.capsule_half_length,
@@ -215,16 +212,15 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     crossed = jnp.any(beyond)
     first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
-    ends = cog[spc - 1::spc]
-    progress = jnp.linalg.norm(jnp.diff(ends, axis=0), axis=-1)  # cycles 2..n
+    progress = metrics.per_cycle_displacement(markers, spc)  # cycles 2..n
     touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
     cycle_end = idx[2 * spc - 1::spc][:progress.shape[0]]
     jammed = jnp.any((progress < cfg.jam_progress) & touch_cycle & (cycle_end < first_cross))
-    heading = metrics.heading(markers)
-    before = metrics.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
+    heading = geometry.heading(markers)
+    before = geometry.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
     after_mask = (idx >= first_cross) & (idx < first_cross + spc)
-    after = metrics.mean_angle(heading, after_mask)
-    reorient = jnp.where(crossed, jnp.degrees(metrics.wrap_angle(after - before)), jnp.nan)
+    after = geometry.mean_angle(heading, after_mask)
+    reorient = jnp.where(crossed, jnp.degrees(geometry.wrap_angle(after - before)), jnp.nan)
     success = crossed & ~jammed & ~unstable
   else:
     crossed = jammed = success = jnp.zeros((), bool)
@@ -253,54 +249,29 @@ class Experiment:
       raise ValueError(f"experiment terrain {cfg.terrain!r} does not match the simulator's "
                        f"{sim.terrain!r}")
     self.sim, self.cfg = sim, cfg
-    self._fns = {}
 
   def travel_offset(self, gait: GaitParams, physical: PhysicalParams | None = None,
                     n_episodes: int = 4, cycles: int = 3) -> float:
     """Travel direction minus heading on flat ground for this (host) gait and host physical
     values (default: the simulator's), rad.
 
-    CPU MuJoCo, `n_episodes` starting phases, measured after the first cycle;
-    cached per gait and physical values.
+    CPU MuJoCo, `n_episodes` starting phases, measured after the first cycle; computed
+    once per process for each gait, physical values and numerics.
     """
     physical = self.sim.physical if physical is None else physical
-    key = ("travel", tuple(float(x) for x in gait), tuple(float(x) for x in physical))
-    if key not in self._fns:
-      flat = self._fns.setdefault("flat_sim", Simulator(self.sim.robot, self.sim.sim, "flat",
-                                                        self.sim.physical))
-      phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
-      ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
-      n_samples, sample_every = cycles * SAMPLES_PER_CYCLE, self.horizon(gait)[1]
-      traj = flat.run(gait_batch(gait, phases), ic, n_samples, sample_every, backend="mujoco",
-                      physical=physics.batch(physical, n_episodes))
-      disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
-      travel = np.arctan2(disp[:, 1], disp[:, 0])
-      head = np.asarray(metrics.mean_angle(metrics.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))
-      self._fns[key] = float(metrics.mean_angle(jnp.asarray(travel - head)))
-    return self._fns[key]
+    return _travel_offset(self.sim.robot, self.sim.sim, self.sim.physical,
+                          tuple(float(x) for x in gait), tuple(float(x) for x in physical),
+                          n_episodes, cycles, self.horizon(gait)[1])
 
   def horizon(self, gait: GaitParams) -> tuple[int, int]:
     """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
     sample_every = max(1, self.sim.steps_per_cycle(gait) // SAMPLES_PER_CYCLE)
     return self.cfg.n_cycles * SAMPLES_PER_CYCLE, sample_every
 
-  def _metrics_fn(self):
-    if "metrics" not in self._fns:
-      self._fns["metrics"] = per_episode(
-          lambda t, c, g, p, tm: episode_metrics(t, c, g, self.sim, self.cfg, p, tm))
-    return self._fns["metrics"]
-
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                      physical: PhysicalParams, template: jax.Array | None = None):
     """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
     return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical, template)
-
-  def _device_fn(self, backend: str, n_samples: int, sample_every: int):
-    key = (backend, n_samples, sample_every)
-    if key not in self._fns:
-      self._fns[key] = jax.jit(self.sim.batch_episodes(n_samples, sample_every, backend,
-                                                       self.episode_reduce))
-    return self._fns[key]
 
   def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
           horizon: tuple[int, int], physical: PhysicalParams | None = None) -> EpisodeMetrics:
@@ -309,7 +280,7 @@ class Experiment:
     physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     if backend in DEVICE_BACKENDS:
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = self._device_fn(backend, *horizon)(gaits, ic, physical)
+        out = _device_metrics(self, backend, *horizon, gaits, ic, physical)
     else:
       out = self._host_metrics(gaits, ic, backend, horizon, physical)
     return EpisodeMetrics(*(np.asarray(x) for x in out))
@@ -327,7 +298,48 @@ class Experiment:
     dtype = real_dtype()
     traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
                         traj._replace(qpos=None))  # the metrics need no qpos
-    return self._metrics_fn()(traj, ic, gaits, physical, self.sim.host_templates(gaits))
+    return _host_episode_metrics(self.sim, self.cfg, traj, ic, gaits, physical,
+                                 self.sim.host_templates(gaits))
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
+def _device_metrics(experiment: Experiment, backend: str, n_samples: int, sample_every: int,
+                    gaits, ic, physical):
+  """`Experiment.run`'s batch on a device backend: rollouts reduced to metrics, jitted once
+  per (experiment, backend, horizon)."""
+  return experiment.sim.batch_episodes(n_samples, sample_every, backend,
+                                       experiment.episode_reduce)(gaits, ic, physical)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _host_episode_metrics(sim: Simulator, cfg: ExperimentConfig, traj, ic, gaits, physical,
+                          templates):
+  """Metrics of host trajectories, one episode at a time (`rollout.per_episode`)."""
+  return per_episode(lambda t, c, g, p, tm: episode_metrics(t, c, g, sim, cfg, p, tm),
+                     traj, ic, gaits, physical, templates)
+
+
+@functools.lru_cache(maxsize=None)
+def _flat_simulator(robot: RobotParams, sim_cfg, physical: PhysicalParams) -> Simulator:
+  """The flat-ground scene of a simulator's robot, numerics and compiled values."""
+  return Simulator(robot, sim_cfg, "flat", physical)
+
+
+@functools.lru_cache(maxsize=None)
+def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams,
+                   gait: tuple[float, ...], physical: tuple[float, ...], n_episodes: int,
+                   cycles: int, sample_every: int) -> float:
+  """`Experiment.travel_offset` of host values (tuples of floats): CPU MuJoCo on the
+  flat-ground scene, rad."""
+  phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
+  ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
+  traj = _flat_simulator(robot, sim_cfg, compiled).run(
+      gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE, sample_every,
+      backend="mujoco", physical=physics.batch(PhysicalParams(*physical), n_episodes))
+  disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
+  travel = np.arctan2(disp[:, 1], disp[:, 0])
+  head = np.asarray(geometry.mean_angle(geometry.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))
+  return float(geometry.mean_angle(jnp.asarray(travel - head)))
 
 
 @dataclasses.dataclass(frozen=True)

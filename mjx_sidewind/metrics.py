@@ -9,55 +9,35 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-
-def centre_of_geometry(markers):
-  """Mean of the markers, (..., S, n_markers, 3) -> (..., S, 3), m (SPEC §5.1)."""
-  return markers.mean(axis=-2)
+from mjx_sidewind.geometry import body_axis, centre_of_geometry
 
 
-def body_axis(markers):
-  """Unit principal direction of the markers in the ground plane, (..., S, 2).
-
-  The sign is fixed so that the axis points from tail toward head. The major
-  eigenvector of the 2 x 2 scatter matrix comes in closed form, at angle
-  atan2(2 s_xy, s_xx - s_yy) / 2, so a batch of any size needs no batched
-  eigensolver (whose workspace limits the batch on a GPU: benchmarks/README.md).
-  """
-  xy = markers[..., :2] - markers[..., :2].mean(axis=-2, keepdims=True)
-  s_xx, s_yy = jnp.sum(xy[..., 0] ** 2, axis=-1), jnp.sum(xy[..., 1] ** 2, axis=-1)
-  s_xy = jnp.sum(xy[..., 0] * xy[..., 1], axis=-1)
-  angle = 0.5 * jnp.arctan2(2.0 * s_xy, s_xx - s_yy)
-  axis = jnp.stack([jnp.cos(angle), jnp.sin(angle)], axis=-1)
-  head_to_tail = markers[..., 0, :2] - markers[..., -1, :2]
-  sign = jnp.where(jnp.sum(axis * head_to_tail, axis=-1, keepdims=True) < 0, -1.0, 1.0)
-  return axis * sign
-
-
-def heading(markers):
-  """Heading of the body: angle of its tail-to-head principal axis from +x, (..., S), rad."""
-  axis = body_axis(markers)
-  return jnp.arctan2(axis[..., 1], axis[..., 0])
-
-
-def mean_angle(angles, weights=None):
-  """Circular mean over the last axis, optionally weighted (weights >= 0), rad."""
-  w = jnp.ones_like(angles) if weights is None else weights
-  return jnp.arctan2(jnp.sum(w * jnp.sin(angles), -1), jnp.sum(w * jnp.cos(angles), -1))
-
-
-def wrap_angle(angle):
-  """Wraps to (-pi, pi]."""
-  return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)
-
-
-def window_displacement(time, markers, first_sample):
-  """Centre-of-geometry displacement (..., 2) and elapsed time (...) from `first_sample` to the end."""
+def window_displacement(time, markers, start, stop=-1):
+  """Centre-of-geometry displacement (..., 2) and elapsed time (...) from sample `start` to
+  sample `stop` (indices; a traced one works for one episode), m and s."""
   cog = centre_of_geometry(markers)[..., :2]
-  return cog[..., -1, :] - cog[..., first_sample, :], time[..., -1] - time[..., first_sample]
+  return cog[..., stop, :] - cog[..., start, :], time[..., stop] - time[..., start]
+
+
+def distance(displacement, smoothing: float = 0.0):
+  """Length of displacement vectors (..., 2) -> (...), m. `smoothing` (m^2, static) > 0
+  adds to the squared length, which keeps the gradient finite at zero displacement."""
+  squared = jnp.sum(displacement * displacement, axis=-1)
+  return jnp.sqrt(squared + smoothing if smoothing else squared)
+
+
+def window_speed(time, markers, start, stop, cycle_period, smoothing: float = 0.0):
+  """Speed over samples `start`..`stop` (`window_displacement`): distance per gait cycle
+  (m/cycle, `cycle_period` s) and the distance (m) and displacement (..., 2) it comes from.
+  The one definition of speed: sweeps, `run`, tuning and calibration all use it."""
+  displacement, elapsed = window_displacement(time, markers, start, stop)
+  travelled = distance(displacement, smoothing)
+  return travelled / elapsed * cycle_period, travelled, displacement
 
 
 def steady_speed(time, markers, cycle_period, first_sample):
-  """Displacement per gait cycle after `first_sample` and its direction.
+  """`window_speed` from `first_sample` to the end, and the fraction of the displacement
+  across the body's mean axis over that window.
 
   Args:
     time: (..., S) sample times, s.
@@ -68,14 +48,12 @@ def steady_speed(time, markers, cycle_period, first_sample):
   Returns:
     (speed in m per cycle, fraction of the displacement across the mean body axis).
   """
-  disp, elapsed = window_displacement(time, markers, first_sample)
-  distance = jnp.linalg.norm(disp, axis=-1)
-  speed = distance / elapsed * cycle_period
+  speed, travelled, disp = window_speed(time, markers, first_sample, -1, cycle_period)
   axis = body_axis(markers[..., first_sample:, :, :]).mean(axis=-2)
   axis = axis / jnp.linalg.norm(axis, axis=-1, keepdims=True)
   along = jnp.abs(jnp.sum(disp * axis, axis=-1))
-  across = jnp.sqrt(jnp.maximum(distance**2 - along**2, 0.0))
-  return speed, across / jnp.maximum(distance, 1e-12)
+  across = jnp.sqrt(jnp.maximum(travelled**2 - along**2, 0.0))
+  return speed, across / jnp.maximum(travelled, 1e-12)
 
 
 def per_cycle_displacement(markers, samples_per_cycle):
@@ -111,9 +89,10 @@ def wavelength_per_sample(markers):
   return jax.lax.map(_shape_wavelength, shapes).reshape(markers.shape[:-2])
 
 
-def wavelength(markers, first_sample):
-  """`wavelength_per_sample` averaged over the samples from `first_sample` on, (...), m."""
-  return jnp.mean(wavelength_per_sample(markers[..., first_sample:, :, :]), axis=-1)
+def wavelength(markers, window):
+  """`wavelength_per_sample` averaged over the samples where `window` (S,) bool holds, m."""
+  return (jnp.sum(jnp.where(window, wavelength_per_sample(markers), 0.0), axis=-1)
+          / jnp.sum(window, axis=-1))
 
 
 def _shape_wavelength(markers):

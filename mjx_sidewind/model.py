@@ -201,3 +201,43 @@ def build_model(robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig()
                 n_posts: int = 0, physical: PhysicalParams | None = None) -> mujoco.MjModel:
   """Compiles the robot and scene into an MjModel (physical values: see build_spec)."""
   return build_spec(robot, sim, n_posts, physical).compile()
+
+
+def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> physics.ModelIndex:
+  """The index (`physics.ModelIndex`) of the fields that carry the physical values, of a
+  model compiled by `build_model` from `base`."""
+  names = lambda objtype, n: [mujoco.mj_id2name(m, objtype, i) or "" for i in range(n)]  # noqa: E731
+  geom = names(mujoco.mjtObj.mjOBJ_GEOM, m.ngeom)
+  pair_g1 = [geom[g] for g in m.pair_geom1]
+  pair_g2 = [geom[g] for g in m.pair_geom2]
+  ground = np.array([a == "ground" or b == "ground" for a, b in zip(pair_g1, pair_g2)])
+  post = np.array([a.startswith("post_") or b.startswith("post_") for a, b in
+                   zip(pair_g1, pair_g2)])
+  hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+  planes = ["" if not h else robot.joint_planes[j - 1] for j, h in enumerate(hinge)]
+  yaw = np.array([p == HORIZONTAL for p in planes])
+  hinge_dof = np.zeros(m.nv, bool)
+  hinge_dof[m.jnt_dofadr[hinge]] = True
+  module_body = np.zeros(m.nbody, bool)
+  for i in range(robot.n_modules):
+    module_body[m.body(module_name(i)).id] = True
+  site_centre = m.site_pos.copy()
+  axial, lateral = np.zeros_like(site_centre), np.zeros_like(site_centre)
+  cable_site = np.zeros(m.nsite, bool)
+  l1, l2 = float(base.cable_lateral_offset), float(base.cable_axial_offset)
+  for k in range(1, robot.n_modules):
+    side_dir = left_direction(robot.joint_planes[k - 1])
+    for side, sign in zip(SIDES, (1.0, -1.0)):
+      for end, ax in (("parent", 1.0), ("child", -1.0)):
+        s = m.site(f"{cable_name(k, side)}_{end}").id
+        cable_site[s] = True
+        axial[s] = [ax, 0.0, 0.0]
+        lateral[s] = sign * side_dir
+        site_centre[s] = m.site_pos[s] - l2 * axial[s] - l1 * lateral[s]
+  return physics.ModelIndex(base={f: np.array(getattr(m, f)) for f in physics.FIELDS},
+                    base_mass=float(base.module_mass), base_l1=l1,
+                    base_stiffness=float(base.cable_stiffness),
+                    base_dampratio=float(base.cable_dampratio), ground_pair=ground,
+                    post_pair=post, hinge_jnt=hinge, yaw_jnt=yaw, hinge_dof=hinge_dof,
+                    module_body=module_body, site_centre=site_centre, site_axial=axial,
+                    site_lateral=lateral, cable_site=cable_site)

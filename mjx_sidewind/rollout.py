@@ -42,7 +42,7 @@ with contextlib.redirect_stdout(io.StringIO()):
   from mujoco import mjx
 
 from mjx_sidewind import gait as gait_lib
-from mjx_sidewind import metrics
+from mjx_sidewind import geometry
 from mjx_sidewind import model as model_lib
 from mjx_sidewind import physics
 from mjx_sidewind.params import HORIZONTAL, GaitParams, RobotParams, SimConfig
@@ -124,7 +124,7 @@ class Simulator:
     self.robot, self.sim, self.terrain, self.physical = robot, sim, terrain, physical
     self.n_posts = sim.n_posts if terrain == "posts" else 0
     self.mj_model = model_lib.build_model(robot, sim, self.n_posts, physical)
-    self.index = physics.model_index(self.mj_model, robot, physical)
+    self.index = model_lib.model_index(self.mj_model, robot, physical)
     self.mjx_model = mjx.put_model(self._traced_friction_model(), impl="jax")
     self.layout = model_lib.sensor_layout(robot)
     self._module_geoms = np.array([self.mj_model.geom(model_lib.module_name(i)).id
@@ -145,17 +145,19 @@ class Simulator:
   def device_model(self, backend: str) -> mjx.Model:
     """The mjx.Model that `backend` ("mjx" or "warp") steps; the Warp one is built once."""
     check_choice("backend", backend, DEVICE_BACKENDS)
-    if backend == "mjx":
-      return self.mjx_model
-    if "_warp_model" not in self.__dict__:
-      require_warp()
-      m = mjx.put_model(self._traced_friction_model(), impl="warp")
-      # Warp prints a line per step and world when the solver stops at sim.iterations (as
-      # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported
-      # through Trajectory.unstable instead (_warp_overflow).
-      opt = m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0))  # noqa: SLF001
-      self._warp_model = m.replace(opt=opt)
-    return self._warp_model
+    return self.mjx_model if backend == "mjx" else self.warp_model
+
+  @functools.cached_property
+  def warp_model(self) -> mjx.Model:
+    """The MuJoCo Warp model (`mjx.put_model(impl="warp")`), built on first use: a
+    simulator opens without warp-lang."""
+    require_warp()
+    m = mjx.put_model(self._traced_friction_model(), impl="warp")
+    # Warp prints a line per step and world when the solver stops at sim.iterations (as
+    # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported
+    # through Trajectory.unstable instead (_warp_overflow).
+    opt = m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0))  # noqa: SLF001
+    return m.replace(opt=opt)
 
   def warp_sizes(self, n_worlds: int) -> dict:
     """MuJoCo Warp's buffer sizes for a batch of n_worlds: contacts (shared by the batch)
@@ -243,7 +245,7 @@ class Simulator:
     d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
     markers = d.site_xpos[self._marker_sites]
     centre = markers[:, :2].mean(axis=0)
-    yaw = ic.heading - metrics.heading(markers)
+    yaw = ic.heading - geometry.heading(markers)
     rot = jnp.array([[jnp.cos(yaw), -jnp.sin(yaw)], [jnp.sin(yaw), jnp.cos(yaw)]])
     root_xy = rot @ (qpos[:2] - centre) + ic.centre_xy
     # Lowest point of any capsule: segment end nearest the ground minus radius.
@@ -297,12 +299,10 @@ class Simulator:
       d, spool, work_abs, work_signed, vmax2, bad = carry
       new_spool = self.spool_update(spool, step, gait, physical, template)
       d = mjx.step(m, d.replace(ctrl=new_spool))
-      tension = -d.sensordata[lay.cable_forces]
-      dspool = new_spool - spool
-      work_abs = work_abs + jnp.sum(tension * jnp.abs(dspool))
-      work_signed = work_signed - jnp.sum(tension * dspool)
-      # Squared: the norm's derivative is 0/0 at rest, which would poison reverse mode.
-      vmax2 = jnp.maximum(vmax2, jnp.sum(d.qvel[:3]**2))
+      step_abs, step_signed = cable_work_step(-d.sensordata[lay.cable_forces],
+                                              new_spool - spool)
+      work_abs, work_signed = work_abs + step_abs, work_signed + step_signed
+      vmax2 = jnp.maximum(vmax2, speed_squared(d.qvel[:3]))
       bad = (bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
              | _warp_overflow(d))
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
@@ -345,22 +345,11 @@ class Simulator:
     return batch
 
   def batch_rollout(self, n_samples: int, sample_every: int, backend: str = "mjx"):
-    """Jitted `batch_episodes` (Trajectories), cached per (horizon, sampling, backend)."""
-    key = (n_samples, sample_every, backend)
-    cache = self.__dict__.setdefault("_batch_fns", {})
-    if key not in cache:
-      cache[key] = jax.jit(self.batch_episodes(n_samples, sample_every, backend))
-    return cache[key]
+    """Jitted `batch_episodes` (Trajectories) of (gaits, ics, physical); compiled once per
+    (simulator, horizon, sampling, backend) by jax.jit's own cache."""
+    return functools.partial(_batch_rollout, self, n_samples, sample_every, backend)
 
   # --- CPU MuJoCo rollout ---------------------------------------------------
-  def _cpu_jit(self, name: str, fn, *static):
-    """Jitted helper of the CPU path over a batch, cached per static arguments."""
-    cache = self.__dict__.setdefault("_cpu_fns", {})
-    key = (name, *static)
-    if key not in cache:
-      cache[key] = per_episode(fn)
-    return cache[key]
-
   @on_host
   def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
                      sample_every: int, n_threads: int | None = None,
@@ -389,10 +378,8 @@ class Simulator:
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
     template = self.host_templates(gait)
-    init = self._cpu_jit("init", lambda g, c, p, tm: (
-        self.initial_qpos(g, c, p), self.mocap_pos(c), self.cable_targets(0.0, g, p, tm)))
     qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64)
-                           for x in init(gait, ic, physical, template))
+                           for x in _host_initial_state(self, gait, ic, physical, template))
     models = physics.mj_models_with(self.mj_model, self.physical, self.index, physical)
     m = self.mj_model
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
@@ -405,7 +392,7 @@ class Simulator:
     tensions = np.zeros((batch, n_samples, nj, 2))
     work_abs, work_signed = np.zeros((batch, n_samples)), np.zeros((batch, n_samples))
     qpos_out = np.zeros((batch, n_samples, m.nq))
-    vmax, unstable = np.zeros(batch), np.zeros(batch, bool)
+    vmax2, unstable = np.zeros(batch), np.zeros(batch, bool)
     done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
     chunk = max(1, round(CHUNK_STEPS / sample_every)) * sample_every
     qpos_state = slice(1, 1 + m.nq)  # FULLPHYSICS: time, qpos, qvel, ...
@@ -413,21 +400,20 @@ class Simulator:
     prev_spool = spool0
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      controls_fn = self._cpu_jit("controls", lambda g, s, first, p, tm, n=stop - start:
-                                  self.spool_sequence(g, n, s, first, p, tm), stop - start)
-      controls = np.asarray(controls_fn(gait, jnp.asarray(prev_spool, real_dtype()),
-                                        jnp.full(batch, start), physical, template),
+      controls = np.asarray(_host_controls(self, stop - start, gait,
+                                           jnp.asarray(prev_spool, real_dtype()),
+                                           jnp.full(batch, start), physical, template),
                             dtype=np.float64)
       inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
       states, sens = mujoco.rollout.rollout(models, datas, state, inputs,
                                             control_spec=control_spec)
       tension = -sens[:, :, lay.cable_forces]
       spools = np.concatenate([prev_spool[:, None], controls], axis=1)
-      dspool = np.diff(spools, axis=1)
-      cum_abs = done_abs[:, None] + np.cumsum(np.sum(tension * np.abs(dspool), axis=2), axis=1)
-      cum_signed = done_signed[:, None] - np.cumsum(np.sum(tension * dspool, axis=2), axis=1)
+      step_abs, step_signed = cable_work_step(tension, np.diff(spools, axis=1))
+      cum_abs = done_abs[:, None] + np.cumsum(step_abs, axis=1)
+      cum_signed = done_signed[:, None] + np.cumsum(step_signed, axis=1)
       done_abs, done_signed = cum_abs[:, -1], cum_signed[:, -1]
-      vmax = np.maximum(vmax, np.linalg.norm(states[:, :, qvel_lin], axis=2).max(axis=1))
+      vmax2 = np.maximum(vmax2, speed_squared(states[:, :, qvel_lin]).max(axis=1))
       # C MuJoCo resets the data (time back to 0) when the state blows up.
       clock = np.concatenate([state[:, :1], states[:, :, 0]], axis=1)
       unstable |= np.any(np.diff(clock, axis=1) <= 0, axis=1) | ~np.all(np.isfinite(sens), (1, 2))
@@ -441,8 +427,8 @@ class Simulator:
       state, prev_spool = states[:, -1], controls[:, -1]
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
     return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
-                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
-                      unstable=unstable, qpos=qpos_out)
+                      cable_work_abs=work_abs, cable_work_signed=work_signed,
+                      max_speed=np.sqrt(vmax2), unstable=unstable, qpos=qpos_out)
 
   def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
           backend: str = "mjx", physical: PhysicalParams | None = None) -> Trajectory:
@@ -473,12 +459,35 @@ def _template_fn(robot: RobotParams, phase_reference: str):
   return table
 
 
-def per_episode(fn):
-  """jit of `fn` mapped over a leading batch axis one episode at a time (`lax.map`), not
-  vectorized: each episode's floats then do not depend on the batch it runs in (a vmapped
-  computation may round differently per batch size, and contact dynamics grow a last-bit
-  difference into a different episode: benchmarks/README.md)."""
-  return jax.jit(lambda *args: jax.lax.map(lambda a: fn(*a), args))
+def per_episode(fn, *batches):
+  """fn mapped over the leading batch axis of its arguments one episode at a time
+  (`lax.map`), not vectorized: each episode's floats then do not depend on the batch it
+  runs in (a vmapped computation may round differently per batch size, and contact
+  dynamics grow a last-bit difference into a different episode: benchmarks/README.md).
+  Jit the caller."""
+  return jax.lax.map(lambda a: fn(*a), batches)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
+def _batch_rollout(sim: Simulator, n_samples: int, sample_every: int, backend: str, gaits,
+                   ics, physical):
+  return sim.batch_episodes(n_samples, sample_every, backend)(gaits, ics, physical)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _host_initial_state(sim: Simulator, gaits, ics, physical, templates):
+  """The CPU path's initial qpos, mocap positions and t = 0 controls, per episode."""
+  return per_episode(lambda g, c, p, tm: (sim.initial_qpos(g, c, p), sim.mocap_pos(c),
+                                           sim.cable_targets(0.0, g, p, tm)),
+                     gaits, ics, physical, templates)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _host_controls(sim: Simulator, n_steps: int, gaits, spools, first_steps, physical,
+                   templates):
+  """The CPU path's controls of n_steps steps from `first_steps`, per episode."""
+  return per_episode(lambda g, s, first, p, tm: sim.spool_sequence(g, n_steps, s, first, p, tm),
+                     gaits, spools, first_steps, physical, templates)
 
 
 def warp_available() -> bool:
@@ -535,6 +544,20 @@ def mujoco_rollout_inputs(m: mujoco.MjModel, controls: np.ndarray, mocap: np.nda
   mocap = np.broadcast_to(np.reshape(mocap, (batch, 1, -1)), (batch, n_steps, 3 * m.nmocap))
   return (np.concatenate([controls, mocap], axis=2),
           mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS)
+
+
+def cable_work_step(tension, spool_step):
+  """The spools' work over one physics step, (|work|, signed work), J: the sums over the
+  cables (last axis) of |T x dspool| and of -T x dspool (reeling in, dspool < 0, under
+  tension T > 0 is positive work). Both backends' per-step bookkeeping (numpy or jax)."""
+  return (tension * abs(spool_step)).sum(-1), -(tension * spool_step).sum(-1)
+
+
+def speed_squared(linear_velocity):
+  """Squared speed of linear velocities (..., 3), m^2/s^2; the peak speed is the square root
+  of its running maximum (squared: the norm's derivative is 0/0 at rest, which would poison
+  reverse mode). Both backends' per-step bookkeeping (numpy or jax)."""
+  return (linear_velocity * linear_velocity).sum(-1)
 
 
 def real_dtype():

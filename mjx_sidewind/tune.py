@@ -189,12 +189,13 @@ class Tuner:
   def episode_objective(self, traj) -> jax.Array:
     """The objective of each episode of a trajectory (leading batch axes kept); pure jnp."""
     cfg, robot = self.cfg, self.sim.robot
-    disp, elapsed = metrics.window_displacement(traj.time, traj.markers, self.first)
-    distance = jnp.sqrt(jnp.sum(disp**2, axis=-1) + 1e-12)
     if cfg.objective == "posts_traverse":
       margin = jnp.min(traj.markers[..., -1, :, 1], axis=-1)  # rearmost marker past y = 0
       return jax.nn.sigmoid(margin / cfg.margin_scale)
-    speed_bl = distance / elapsed * self.reference_period / robot.body_length
+    # Per reference cycle; smoothed so that the gradient is finite at zero displacement.
+    speed, distance, _ = metrics.window_speed(traj.time, traj.markers, self.first, -1,
+                                              self.reference_period, smoothing=1e-12)
+    speed_bl = speed / robot.body_length
     work = traj.cable_work_abs[..., -1] - traj.cable_work_abs[..., self.first]
     cot = metrics.cost_of_transport(work, self.sim.physical.total_mass(robot), distance)
     return {"flat_speed": speed_bl, "flat_cot": -cot,

@@ -12,7 +12,7 @@ from scipy import stats
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
-from mjx_sidewind import metrics
+from mjx_sidewind import geometry, metrics
 from mjx_sidewind.rollout import InitialCondition, Trajectory
 
 SPC = ex.SAMPLES_PER_CYCLE
@@ -151,7 +151,8 @@ def test_sine_shaped_body_gives_its_wavelength(wavelength):
   x = np.linspace(0.6, -0.6, 13)  # head first
   body = np.stack([x, 0.05 * np.sin(2 * np.pi * x / wavelength), np.zeros(13)], axis=1)
   markers = jnp.asarray(np.stack([body] * 5), jnp.float32)
-  assert float(metrics.wavelength(markers, 0)) == pytest.approx(wavelength, rel=0.04)
+  assert float(metrics.wavelength(markers, jnp.ones(5, bool))) == pytest.approx(wavelength,
+                                                                     rel=0.04)
 
 
 def test_episode_wavelength_and_its_working_memory(posts_sim):
@@ -180,7 +181,7 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
   3.1 M matrices of a GPU batch of 15,360 episodes x 200 samples)."""
   rng = np.random.default_rng(3)
   markers = rng.normal(size=(400, 13, 3)) * [2.0, 0.7, 0.1]
-  axis = np.asarray(metrics.body_axis(jnp.asarray(markers)))
+  axis = np.asarray(geometry.body_axis(jnp.asarray(markers)))
   xy = markers[..., :2] - markers[..., :2].mean(axis=-2, keepdims=True)
   ref = np.linalg.eigh(np.einsum("sni,snj->sij", xy, xy))[1][..., -1]
   ref *= np.where(np.sum(ref * (markers[:, 0, :2] - markers[:, -1, :2]), axis=-1) < 0,
@@ -234,7 +235,7 @@ def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
   gap = metrics.distance_to_posts(markers, ic1.post_xy)[:, 0].min(axis=-1)
   robot = posts_sim.robot
   assert float(gap.min()) > robot.module_radius + robot.post_diameter / 2 + 0.05
-  np.testing.assert_allclose(metrics.wrap_angle(metrics.heading(markers[:, 0]) - ic1.heading), 0,
+  np.testing.assert_allclose(geometry.wrap_angle(geometry.heading(markers[:, 0]) - ic1.heading), 0,
                              atol=1e-3)
 
 

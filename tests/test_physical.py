@@ -22,7 +22,7 @@ import pytest
 
 import mjx_sidewind as ms
 from conftest import PLAIN_RUN, count_compiles
-from mjx_sidewind import cli, physics
+from mjx_sidewind import cli, physics, rollout
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
@@ -127,8 +127,8 @@ def mjx_batch(small_sim, float64_gradient):
   ics = flat_initial_conditions(np.array([0.0, 0.7, 1.4, 2.1]))
   physical = {"A": physics.stack([BASE, MIXED, BASE, MIXED]),
               "B": physics.stack([BASE, BASE, MIXED, MIXED])}
-  fn = small_sim.batch_rollout(N_SAMPLES, SAMPLE_EVERY, "mjx")
-  cache_before = fn._cache_size()
+  cache = rollout._batch_rollout  # the jitted batch of Simulator.batch_rollout
+  cache_before = cache._cache_size()
   out, compiles = {}, {}
   for key, (g, c, p) in (("A", (gaits, ics, physical["A"])), ("B", (gaits, ics, physical["B"])),
                          ("A again", (gaits, ics, physical["A"])),
@@ -137,7 +137,7 @@ def mjx_batch(small_sim, float64_gradient):
     compiles[key] = count_compiles(lambda g=g, c=c, p=p, key=key: out.setdefault(
         key, small_sim.run(g, c, N_SAMPLES, SAMPLE_EVERY, "mjx", physical=p)).markers)
   return {"gaits": gaits, "ics": ics, "traj": out, "compiles": compiles,
-          "new_cache_entries": fn._cache_size() - cache_before}
+          "new_cache_entries": cache._cache_size() - cache_before}
 
 
 def test_new_values_of_one_shape_compile_once(mjx_batch):
