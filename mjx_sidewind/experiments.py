@@ -279,6 +279,7 @@ class Experiment:
     `physical`: per-episode values (leading axis), default the simulator's."""
     physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     if backend in DEVICE_BACKENDS:
+      self.sim.device_model(backend)  # built outside the trace (put_model makes arrays)
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
         out = _device_metrics(self, backend, *horizon, gaits, ic, physical)
     else:

@@ -347,6 +347,7 @@ class Simulator:
   def batch_rollout(self, n_samples: int, sample_every: int, backend: str = "mjx"):
     """Jitted `batch_episodes` (Trajectories) of (gaits, ics, physical); compiled once per
     (simulator, horizon, sampling, backend) by jax.jit's own cache."""
+    self.device_model(backend)  # built here, not inside the trace (put_model makes arrays)
     return functools.partial(_batch_rollout, self, n_samples, sample_every, backend)
 
   # --- CPU MuJoCo rollout ---------------------------------------------------
