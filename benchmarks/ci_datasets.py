@@ -79,7 +79,7 @@ def compare(old_dir: pathlib.Path, new_dir: pathlib.Path) -> int:
     with xr.open_dataset(old_file) as old, xr.open_dataset(new_file) as new:
       found = differences(old.load(), new.load())
       rows[path.stem] = {"identical": not found, "differences": found,
-                         "variables": len(new.data_vars), "episodes": int(new.sizes.get("ic", 0))}
+                         "variables": len(new.data_vars), "episodes": int(new["success"].size)}
   width = max(len(name) for name in rows)
   for name, row in rows.items():
     verdict = "identical" if row["identical"] else "; ".join(row["differences"])
