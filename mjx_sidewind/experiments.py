@@ -291,9 +291,9 @@ class Experiment:
     return self._fns["metrics"]
 
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
-                     physical: PhysicalParams):
+                     physical: PhysicalParams, template: jax.Array | None = None):
     """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
-    return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical)
+    return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical, template)
 
   def _device_fn(self, backend: str, n_samples: int, sample_every: int):
     key = (backend, n_samples, sample_every)

@@ -275,19 +275,21 @@ class Simulator:
   # --- MJX rollout ----------------------------------------------------------
   def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
               sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1,
-              physical: PhysicalParams | None = None) -> Trajectory:
+              physical: PhysicalParams | None = None,
+              template: jax.Array | None = None) -> Trajectory:
     """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
 
     `model`: the mjx.Model to step (default: this simulator's JAX one; `device_model`
     gives the Warp one). `physical`: this episode's physical values (traced; default:
     the simulator's), written into the model's fields (`physics.mjx_model_with`).
     `n_worlds`: the size of the batch this episode is vmapped in, for Warp's buffers.
+    `template`: the gait's `template` (computed here if not given).
     """
     physical = self._physical(physical)
     m = physics.mjx_model_with(self.mjx_model if model is None else model, self.index,
                                physical)
     lay, nj = self.layout, self.robot.n_joints
-    template = self.template(gait)
+    template = self.template(gait) if template is None else template
     d0 = self.initial_data(gait, ic, m, n_worlds, physical, template)
     spool0 = self.cable_targets(0.0, gait, physical, template)
 
@@ -327,16 +329,18 @@ class Simulator:
   def batch_episodes(self, n_samples: int, sample_every: int, backend: str = "mjx",
                      reduce=None):
     """Un-jitted function of a batch (gaits, ics, physical values; leading batch axis) on
-    `backend`: each episode's Trajectory, or `reduce(traj, gait, ic, physical)` of it (e.g.
-    its metrics), vmapped. Each episode steps a model with its own physical values."""
+    `backend`: each episode's Trajectory, or `reduce(traj, gait, ic, physical, template)` of
+    it (e.g. its metrics; `template` the gait's `template`, computed once per episode),
+    vmapped. Each episode steps a model with its own physical values."""
     model = self.device_model(backend)
 
     def batch(gaits: GaitParams, ics: InitialCondition, physical: PhysicalParams):
       n_worlds = ics.heading.shape[0]
 
       def one(gait, ic, phys):
-        traj = self.rollout(gait, ic, n_samples, sample_every, model, n_worlds, phys)
-        return traj if reduce is None else reduce(traj, gait, ic, phys)
+        template = self.template(gait)
+        traj = self.rollout(gait, ic, n_samples, sample_every, model, n_worlds, phys, template)
+        return traj if reduce is None else reduce(traj, gait, ic, phys, template)
       return jax.vmap(one)(gaits, ics, physical)
     return batch
 
