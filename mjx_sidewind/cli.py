@@ -20,6 +20,7 @@ import time
 import traceback
 
 DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are measured
+TERRAIN_CYCLES = 10  # a terrain family's band, SPEC §5.2's cycle limit (terrain_experiment)
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_BUG = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130
 
@@ -28,15 +29,20 @@ def _add_run_parser(sub) -> None:
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
                      "from sampled initial conditions and prints the per-cell summary.")
-  add_run_arguments(p)
+  from mjx_sidewind.terrain import FAMILIES
+  from mjx_sidewind.terrain_experiment import add_terrain_arguments
+  add_run_arguments(p, ("flat", "posts", *FAMILIES))
+  add_terrain_arguments(p)
   p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
-def add_run_arguments(p) -> None:
-  """The episode flags of `run` (`show` takes them too)."""
+def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
+  """The episode flags of `run` (`show` takes them too, on `terrains` flat and posts)."""
   from mjx_sidewind.params import VERTICAL_STRATEGIES
   from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
-  p.add_argument("--terrain", default="flat", choices=("flat", "posts"))
+  p.add_argument("--terrain", default="flat", choices=terrains,
+                 help="flat, posts (SPEC §5.2's row) or a terrain family (README "
+                 "\"Heterogeneous terrain\")")
   p.add_argument("--spacing", type=float, default=0.70, help="post spacing, m (posts only)")
   p.add_argument("--G", type=float, default=0.0, help="compliance of horizontal joints [0, 3]")
   p.add_argument("--G-v", type=float, default=0.0, help="compliance of vertical joints [0, 3]")
@@ -134,7 +140,12 @@ def run_setup(args) -> dict:
   from mjx_sidewind.sweep import job_size
   from mjx_sidewind.validate import check_int_range, check_range
 
-  cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
+  from mjx_sidewind import terrain_experiment as te
+
+  family = args.terrain not in DEFAULT_CYCLES
+  land = te.terrain_params(args) if family else None  # validated before any simulation
+  cycles = ((TERRAIN_CYCLES if family else DEFAULT_CYCLES[args.terrain]) if args.cycles is None
+            else args.cycles)
   check_int_range("--cycles", cycles, 2, 1000)
   check_int_range("--n-ic", args.n_ic, 1, 100_000)
   check_int_range("--seed", args.seed, 0, 2**32 - 1)
@@ -166,11 +177,18 @@ def run_setup(args) -> dict:
   backend = default_backend() if args.backend == "auto" else args.backend
 
   simulator = Simulator(robot, sim_cfg, args.terrain, physical)
-  experiment = ex.Experiment(simulator, ex.ExperimentConfig(terrain=args.terrain,
-                                                            n_cycles=cycles, work=args.work))
-  offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
-  ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
-                                               simulator.n_posts, offset)
+  if family:
+    experiment = te.TerrainExperiment(simulator, te.TerrainExperimentConfig(
+        family=args.terrain, n_cycles=cycles))
+    offset = experiment.travel_offset(gait)
+    ic, phase0 = te.sample_initial_conditions(args.seed, args.n_ic, args.terrain, land,
+                                              offset)
+  else:
+    experiment = ex.Experiment(simulator, ex.ExperimentConfig(terrain=args.terrain,
+                                                              n_cycles=cycles, work=args.work))
+    offset = experiment.travel_offset(gait) if args.terrain == "posts" else 0.0
+    ic, phase0, _ = ex.sample_initial_conditions(args.seed, args.n_ic, args.spacing,
+                                                 simulator.n_posts, offset)
   horizon = experiment.horizon(gait)
   print(job_size(args.n_ic, horizon[0] * horizon[1], backend, args.force), file=sys.stderr)
   return {"simulator": simulator, "experiment": experiment, "gait": gait, "backend": backend,
@@ -194,6 +212,12 @@ def _run(args) -> int:
   start = time.perf_counter()
   m = experiment.run(ex.gait_batch(gait, phase0), ic, backend, horizon)
   wall = time.perf_counter() - start
+  family = args.terrain not in DEFAULT_CYCLES
+  if family:
+    from mjx_sidewind import terrain_experiment as te
+    summary = te.summarize(m)
+  else:
+    summary = ex.summarize(m, args.terrain)
   result = {"terrain": args.terrain, "backend": backend,
             "device": device_description(backend),
             "dt": sim_cfg.dt, "cycles": cycles, "seed": args.seed, "work": args.work,
@@ -201,8 +225,13 @@ def _run(args) -> int:
             "gait_period_s": 1.0 / gait.omega,
             "profile": args.profile or physics.DEFAULT_PROFILE,
             "set": physics.parse_assignments(args.set_values),
-            "physical": physics.as_dict(physical), **ex.summarize(m, args.terrain),
+            "physical": physics.as_dict(physical), **summary,
             "wall_s": wall, "env_steps_per_s": args.n_ic * horizon[0] * horizon[1] / wall}
+  if family:
+    result.update(terrain_params=te.terrain_params(args)._asdict(),
+                  travel_offset_deg=math.degrees(offset))
+    print(_json(result) if args.json else te.format_summary(result))
+    return 0
   if args.terrain == "posts":
     result["spacing_m"] = args.spacing
     result["travel_offset_deg"] = math.degrees(offset)

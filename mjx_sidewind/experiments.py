@@ -217,9 +217,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     ends = cog[spc - 1::spc]
     progress = jnp.linalg.norm(jnp.diff(ends, axis=0), axis=-1)  # cycles 2..n
-    touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
-    cycle_end = idx[2 * spc - 1::spc][:progress.shape[0]]
-    jammed = jnp.any((progress < cfg.jam_progress) & touch_cycle & (cycle_end < first_cross))
+    jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
     heading = metrics.heading(markers)
     before = metrics.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
     after_mask = (idx >= first_cross) & (idx < first_cross + spc)

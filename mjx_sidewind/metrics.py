@@ -86,6 +86,17 @@ def per_cycle_displacement(markers, samples_per_cycle):
   return jnp.linalg.norm(jnp.diff(ends, axis=-2), axis=-1)
 
 
+def jammed(progress, touching, samples_per_cycle: int, first_cross, threshold):
+  """Whether the body jammed: during some whole cycle after the first that ends before
+  sample `first_cross`, it progressed less than `threshold` (m; `progress` (n_cycles - 1,)
+  over cycles 2..n) while it touched an obstacle (`touching` (S,) bool) at one or more of
+  that cycle's samples. S is a whole number of cycles."""
+  spc, n = samples_per_cycle, progress.shape[-1]
+  touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:n]
+  cycle_end = jnp.arange(touching.shape[0])[2 * spc - 1::spc][:n]
+  return jnp.any((progress < threshold) & touch_cycle & (cycle_end < first_cross))
+
+
 def cost_of_transport(work, mass, distance, gravity=9.81):
   """Mechanical cost of transport c_mt = W / (m g d), dimensionless (SPEC §5.1)."""
   return work / (mass * gravity * jnp.maximum(distance, 1e-9))

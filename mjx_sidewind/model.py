@@ -31,6 +31,7 @@ import numpy as np
 from mjx_sidewind import physics
 from mjx_sidewind.params import HORIZONTAL, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.terrain import TerrainLayout
 
 SIDES = ("left", "right")
 N_MARKERS_DEFAULT = 13  # SPEC §5.1: centre of geometry from 13 markers
@@ -73,9 +74,11 @@ def _friction5(mu: float) -> list[float]:
 
 
 def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
-               physical: PhysicalParams | None = None) -> mujoco.MjSpec:
+               physical: PhysicalParams | None = None,
+               hfield: TerrainLayout | None = None) -> mujoco.MjSpec:
   """Returns the MjSpec of the robot on a ground plane with `n_posts` mocap posts, with
-  the host values `physical` (default: the default profile)."""
+  the host values `physical` (default: the default profile); with `hfield`, the ground
+  is a height field of that layout (level until an episode writes its heights)."""
   phys = physics.profile() if physical is None else physical
   spec = mujoco.MjSpec()
   spec.modelname = "mjx_sidewind"
@@ -93,8 +96,11 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
   solref = [float(phys.contact_timeconst), float(phys.contact_dampratio)]
   world = spec.worldbody
 
-  world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                 contype=0, conaffinity=0, rgba=[0.55, 0.55, 0.5, 1])
+  if hfield is None:
+    world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                   contype=0, conaffinity=0, rgba=[0.55, 0.55, 0.5, 1])
+  else:
+    _add_height_field(spec, hfield)
 
   modules, parent = [], world
   for i in range(robot.n_modules):
@@ -197,7 +203,21 @@ def sensor_layout(robot: RobotParams) -> SensorLayout:
                       cable_forces=slice(3 * n_mark + n_j, 3 * n_mark + 3 * n_j))
 
 
+def _add_height_field(spec: mujoco.MjSpec, layout: TerrainLayout) -> None:
+  """The ground as a height field named "ground" (so its contact pairs are the ground's):
+  heights in [-max_elevation, max_elevation] about z = 0 (`terrain.hfield_data`)."""
+  n, e = layout.hfield_cells, layout.max_elevation
+  spec.add_hfield(name="ground", nrow=n, ncol=n, userdata=[0.5] * (n * n),
+                  size=[layout.hfield_half_size, layout.hfield_half_size, 2 * e,
+                        layout.hfield_base])
+  spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="ground",
+                          pos=[0.0, layout.hfield_centre_y, -e], contype=0, conaffinity=0,
+                          rgba=[0.55, 0.55, 0.5, 1])
+
+
 def build_model(robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
-                n_posts: int = 0, physical: PhysicalParams | None = None) -> mujoco.MjModel:
-  """Compiles the robot and scene into an MjModel (physical values: see build_spec)."""
-  return build_spec(robot, sim, n_posts, physical).compile()
+                n_posts: int = 0, physical: PhysicalParams | None = None,
+                hfield: TerrainLayout | None = None) -> mujoco.MjModel:
+  """Compiles the robot and scene into an MjModel (physical values, height field: see
+  build_spec)."""
+  return build_spec(robot, sim, n_posts, physical, hfield).compile()

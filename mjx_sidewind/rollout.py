@@ -45,11 +45,13 @@ from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import metrics
 from mjx_sidewind import model as model_lib
 from mjx_sidewind import physics
+from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import HORIZONTAL, GaitParams, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.terrain import TerrainLayout
 from mjx_sidewind.validate import check_choice, check_int_range
 
-TERRAINS = ("flat", "posts")
+TERRAINS = ("flat", "posts", *terrain_lib.FAMILIES)
 BACKENDS = ("mjx", "warp", "mujoco")
 DEVICE_BACKENDS = ("mjx", "warp")  # jitted JAX programs on the default JAX device
 _CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
@@ -76,6 +78,8 @@ class InitialCondition(NamedTuple):
   centre_xy: jax.Array  # (2,) centre of geometry of the markers, m
   heading: jax.Array  # () rad, tail-to-head principal axis of the markers from +x
   post_xy: jax.Array  # (n_posts, 2) post centres, m; (0, 2) on flat ground
+  # (hfield_cells, hfield_cells) ground heights, m (terrain.GROUND_FAMILIES); None elsewhere
+  heights: jax.Array | None = None
 
 
 class Trajectory(NamedTuple):
@@ -111,19 +115,30 @@ class Simulator:
   Args:
     robot: the robot's structure (static).
     sim: numerical settings (static).
-    terrain: "flat" or "posts" (a row of `sim.n_posts` mocap posts).
+    terrain: "flat", "posts" (a row of `sim.n_posts` mocap posts) or a family of
+      `terrain.FAMILIES`: post terrains carry their posts in `InitialCondition.post_xy`
+      and the scene `layout.n_slots` mocap posts that follow the body (`terrain`, "Slots");
+      ground terrains a height field whose heights each episode brings
+      (`InitialCondition.heights`).
     physical: host physical values the model is compiled with (default: the default
       profile); every episode may carry its own (`rollout(..., physical=...)`).
+    layout: the terrain's static sizes (terrain families only).
   """
 
   def __init__(self, robot: RobotParams = RobotParams(), sim: SimConfig = SimConfig(),
-               terrain: str = "flat", physical: PhysicalParams | None = None):
+               terrain: str = "flat", physical: PhysicalParams | None = None,
+               layout: TerrainLayout = TerrainLayout()):
     check_choice("terrain", terrain, TERRAINS)
     physical = physics.validate(physics.profile() if physical is None else physical, robot,
                                 sim.dt)
     self.robot, self.sim, self.terrain, self.physical = robot, sim, terrain, physical
-    self.n_posts = sim.n_posts if terrain == "posts" else 0
-    self.mj_model = model_lib.build_model(robot, sim, self.n_posts, physical)
+    self.terrain_layout = layout
+    self.uses_slots = terrain in terrain_lib.POST_FAMILIES
+    self.uses_hfield = terrain in terrain_lib.GROUND_FAMILIES
+    self.n_posts = (sim.n_posts if terrain == "posts" else layout.n_slots if self.uses_slots
+                    else 0)
+    self.mj_model = model_lib.build_model(robot, sim, self.n_posts, physical,
+                                          layout if self.uses_hfield else None)
     self.index = physics.model_index(self.mj_model, robot, physical)
     self.mjx_model = mjx.put_model(self._traced_friction_model(), impl="jax")
     self.layout = model_lib.sensor_layout(robot)
@@ -149,6 +164,11 @@ class Simulator:
       return self.mjx_model
     if "_warp_model" not in self.__dict__:
       require_warp()
+      if self.uses_hfield:
+        # MJX passes MuJoCo Warp one hfield_data for every world and drops a batched
+        # geom_dataid (README "Heterogeneous terrain"): per-episode heights cannot reach it.
+        raise ValueError(f"terrain {self.terrain!r} (a per-episode height field) runs on "
+                         "backends 'mjx' and 'mujoco', not 'warp'")
       m = mjx.put_model(self._traced_friction_model(), impl="warp")
       # Warp prints a line per step and world when the solver stops at sim.iterations (as
       # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported
@@ -252,10 +272,26 @@ class Simulator:
     z = qpos[2] - lowest + self.robot.module_radius + _CLEARANCE
     return qpos.at[:3].set(jnp.concatenate([root_xy, z[None]])).at[3:7].set(_yaw_quat(yaw))
 
-  def mocap_pos(self, ic: InitialCondition) -> jax.Array:
-    """Post positions (n_posts, 3) with their centres at mid-height."""
+  def mocap_pos(self, ic: InitialCondition, markers: jax.Array | None = None) -> jax.Array:
+    """Post positions (n_posts, 3) with their centres at mid-height; on a post terrain,
+    the slots' for the body at `markers` (n_markers, 3) (`terrain.slot_positions`)."""
+    if self.uses_slots:
+      return terrain_lib.slot_positions(ic.post_xy, markers, self.n_posts,
+                                        self.robot.post_height)
     h = jnp.full((self.n_posts, 1), self.robot.post_height / 2, dtype=ic.post_xy.dtype)
     return jnp.concatenate([ic.post_xy, h], axis=1)
+
+  def markers_at(self, qpos: jax.Array) -> jax.Array:
+    """Marker positions (n_markers, 3) of the body at `qpos`, m."""
+    m = self.mjx_model
+    return mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos)).site_xpos[self._marker_sites]
+
+  def terrain_model(self, m: mjx.Model, ic: InitialCondition) -> mjx.Model:
+    """`m` with this episode's ground heights (ground terrains; `m` itself otherwise)."""
+    if not self.uses_hfield:
+      return m
+    data = terrain_lib.hfield_data(ic.heights, self.terrain_layout)
+    return m.replace(hfield_data=data.astype(m.hfield_data.dtype))
 
   def initial_data(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
                    n_worlds: int = 1, physical: PhysicalParams | None = None,
@@ -268,7 +304,9 @@ class Simulator:
       d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
     else:
       d = mjx.make_data(m)
-    d = d.replace(qpos=self.initial_qpos(gait, ic, physical), mocap_pos=self.mocap_pos(ic),
+    qpos = self.initial_qpos(gait, ic, physical)
+    markers = self.markers_at(qpos) if self.uses_slots else None
+    d = d.replace(qpos=qpos, mocap_pos=self.mocap_pos(ic, markers),
                   ctrl=self.cable_targets(0.0, gait, physical, template))
     return mjx.forward(m, d)
 
@@ -286,8 +324,8 @@ class Simulator:
     `template`: the gait's `template` (computed here if not given).
     """
     physical = self._physical(physical)
-    m = physics.mjx_model_with(self.mjx_model if model is None else model, self.index,
-                               physical)
+    m = self.terrain_model(physics.mjx_model_with(
+        self.mjx_model if model is None else model, self.index, physical), ic)
     lay, nj = self.layout, self.robot.n_joints
     template = self.template(gait) if template is None else template
     d0 = self.initial_data(gait, ic, m, n_worlds, physical, template)
@@ -308,6 +346,10 @@ class Simulator:
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
+      if self.uses_slots:  # each control interval: the posts nearest the body
+        d = carry[0]
+        mocap = self.mocap_pos(ic, d.sensordata[lay.markers].reshape(-1, 3))
+        carry = (d.replace(mocap_pos=mocap.astype(d.mocap_pos.dtype)), *carry[1:])
       steps = first_step + jnp.arange(sample_every)
       carry, _ = jax.lax.scan(physics_step, carry, steps)
       d = carry[0]
@@ -389,11 +431,20 @@ class Simulator:
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
     template = self.host_templates(gait)
-    init = self._cpu_jit("init", lambda g, c, p, tm: (
-        self.initial_qpos(g, c, p), self.mocap_pos(c), self.cable_targets(0.0, g, p, tm)))
+    def initial(g, c, p, tm):
+      qpos = self.initial_qpos(g, c, p)
+      markers = self.markers_at(qpos) if self.uses_slots else None
+      return qpos, self.mocap_pos(c, markers), self.cable_targets(0.0, g, p, tm)
+    init = self._cpu_jit("init", initial)
     qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64)
                            for x in init(gait, ic, physical, template))
     models = physics.mj_models_with(self.mj_model, self.physical, self.index, physical)
+    if self.uses_hfield:  # every episode its own heights, so its own model
+      data = np.asarray(terrain_lib.hfield_data(jnp.asarray(ic.heights), self.terrain_layout),
+                        np.float64)
+      models = [copy.copy(mm) for mm in models]
+      for mm, row in zip(models, data):
+        mm.hfield_data[:] = row
     m = self.mj_model
     datas = [mujoco.MjData(m) for _ in range(n_threads)]
     state = mujoco_initial_states(m, qpos)
@@ -407,7 +458,10 @@ class Simulator:
     qpos_out = np.zeros((batch, n_samples, m.nq))
     vmax, unstable = np.zeros(batch), np.zeros(batch, bool)
     done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
-    chunk = max(1, round(CHUNK_STEPS / sample_every)) * sample_every
+    # Post terrains refresh their slots every sample (control interval), so a chunk is one.
+    chunk = (sample_every if self.uses_slots
+             else max(1, round(CHUNK_STEPS / sample_every)) * sample_every)
+    slots = self._cpu_jit("slots", lambda c, mk: self.mocap_pos(c, mk))
     qpos_state = slice(1, 1 + m.nq)  # FULLPHYSICS: time, qpos, qvel, ...
     qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)
     prev_spool = spool0
@@ -439,6 +493,9 @@ class Simulator:
       work_abs[:, idx], work_signed[:, idx] = cum_abs[:, sel - start], cum_signed[:, sel - start]
       qpos_out[:, idx] = states[:, sel - start, qpos_state]
       state, prev_spool = states[:, -1], controls[:, -1]
+      if self.uses_slots:
+        last = sens[:, -1, lay.markers].reshape(batch, -1, 3)
+        mocap = np.asarray(slots(ic, jnp.asarray(last, real_dtype())), np.float64)
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
     return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
                       cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,

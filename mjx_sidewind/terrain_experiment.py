@@ -1,0 +1,294 @@
+"""Crossing a band of heterogeneous terrain (`terrain`): episodes, per-episode metrics, summary.
+
+An episode starts with the body's centre of geometry at (0, -distance), its heading
+set (as at the post row, `experiments`) so that its flat-ground travel direction
+points at +y, the intended direction, plus the sampled attack angle. Definitions
+(all from the sampled markers):
+
+  * progress per cycle: displacement of the centre of geometry along +y over each
+    whole cycle after the first (m); the mean is the progress from the end of cycle 1
+    to the crossing (or the end), per cycle.
+  * crossed: every marker beyond the band's far edge (y > band_depth) at some sample.
+  * obstacle contact: post terrains, a post within module radius + post radius +
+    `contact_margin` of the centre line; ground terrains, a marker inside the band
+    (the body is on the uneven ground).
+  * jammed: `metrics.jammed` with the progress along +y (the post row's rule).
+  * success: crossed within n_cycles, never jammed, stable, no slot missed.
+  * heading deviation: angle of the centre of geometry's displacement from the end of
+    cycle 1 to the crossing (or the end) from +y, deg, in (-180, 180].
+  * cable work: absolute cable work over the same window (J), and the cost of
+    transport over its distance (`metrics.cost_of_transport`).
+  * compliance share: per joint, the share of samples after cycle 1 at which the
+    joint is more than `compliance_threshold_deg` from its commanded angle.
+  * slot miss (post terrains): a post within contact distance at a sample was not in
+    that sample's slots (`terrain.slot_miss`), or at some refresh the nearest post left
+    out was within contact distance + `TerrainLayout.reach_margin` (a miss between
+    samples is then possible).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_sidewind import experiments as ex
+from mjx_sidewind import gait as gait_lib
+from mjx_sidewind import metrics
+from mjx_sidewind import terrain as terrain_lib
+from mjx_sidewind.params import GaitParams
+from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
+                                  on_host, per_episode, real_dtype)
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
+
+SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
+
+
+@dataclasses.dataclass(frozen=True)
+class TerrainExperimentConfig:
+  """Static settings of a terrain experiment (changing any recompiles)."""
+
+  family: str = "field"  # terrain.FAMILIES
+  n_cycles: int = 10  # SPEC §5.2's cycle limit, kept for the band
+  jam_progress: float = ex.ExperimentConfig.jam_progress  # m per cycle, the post row's
+  contact_margin: float = ex.ExperimentConfig.contact_margin  # m, the post row's
+  unstable_speed: float = ex.ExperimentConfig.unstable_speed  # m/s
+  # deg: a joint this far from its command has been pushed by contact or gravity. On flat
+  # ground at G = 0 the servo's reel-speed limit and the stops already keep joints off
+  # their template: the 95th percentile of |actual - commanded| over all joints and samples
+  # after cycle 1 is 14.2 deg (CPU MuJoCo, 8 episodes x 3 cycles;
+  # tests/test_terrain.py::test_compliance_threshold_above_flat_tracking); above that.
+  compliance_threshold_deg: float = 20.0
+
+  def __post_init__(self):
+    check_choice("terrain", self.family, terrain_lib.FAMILIES)
+    check_int_range("n_cycles", self.n_cycles, 2, 1000)
+    check_range("jam_progress", self.jam_progress, 0.0, 1.0)
+    check_range("contact_margin", self.contact_margin, 0.0, 0.1)
+    check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
+    check_range("compliance_threshold_deg", self.compliance_threshold_deg, 0.0, 90.0,
+                low_inclusive=False)
+
+
+# The start: 0.45-0.6 m before the band. At t = 0 a marker lies up to 0.40 m ahead of the
+# centre of geometry along +y (64 starts each at G = 0 and 1, attack angles +-30 deg),
+# and a module's skin 0.0375 m beyond it, so every start is off the band
+# (tests/test_terrain.py::test_start_is_clear_of_the_band).
+START_RANGES = ex.InitialConditionRanges(distance=(0.45, 0.6))
+
+
+class TerrainMetrics(NamedTuple):
+  """Per-episode outcome on a terrain (add a leading batch axis for batches)."""
+
+  progress_m_per_cycle: jax.Array  # (n_cycles - 1,) along +y, cycles 2..n
+  mean_progress_m_per_cycle: jax.Array  # end of cycle 1 to crossing (or end), per cycle
+  crossed: jax.Array  # bool
+  jammed: jax.Array  # bool
+  success: jax.Array  # bool
+  cycles_to_cross: jax.Array  # nan where not crossed
+  heading_deviation_deg: jax.Array
+  cable_work_j: jax.Array
+  cost_of_transport: jax.Array
+  compliance_share: jax.Array  # (n_joints,)
+  obstacle_contact_share: jax.Array  # share of samples in contact with an obstacle
+  unstable: jax.Array  # bool
+  slot_miss: jax.Array  # bool (always False on ground terrains)
+  slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
+
+
+def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
+                            sim: Simulator, cfg: TerrainExperimentConfig,
+                            physical: PhysicalParams) -> TerrainMetrics:
+  """Metrics of one episode (pure jax; vmap for batches)."""
+  spc, robot, layout = SAMPLES_PER_CYCLE, sim.robot, sim.terrain_layout
+  period = 1.0 / gait.omega
+  markers, time = traj.markers, traj.time
+  n_samples = markers.shape[0]
+  idx = jnp.arange(n_samples)
+  unstable = (traj.unstable | (traj.max_speed > cfg.unstable_speed)
+              | ~jnp.all(jnp.isfinite(markers)))
+  reach = terrain_lib.contact_distance(robot, layout) + cfg.contact_margin
+  if sim.uses_slots:
+    touching = metrics.distance_to_posts(markers, ic.post_xy).min(axis=-1) < reach
+    first = sim.markers_at(sim.initial_qpos(gait, ic, physical))
+    missed, left_out = terrain_lib.slot_miss(markers, first, ic.post_xy, sim.n_posts, reach)
+    clearance = left_out - reach
+    missed = missed | (clearance < layout.reach_margin)
+  else:
+    y = markers[..., 1]
+    touching = jnp.any((y >= 0.0) & (y <= layout.band_depth), axis=-1)
+    missed, clearance = jnp.zeros((), bool), jnp.full((), jnp.inf, markers.dtype)
+
+  beyond = jnp.all(markers[..., 1] > layout.band_depth, axis=-1)
+  crossed = jnp.any(beyond)
+  first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
+  cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
+  cog = metrics.centre_of_geometry(markers)[:, :2]
+  ends = cog[spc - 1::spc]
+  progress = jnp.diff(ends[:, 1])  # cycles 2..n, along +y
+  jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
+
+  start, stop = spc - 1, jnp.clip(first_cross, spc, n_samples - 1)
+  disp = cog[stop] - cog[start]
+  elapsed_cycles = (time[stop] - time[start]) / period
+  mean_progress = disp[1] / elapsed_cycles
+  deviation = jnp.degrees(metrics.wrap_angle(jnp.arctan2(disp[0], disp[1])))
+  work = traj.cable_work_abs[stop] - traj.cable_work_abs[start]
+  cot = metrics.cost_of_transport(work, physical.total_mass(robot), jnp.linalg.norm(disp))
+
+  commanded = jax.vmap(lambda t: gait_lib.commanded_angles(t, gait, robot,
+                                                           sim.sim.phase_reference))(time)
+  away = jnp.abs(traj.joint_angles - commanded) > jnp.radians(cfg.compliance_threshold_deg)
+  after_first = (idx >= spc)[:, None]
+  compliance = jnp.sum(away & after_first, axis=0) / jnp.sum(after_first)
+  return TerrainMetrics(
+      progress_m_per_cycle=progress, mean_progress_m_per_cycle=mean_progress,
+      crossed=crossed, jammed=jammed, success=crossed & ~jammed & ~unstable & ~missed,
+      cycles_to_cross=cycles, heading_deviation_deg=deviation, cable_work_j=work,
+      cost_of_transport=cot, compliance_share=compliance,
+      obstacle_contact_share=jnp.mean(touching), unstable=unstable, slot_miss=missed,
+      slot_clearance_m=clearance)
+
+
+def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
+                              travel_offset: float = 0.0,
+                              layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout(),
+                              ranges: ex.InitialConditionRanges = START_RANGES
+                              ) -> tuple[InitialCondition, jax.Array]:
+  """Reproducible episodes: start poses from `seed` (`experiments.sample_initial_conditions`)
+  and each episode's terrain from (seed, episode) (`terrain.episode_seeds`); `params` host
+  terrain values, scalars or (n,). Returns (InitialCondition, phase0 (n,))."""
+  ic, phase0, _ = ex.sample_initial_conditions(seed, n, 1.0, 0, travel_offset, ranges)
+  land = terrain_lib.generate_batch(family, terrain_lib.episode_seeds(seed, n), params, layout)
+  dtype = real_dtype()
+  if family in terrain_lib.POST_FAMILIES:
+    ic = ic._replace(post_xy=jnp.asarray(land.post_xy, dtype))
+  else:
+    ic = ic._replace(heights=jnp.asarray(land.heights, dtype))
+  return ic, phase0
+
+
+class TerrainExperiment:
+  """One terrain family on one simulator; runs batches on any backend (`Experiment`'s
+  pattern: one jitted rollout-and-metrics function on MJX and Warp; CPU MuJoCo's rollout,
+  then the same metrics jitted on the host)."""
+
+  def __init__(self, sim: Simulator, cfg: TerrainExperimentConfig):
+    if cfg.family != sim.terrain:
+      raise ValueError(f"experiment terrain {cfg.family!r} does not match the simulator's "
+                       f"{sim.terrain!r}")
+    self.sim, self.cfg = sim, cfg
+    self.flat = ex.Experiment(Simulator(sim.robot, sim.sim, "flat", sim.physical),
+                              ex.ExperimentConfig(terrain="flat", n_cycles=cfg.n_cycles))
+    self._fns = {}
+
+  def travel_offset(self, gait: GaitParams) -> float:
+    """Flat-ground travel direction minus heading, rad (`Experiment.travel_offset`)."""
+    return self.flat.travel_offset(gait)
+
+  def horizon(self, gait: GaitParams) -> tuple[int, int]:
+    """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
+    return self.flat.horizon(gait)
+
+  def _reduce(self, traj, gait, ic, physical, template=None):
+    return terrain_episode_metrics(traj, ic, gait, self.sim, self.cfg, physical)
+
+  def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
+          horizon: tuple[int, int], physical: PhysicalParams | None = None) -> TerrainMetrics:
+    """Per-episode metrics of a batch, numpy arrays (`Experiment.run`'s contract)."""
+    physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
+    if backend in DEVICE_BACKENDS:
+      key = (backend, *horizon)
+      if key not in self._fns:
+        self._fns[key] = jax.jit(self.sim.batch_episodes(*horizon, backend, self._reduce))
+      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
+        out = self._fns[key](gaits, ic, physical)
+    else:
+      out = self._host_metrics(gaits, ic, backend, horizon, physical)
+    return TerrainMetrics(*(np.asarray(x) for x in out))
+
+  @on_host
+  def _host_metrics(self, gaits, ic, backend, horizon, physical):
+    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
+    dtype = real_dtype()
+    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
+                        traj._replace(qpos=None))
+    if "metrics" not in self._fns:
+      self._fns["metrics"] = per_episode(
+          lambda t, c, g, p: terrain_episode_metrics(t, c, g, self.sim, self.cfg, p))
+    return self._fns["metrics"](traj, ic, gaits, physical)
+
+
+def summarize(m: TerrainMetrics) -> dict:
+  """Per-cell summary of a batch of episodes (plain floats, JSON-ready)."""
+  n = int(m.success.size)
+  valid = ~m.unstable & ~m.slot_miss
+  k = int(m.success.sum())
+  low, high = ex.wilson_interval(k, n)
+
+  def mean_sd(x, mask):
+    x = np.asarray(x, float)[mask]
+    x = x[np.isfinite(x)]
+    return (float(x.mean()) if x.size else math.nan,
+            float(x.std(ddof=1)) if x.size > 1 else math.nan)
+
+  out = {"n_episodes": n, "n_unstable": int(m.unstable.sum()),
+         "n_slot_miss": int(m.slot_miss.sum()), "n_success": k, "n_jammed": int(m.jammed.sum()),
+         "n_crossed": int(m.crossed.sum()), "success_probability": k / n,
+         "success_probability_ci": [float(low), float(high)],
+         "min_slot_clearance_m": float(np.min(m.slot_clearance_m))}
+  for name in ("mean_progress_m_per_cycle", "heading_deviation_deg", "cable_work_j",
+               "cost_of_transport", "obstacle_contact_share"):
+    out[name], out[f"{name}_std"] = mean_sd(getattr(m, name), valid)
+  out["cycles_to_cross"], out["cycles_to_cross_std"] = mean_sd(m.cycles_to_cross, m.success)
+  out["compliance_share_per_joint"] = [float(x) for x in
+                                       np.mean(np.asarray(m.compliance_share)[valid], axis=0)]
+  out["progress_m_per_cycle_mean"] = [float(x) for x in
+                                      np.mean(np.asarray(m.progress_m_per_cycle)[valid], axis=0)]
+  return out
+
+
+def add_terrain_arguments(p) -> None:
+  """`run`'s flags of the terrain values (`terrain.TerrainParams`; default: its defaults)."""
+  group = p.add_argument_group("terrain families (README \"Heterogeneous terrain\")")
+  for name, spec in terrain_lib.PARAMETERS.items():
+    group.add_argument(f"--{name.replace('_', '-')}", type=float, default=None,
+                       help=f"{name} ({spec.unit}) [{spec.low:g}, {spec.high:g}], default "
+                       f"{getattr(terrain_lib.TerrainParams(), name):g}")
+
+
+def terrain_params(args) -> terrain_lib.TerrainParams:
+  """The terrain values of `run`'s flags, validated (errors name the flag)."""
+  given = {name: getattr(args, name) for name in terrain_lib.PARAMETERS
+           if getattr(args, name, None) is not None}
+  return terrain_lib.validate(terrain_lib.TerrainParams(**given), prefix="--")
+
+
+def format_summary(result: dict) -> str:
+  """`run`'s table of a terrain result (`summarize` plus the run's settings)."""
+  lo, hi = result["success_probability_ci"]
+  joints = " ".join(f"{x:.2f}" for x in result["compliance_share_per_joint"])
+  lines = [
+      f"{result['terrain']} terrain, backend {result['backend']} ({result['device']}), dt "
+      f"{result['dt'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, G "
+      f"{result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
+      f"in {result['wall_s']:.1f} s",
+      f"  {'success probability':26s} {result['success_probability']:.3f} (95% Wilson "
+      f"{lo:.3f}-{hi:.3f}), {result['n_success']}/{result['n_episodes']}, "
+      f"{result['n_crossed']} crossed, {result['n_jammed']} jammed",
+      f"  {'progress per cycle':26s} {result['mean_progress_m_per_cycle']:.3f} +- "
+      f"{result['mean_progress_m_per_cycle_std']:.3f} m along +y",
+      f"  {'cycles to cross':26s} {result['cycles_to_cross']:.2f}",
+      f"  {'heading deviation':26s} {result['heading_deviation_deg']:.1f} +- "
+      f"{result['heading_deviation_deg_std']:.1f} deg",
+      f"  {'cable work':26s} {result['cable_work_j']:.1f} J (cost of transport "
+      f"{result['cost_of_transport']:.2f})",
+      f"  {'obstacle contact':26s} {result['obstacle_contact_share']:.3f} of samples",
+      f"  {'joints away from command':26s} {joints} (share of samples, joints 1..11)",
+      f"  {'unstable / slot misses':26s} {result['n_unstable']} / {result['n_slot_miss']}"]
+  return "\n".join(lines)
