@@ -411,6 +411,7 @@ COMMANDS = {
     "tune": "tune gait parameters by gradient ascent through the simulation",
     "calibrate": "identify the unknown physical parameters from the source's flat-ground data",
     "show": "one episode as a video, its trajectory and model",
+    "terrain-sweep": "run a terrain sweep file (README \"Heterogeneous terrain\")",
 }
 
 
@@ -422,7 +423,8 @@ def _command(name: str):
     return local[name]
   import importlib  # noqa: PLC0415
 
-  module = importlib.import_module(f"mjx_sidewind.{'plots' if name == 'plot' else name}")
+  module = importlib.import_module(
+      f"mjx_sidewind.{'plots' if name == 'plot' else name.replace('-', '_')}")
   if name == "show":
     return (lambda sub: module.add_parser(sub, add_run_arguments)), module.run_cli
   return module.add_parser, module.run_cli

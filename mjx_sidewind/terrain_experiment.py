@@ -99,6 +99,7 @@ class TerrainMetrics(NamedTuple):
   unstable: jax.Array  # bool
   slot_miss: jax.Array  # bool (always False on ground terrains)
   slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
+  path_xy: jax.Array  # (S, 2) the centre of geometry at each sample, m (for figures)
 
 
 def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
@@ -152,7 +153,7 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
       cycles_to_cross=cycles, heading_deviation_deg=deviation, cable_work_j=work,
       cost_of_transport=cot, compliance_share=compliance,
       obstacle_contact_share=jnp.mean(touching), unstable=unstable, slot_miss=missed,
-      slot_clearance_m=clearance)
+      slot_clearance_m=clearance, path_xy=cog)
 
 
 def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
