@@ -14,6 +14,9 @@
 #                                               # default (calibrated) profile, with figures
 #   bash benchmarks/gpu_session.sh vertical N   # sweeps/vertical_flat + vertical_posts at N
 #                                               # ICs per cell on Warp, with the report
+#   bash benchmarks/gpu_session.sh terrain N    # sweeps/terrain/field (Warp) + rough
+#                                               # (MJX: no per-episode hfield on Warp) at N
+#                                               # episodes per cell, and terrain throughput
 # Sweep directories and Warp's kernel cache live under /tmp, which the device keeps
 # between calls while the machine stays warm (the checkout's untracked folders it does
 # not): a stage cut by the call's limit resumes where it stopped when run again.
@@ -27,6 +30,14 @@ sweep_on_warp() {
   python3 -m mjx_sidewind.cli sweep "sweeps/$1.toml" --backend warp --n-ic "$2" \
     --out "$RUNS/$3" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
   echo "$1 $2 $start $(date +%s.%N)" >> "$OUT/$4"
+}
+# terrain_sweep_on BACKEND FILE N_IC NAME WALL: sweep_on_warp's pattern for a terrain sweep
+# file (mjx-sidewind terrain-sweep) on BACKEND.
+terrain_sweep_on() {
+  local start; start=$(date +%s.%N)
+  python3 -m mjx_sidewind.cli terrain-sweep "sweeps/$2.toml" --backend "$1" --n-ic "$3" \
+    --out "$RUNS/$4" --quiet 2>&1 | tail -8
+  echo "$2 $3 $start $(date +%s.%N)" >> "$OUT/$5"
 }
 export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
@@ -73,7 +84,16 @@ case "${1:-}" in
     done
     python3 benchmarks/vertical_report.py "$RUNS/vertical_flat" "$RUNS/vertical_posts" \
       --out "$OUT/vertical.json" --figure "$OUT/vertical_pareto.png" | tee "$OUT/vertical.md" ;;
+  terrain)
+    n_ic=${2:-256}
+    terrain_sweep_on warp terrain/field "$n_ic" terrain_field terrain_wall.txt
+    terrain_sweep_on mjx terrain/rough "$n_ic" terrain_rough terrain_wall.txt
+    for name in terrain_field terrain_rough; do
+      tar czf "$OUT/$name.tgz" --exclude cells -C "$RUNS" "$name"
+    done
+    python3 benchmarks/terrain_throughput.py --backends mjx warp --batch 4096 --repeats 1 \
+      --out "$OUT/terrain_throughput_gpu.json" ;;
   *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" \
-          "| vertical N" >&2
+          "| vertical N | terrain N" >&2
      exit 2 ;;
 esac

@@ -262,9 +262,9 @@ def terrain_figure(ds, path, n_terrains: int = 4) -> None:
 
 def add_parser(sub) -> None:
   from mjx_sidewind.rollout import BACKENDS
-  p = sub.add_parser("terrain-sweep", help="run a terrain sweep file (sweeps/terrain_*.toml)",
+  p = sub.add_parser("terrain-sweep", help="run a terrain sweep file (sweeps/terrain/*.toml)",
                      description=__doc__.splitlines()[0])
-  p.add_argument("file", help="terrain sweep file (TOML), e.g. sweeps/terrain_field_ci.toml")
+  p.add_argument("file", help="terrain sweep file (TOML), e.g. sweeps/terrain/field_ci.toml")
   p.add_argument("--out", required=True, help="results directory (created)")
   p.add_argument("--backend", default="mujoco", choices=BACKENDS)
   p.add_argument("--n-ic", type=int, default=None, help="episodes per cell (replaces the file's)")

@@ -387,3 +387,47 @@ def test_mjx_and_mujoco_agree_on_a_terrain_episode(family, values):
   a = sim.run(g, ic, ex.SAMPLES_PER_CYCLE, every, backend="mujoco")
   b = sim.run(g, ic, ex.SAMPLES_PER_CYCLE, every, backend="mjx")
   assert np.abs(a.markers - b.markers).max() < 0.02
+
+
+# --- terrain sweep files ----------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["field", "field_ci", "rough", "rough_ci"])
+def test_sweep_files_load(name):
+  from mjx_sidewind import terrain_sweep
+
+  sweep = terrain_sweep.load(f"sweeps/terrain/{name}.toml")
+  assert sweep["dims"][0] == "G" and len(sweep["cells"]) == np.prod(
+      [len(v) for v in sweep["values"].values()])
+  if not name.endswith("_ci"):
+    assert sweep["n_ic"] >= 32 and sweep["n_cycles"] == 10
+
+
+@pytest.mark.parametrize("text,message", [
+    ('terrain = "field"\n[grid]\nG = [0.0]\nspacing = [0.5]', r"unknown key 'grid.spacing'"),
+    ('terrain = "field"\n[grid]\nG = [0.0, 4.0]', r"grid.G\[1\] = 4.0 is outside"),
+    ('terrain = "field"\n[fixed]\nmin_gap = 0.2\n[grid]\ndensity = [1.0, 20.0]',
+     r"cell 1: density = 20 posts/m\^2 with min_gap 0.2 m is outside"),
+    ('terrain = "lava"', r"terrain = 'lava' is not one of"),
+    ('terrain = "rough"\n[fixed]\nroughness = 0.01\n[grid]\nroughness = [0.02]',
+     r"roughness is in both \[fixed\] and \[grid\]"),
+])
+def test_bad_sweep_files_are_refused(tmp_path, text, message):
+  from mjx_sidewind import terrain_sweep
+
+  path = tmp_path / "bad.toml"
+  path.write_text(text)
+  with pytest.raises(ValueError, match=message):
+    terrain_sweep.load(path)
+
+
+@pytest.mark.slow
+def test_ci_sweep_runs_resumes_and_plots(tmp_path):
+  from mjx_sidewind import terrain_sweep
+
+  sweep = terrain_sweep.load("sweeps/terrain/rough_ci.toml")
+  ds = terrain_sweep.run(sweep, tmp_path, "mujoco", quiet=True)
+  assert ds["success"].dims == ("G", "roughness", "ic")
+  assert (tmp_path / "success_heatmap.png").stat().st_size > 0
+  assert (tmp_path / "terrains.png").stat().st_size > 0
+  again = terrain_sweep.run(sweep, tmp_path, "mujoco", quiet=True)  # from the cell files
+  np.testing.assert_array_equal(again["path_xy"].values, ds["path_xy"].values)
