@@ -82,10 +82,12 @@ class TerrainLayout:
   reach_margin: float = 0.30
   # Height field: a square of 2 x hfield_half_size centred at (0, hfield_centre_y),
   # hfield_cells x hfield_cells heights: 0.05 m apart, a third of the shortest correlation
-  # length allowed (MIN_CORRELATION_CELLS).
-  hfield_half_size: float = 2.5
-  hfield_centre_y: float = 0.5
-  hfield_cells: int = 101
+  # length allowed (MIN_CORRELATION_CELLS). It spans y in [-1.5, 4.5] m: a start at
+  # -0.6 m plus 10 cycles at 0.4 m/cycle (the fastest mean progress measured on rough
+  # ground was 0.35) stays on it; a body past its edge falls and is reported unstable.
+  hfield_half_size: float = 3.0
+  hfield_centre_y: float = 1.5
+  hfield_cells: int = 121
   # Heights lie in [-max_elevation, max_elevation]: twice the module diameter (0.075 m)
   # is a wall for this body, not terrain.
   max_elevation: float = 0.15
