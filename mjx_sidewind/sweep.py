@@ -711,7 +711,8 @@ class SweepRun:
           _cell_seed(self.sweep.seed, c), n, cell.get("spacing", 1.0), self.sim.n_posts,
           self.travel[c], self.sweep.ranges)
       ics.append(ic), phases.append(phase0), draws.append(draw)
-    self.ic = InitialCondition(*(np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
+    self.ic = InitialCondition(*(None if getattr(ics[0], f) is None  # heights: terrain only
+                                 else np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
                                  for f in InitialCondition._fields))
     fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)
               for f in GaitParams._fields[:-1]}

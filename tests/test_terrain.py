@@ -109,13 +109,20 @@ def test_rough_ground_amplitude_correlation_and_window():
     np.testing.assert_allclose(np.sqrt(np.mean((h[inside] - h[inside].mean()) ** 2)), r,
                                rtol=1e-3)
     assert np.all(h[outside] == 0.0)
-  # correlation along x inside the band at a lag of ell: exp(-1) for exp(-r^2 / ell^2)
-  lag = round(ell / LAYOUT.cell_size)
-  rows = (y >= 0) & (y <= LAYOUT.band_depth)
-  cols = np.abs(x) <= LAYOUT.band_half_width - ell
+  # Correlation along x at a lag of ell: exp(-1) for exp(-r^2 / ell^2). Normalizing over a
+  # band only 1.7 ell deep removes each field's band mean, which lowers it (0.27 here); on
+  # a wide band (22 m^2, the mean's share of the variance about pi ell^2 / area = 1 %)
+  # the filter's own correlation shows.
+  wide = T.TerrainLayout(band_depth=4.0, band_half_width=2.8)
+  land = T.generate_batch("rough", T.episode_seeds(5, 8),
+                          T.TerrainParams(roughness=r, correlation_length=ell, slope_deg=0.0),
+                          wide)
+  lag = round(ell / wide.cell_size)
+  rows = (y >= 0) & (y <= wide.band_depth)
+  cols = np.abs(x) <= wide.band_half_width - ell
   a = np.concatenate([h[rows][:, cols].ravel() for h in land.heights])
   b = np.concatenate([h[rows][:, np.roll(cols, lag)].ravel() for h in land.heights])
-  assert abs(np.corrcoef(a, b)[0, 1] - math.exp(-1)) < 0.1
+  assert abs(np.corrcoef(a, b)[0, 1] - math.exp(-1)) < 0.05
 
 
 def test_step_and_slope_heights():
