@@ -13,7 +13,11 @@ points at +y, the intended direction, plus the sampled attack angle. Definitions
     `contact_margin` of the centre line; ground terrains, a marker inside the band
     (the body is on the uneven ground).
   * jammed: `metrics.jammed` with the progress along +y (the post row's rule).
-  * success: crossed within n_cycles, never jammed, stable, no slot missed.
+  * left the terrain (ground terrains): a marker beyond the height field's edge at some
+    sample. The body then falls off the edge; that is the arena ending, not a numerical
+    instability, so such an episode is not counted unstable (it failed to cross if it
+    left before crossing: bodies deflected along the band walk off sideways).
+  * success: crossed within n_cycles, never jammed, stable, no slot miss.
   * heading deviation: angle of the centre of geometry's displacement from the end of
     cycle 1 to the crossing (or the end) from +y, deg, in (-180, 180].
   * cable work: absolute cable work over the same window (J), and the cost of
@@ -97,6 +101,7 @@ class TerrainMetrics(NamedTuple):
   compliance_share: jax.Array  # (n_joints,)
   obstacle_contact_share: jax.Array  # share of samples in contact with an obstacle
   unstable: jax.Array  # bool
+  left_terrain: jax.Array  # bool: beyond the height field's edge (ground terrains)
   slot_miss: jax.Array  # bool (always False on ground terrains)
   slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
   path_xy: jax.Array  # (S, 2) the centre of geometry at each sample, m (for figures)
@@ -120,10 +125,15 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
     missed, left_out = terrain_lib.slot_miss(markers, first, ic.post_xy, sim.n_posts, reach)
     clearance = left_out - reach
     missed = missed | (clearance < layout.reach_margin)
+    left = jnp.zeros((), bool)
   else:
     y = markers[..., 1]
     touching = jnp.any((y >= 0.0) & (y <= layout.band_depth), axis=-1)
     missed, clearance = jnp.zeros((), bool), jnp.full((), jnp.inf, markers.dtype)
+    half = layout.hfield_half_size
+    left = jnp.any((jnp.abs(markers[..., 0]) > half)
+                   | (jnp.abs(y - layout.hfield_centre_y) > half))
+    unstable = unstable & ~left
 
   beyond = jnp.all(markers[..., 1] > layout.band_depth, axis=-1)
   crossed = jnp.any(beyond)
@@ -152,7 +162,8 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
       crossed=crossed, jammed=jammed, success=crossed & ~jammed & ~unstable & ~missed,
       cycles_to_cross=cycles, heading_deviation_deg=deviation, cable_work_j=work,
       cost_of_transport=cot, compliance_share=compliance,
-      obstacle_contact_share=jnp.mean(touching), unstable=unstable, slot_miss=missed,
+      obstacle_contact_share=jnp.mean(touching), unstable=unstable, left_terrain=left,
+      slot_miss=missed,
       slot_clearance_m=clearance, path_xy=cog)
 
 
@@ -239,7 +250,8 @@ def summarize(m: TerrainMetrics) -> dict:
             float(x.std(ddof=1)) if x.size > 1 else math.nan)
 
   out = {"n_episodes": n, "n_unstable": int(m.unstable.sum()),
-         "n_slot_miss": int(m.slot_miss.sum()), "n_success": k, "n_jammed": int(m.jammed.sum()),
+         "n_slot_miss": int(m.slot_miss.sum()), "n_left_terrain": int(m.left_terrain.sum()),
+         "n_success": k, "n_jammed": int(m.jammed.sum()),
          "n_crossed": int(m.crossed.sum()), "success_probability": k / n,
          "success_probability_ci": [float(low), float(high)],
          "min_slot_clearance_m": float(np.min(m.slot_clearance_m))}
@@ -291,5 +303,6 @@ def format_summary(result: dict) -> str:
       f"{result['cost_of_transport']:.2f})",
       f"  {'obstacle contact':26s} {result['obstacle_contact_share']:.3f} of samples",
       f"  {'joints away from command':26s} {joints} (share of samples, joints 1..11)",
-      f"  {'unstable / slot misses':26s} {result['n_unstable']} / {result['n_slot_miss']}"]
+      f"  {'unstable / slot misses':26s} {result['n_unstable']} / {result['n_slot_miss']}",
+      f"  {'left the height field':26s} {result['n_left_terrain']}"]
   return "\n".join(lines)
