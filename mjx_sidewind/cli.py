@@ -20,6 +20,7 @@ import time
 import traceback
 
 DEFAULT_CYCLES = {"flat": 3, "posts": 10}  # flat: cycle 1 settles, 2.. are measured
+TERRAIN_CYCLES = 10  # a terrain family's band, SPEC §5.2's cycle limit (terrain_experiment)
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_BUG = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130
 
@@ -28,22 +29,39 @@ def _add_run_parser(sub) -> None:
   p = sub.add_parser("run", help="run a batch of episodes and print the per-cell summary",
                      description="Runs episodes of the reference gait (or the one given) "
                      "from sampled initial conditions and prints the per-cell summary.")
-  add_run_arguments(p)
+  from mjx_sidewind import terrain
+  add_run_arguments(p, ("flat", "posts", *terrain.FAMILIES))
+  group = p.add_argument_group("terrain families (README \"Heterogeneous terrain\")")
+  for name, row in terrain.PARAMETERS.items():
+    group.add_argument(f"--{name.replace('_', '-')}", type=float, default=None,
+                       help=f"{name} {row.range_text()}, default "
+                       f"{getattr(terrain.TerrainParams(), name):g}".replace("%", "%%"))
   p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
-def add_run_arguments(p) -> None:
-  """The episode flags of `run` (`show` takes them too); defaults: params.GAIT_PARAMETERS,
-  SCENE_PARAMETERS."""
+def _terrain_values(args):
+  """The terrain values of `run`'s flags (`terrain.TerrainParams`), validated; errors name
+  the flag."""
+  from mjx_sidewind import terrain
+  given = {name: getattr(args, name) for name in terrain.PARAMETERS
+           if getattr(args, name, None) is not None}
+  return terrain.validate(terrain.TerrainParams(**given), prefix="--")
+
+
+def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
+  """The episode flags of `run` (`show` takes them too, on `terrains` flat and posts);
+  defaults: params.GAIT_PARAMETERS, SCENE_PARAMETERS."""
   from mjx_sidewind.params import (ASYMMETRIC_DROOP_RATIO, GAIT_PARAMETERS, SCENE_PARAMETERS,
                                    VERTICAL_STRATEGIES)
-  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS, TERRAINS
+  from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
 
   def gait_flag(flag: str, name: str, text: str) -> None:
     row = GAIT_PARAMETERS[name]
     p.add_argument(flag, type=float, default=row.default,
                    help=f"{text} {row.range_text()}".replace("%", "%%"))
-  p.add_argument("--terrain", default="flat", choices=TERRAINS)
+  p.add_argument("--terrain", default="flat", choices=terrains,
+                 help="flat, posts (SPEC §5.2's row) or a terrain family (README "
+                 "\"Heterogeneous terrain\")")
   p.add_argument("--spacing", type=float, default=SCENE_PARAMETERS["spacing"].default,
                  help="post spacing, m (posts only)")
   gait_flag("--G", "G", "compliance of horizontal joints")
@@ -140,9 +158,13 @@ def _episode_batch(args):
                                    SimConfig, gait_from_values, vertical_strategy)
   from mjx_sidewind.rollout import default_backend
   from mjx_sidewind.sweep import job_size
+  from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.validate import check_int_range, check_range
 
-  cycles = DEFAULT_CYCLES[args.terrain] if args.cycles is None else args.cycles
+  family = args.terrain not in DEFAULT_CYCLES
+  land = _terrain_values(args) if family else None  # validated before any simulation
+  cycles = ((TERRAIN_CYCLES if family else DEFAULT_CYCLES[args.terrain]) if args.cycles is None
+            else args.cycles)
   check_int_range("--cycles", cycles, 2, 1000)
   check_int_range("--n-ic", args.n_ic, 1, 100_000)
   check_int_range("--seed", args.seed, 0, 2**32 - 1)
@@ -172,8 +194,12 @@ def _episode_batch(args):
                 low_inclusive=False)
     gait = gait._replace(omega=omega)
   backend = default_backend() if args.backend == "auto" else args.backend
-  batch = ex.episode_batch(gait, args.terrain, args.n_ic, args.seed, cycles, args.spacing,
-                           physical, SimConfig(**sim_kwargs), args.work)
+  if family:
+    batch = te.terrain_batch(gait, args.terrain, land, args.n_ic, args.seed, cycles, physical,
+                             SimConfig(**sim_kwargs))
+  else:
+    batch = ex.episode_batch(gait, args.terrain, args.n_ic, args.seed, cycles, args.spacing,
+                             physical, SimConfig(**sim_kwargs), args.work)
   print(job_size(args.n_ic, batch.horizon[0] * batch.horizon[1], backend, args.force),
         file=sys.stderr)
   return batch, backend
@@ -184,6 +210,7 @@ def _run(args) -> int:
   import numpy as np
 
   from mjx_sidewind import physics
+  from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.experiments import summarize
   from mjx_sidewind.rollout import device_description
 
@@ -192,6 +219,8 @@ def _run(args) -> int:
   start = time.perf_counter()
   m = batch.experiment.run(batch.gaits(), batch.ic, backend, horizon)
   wall = time.perf_counter() - start
+  family = args.terrain not in DEFAULT_CYCLES
+  summary = te.summarize(m) if family else summarize(m, args.terrain)
   result = {"terrain": args.terrain, "backend": backend,
             "device": device_description(backend),
             "dt": batch.simulator.sim.dt, "cycles": cycles, "seed": args.seed,
@@ -200,8 +229,13 @@ def _run(args) -> int:
             "profile": args.profile or physics.DEFAULT_PROFILE,
             "set": physics.parse_assignments(args.set_values),
             "physical": physics.as_dict(batch.simulator.physical),
-            **summarize(m, args.terrain),
+            **summary,
             "wall_s": wall, "env_steps_per_s": args.n_ic * horizon[0] * horizon[1] / wall}
+  if family:
+    result.update(terrain_params=_terrain_values(args)._asdict(),
+                  travel_offset_deg=math.degrees(batch.travel_offset))
+    print(_json(result) if args.json else te.format_summary(result))
+    return 0
   if args.terrain == "posts":
     result["spacing_m"] = args.spacing
     result["travel_offset_deg"] = math.degrees(batch.travel_offset)
@@ -625,6 +659,36 @@ def _show(args) -> int:
   return 0
 
 
+def _add_terrain_sweep_parser(sub) -> None:
+  from mjx_sidewind import terrain_sweep
+  from mjx_sidewind.rollout import BACKENDS
+  p = sub.add_parser("terrain-sweep", help=COMMANDS["terrain-sweep"],
+                     description=terrain_sweep.__doc__.splitlines()[0])
+  p.add_argument("file", help="terrain sweep file (TOML), e.g. sweeps/terrain/field_ci.toml")
+  p.add_argument("--out", required=True, help="results directory (created)")
+  p.add_argument("--backend", default="mujoco", choices=BACKENDS)
+  p.add_argument("--n-ic", type=int, default=None, help="episodes per cell (replaces the file's)")
+  p.add_argument("--quiet", action="store_true")
+
+
+def _terrain_sweep(args) -> int:
+  import numpy as np
+
+  from mjx_sidewind import terrain_sweep
+  from mjx_sidewind.dataset import IC_DIM
+  from mjx_sidewind.validate import check_int_range
+
+  sweep = terrain_sweep.load(args.file)
+  if args.n_ic is not None:
+    sweep["n_ic"] = check_int_range("--n-ic", args.n_ic, 1, 10**6)
+  ds = terrain_sweep.run(sweep, args.out, args.backend, args.quiet)
+  n = ds.sizes[IC_DIM]
+  for c, cell in enumerate(sweep["cells"]):
+    k = int(np.asarray(ds["success"]).reshape(-1, n)[c].sum())
+    print(f"{cell}: success {k}/{n}")
+  return 0
+
+
 # One line per command for the top-level --help, which imports none of their modules.
 COMMANDS = {
     "run": "run a batch of episodes and print the per-cell summary",
@@ -634,6 +698,7 @@ COMMANDS = {
     "tune": "tune gait parameters by gradient ascent through the simulation",
     "calibrate": "identify the unknown physical parameters from the source's flat-ground data",
     "show": "one episode as a video, its trajectory and model",
+    "terrain-sweep": "run a terrain sweep file (README \"Heterogeneous terrain\")",
 }
 
 
@@ -642,7 +707,8 @@ def _command(name: str):
   return {"run": (_add_run_parser, _run), "sweep": (_add_sweep_parser, _sweep),
           "plot": (_add_plot_parser, _plot), "crosscheck": (_add_crosscheck_parser, _crosscheck),
           "tune": (_add_tune_parser, _tune), "calibrate": (_add_calibrate_parser, _calibrate),
-          "show": (_add_show_parser, _show)}[name]
+          "show": (_add_show_parser, _show),
+          "terrain-sweep": (_add_terrain_sweep_parser, _terrain_sweep)}[name]
 
 
 def version() -> str:

@@ -173,7 +173,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
               | ~jnp.all(jnp.isfinite(markers)))
 
   if cfg.terrain == "posts":
-    dist = metrics.distance_to_posts(markers, ic.post_xy).min(axis=-1)
+    dist = geometry.distance_to_posts(markers, ic.post_xy).min(axis=-1)
     touching = dist < robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
   else:
     touching = jnp.zeros(n_samples, bool)
@@ -213,9 +213,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     progress = metrics.per_cycle_displacement(markers, spc)  # cycles 2..n
-    touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:progress.shape[0]]
-    cycle_end = idx[2 * spc - 1::spc][:progress.shape[0]]
-    jammed = jnp.any((progress < cfg.jam_progress) & touch_cycle & (cycle_end < first_cross))
+    jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
     heading = geometry.heading(markers)
     before = geometry.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
     after_mask = (idx >= first_cross) & (idx < first_cross + spc)
@@ -321,7 +319,7 @@ def _host_episode_metrics(sim: Simulator, cfg: ExperimentConfig, traj, ic, gaits
 
 
 @functools.lru_cache(maxsize=None)
-def _flat_simulator(robot: RobotParams, sim_cfg, physical: PhysicalParams) -> Simulator:
+def flat_simulator(robot: RobotParams, sim_cfg, physical: PhysicalParams) -> Simulator:
   """The flat-ground scene of a simulator's robot, numerics and compiled values."""
   return Simulator(robot, sim_cfg, "flat", physical)
 
@@ -334,7 +332,7 @@ def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams,
   flat-ground scene, rad."""
   phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
   ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
-  traj = _flat_simulator(robot, sim_cfg, compiled).run(
+  traj = flat_simulator(robot, sim_cfg, compiled).run(
       gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE, sample_every,
       backend="mujoco", physical=physics.batch(PhysicalParams(*physical), n_episodes))
   disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)

@@ -48,3 +48,14 @@ def mean_angle(angles, weights=None):
 def wrap_angle(angle):
   """Wraps to (-pi, pi]."""
   return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)
+
+
+def distance_to_posts(markers, post_xy):
+  """Ground-plane distance from each post centre to the body's centre line, (..., S, n_posts), m."""
+  a = markers[..., :-1, None, :2]  # (..., S, n_seg, 1, 2)
+  b = markers[..., 1:, None, :2]
+  p = post_xy[..., None, None, :, :]  # (..., 1, 1, n_posts, 2)
+  ab = b - a
+  t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+  closest = a + t[..., None] * ab
+  return jnp.linalg.norm(p - closest, axis=-1).min(axis=-2)

@@ -63,6 +63,17 @@ def per_cycle_displacement(markers, samples_per_cycle):
   return jnp.linalg.norm(jnp.diff(ends, axis=-2), axis=-1)
 
 
+def jammed(progress, touching, samples_per_cycle: int, first_cross, threshold):
+  """Whether the body jammed: during some whole cycle after the first that ends before
+  sample `first_cross`, it progressed less than `threshold` (m; `progress` (n_cycles - 1,)
+  over cycles 2..n) while it touched an obstacle (`touching` (S,) bool) at one or more of
+  that cycle's samples. S is a whole number of cycles."""
+  spc, n = samples_per_cycle, progress.shape[-1]
+  touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:n]
+  cycle_end = jnp.arange(touching.shape[0])[2 * spc - 1::spc][:n]
+  return jnp.any((progress < threshold) & touch_cycle & (cycle_end < first_cross))
+
+
 def cost_of_transport(work, mass, distance, gravity=9.81):
   """Mechanical cost of transport c_mt = W / (m g d), dimensionless (SPEC §5.1)."""
   return work / (mass * gravity * jnp.maximum(distance, 1e-9))
@@ -116,17 +127,6 @@ def _shape_wavelength(markers):
 
 
 # --- post row -------------------------------------------------------------------------
-
-def distance_to_posts(markers, post_xy):
-  """Ground-plane distance from each post centre to the body's centre line, (..., S, n_posts), m."""
-  a = markers[..., :-1, None, :2]  # (..., S, n_seg, 1, 2)
-  b = markers[..., 1:, None, :2]
-  p = post_xy[..., None, None, :, :]  # (..., 1, 1, n_posts, 2)
-  ab = b - a
-  t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
-  closest = a + t[..., None] * ab
-  return jnp.linalg.norm(p - closest, axis=-1).min(axis=-2)
-
 
 def ground_clearance(markers, pitch: float, capsule_half_length: float, radius: float):
   """Height of each module's lowest point above the ground z = 0, (S, n_modules), m.

@@ -122,7 +122,8 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
         cell_seed(sweep.seed, c), n, cell.get("spacing", 1.0), plan.simulator.n_posts,
         travel[c], sweep.ranges)
     ics.append(ic), phases.append(phase0), draws.append(draw)
-  ic = InitialCondition(*(np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
+  ic = InitialCondition(*(None if getattr(ics[0], f) is None  # heights: terrain only
+                          else np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
                           for f in InitialCondition._fields))
   gaits = plan.gaits()
   fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)

@@ -232,7 +232,7 @@ def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
     mujoco.mj_kinematics(m, d)
     markers.append(d.site_xpos[posts_sim._marker_sites].copy())
   markers = jnp.asarray(np.stack(markers)[:, None], jnp.float32)
-  gap = metrics.distance_to_posts(markers, ic1.post_xy)[:, 0].min(axis=-1)
+  gap = geometry.distance_to_posts(markers, ic1.post_xy)[:, 0].min(axis=-1)
   robot = posts_sim.robot
   assert float(gap.min()) > robot.module_radius + robot.post_diameter / 2 + 0.05
   np.testing.assert_allclose(geometry.wrap_angle(geometry.heading(markers[:, 0]) - ic1.heading), 0,
