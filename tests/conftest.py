@@ -3,6 +3,10 @@
 import contextlib
 import io
 import json
+import os
+import pathlib
+import shutil
+import tempfile
 
 import jax
 import numpy as np
@@ -30,6 +34,23 @@ spacing = 0.6
 [grid]
 G = [0.0, 1.0]
 """
+
+
+def pytest_configure(config):
+  """One persistent XLA compilation cache for the session and its subprocesses (the command
+  line, notebooks, shards): many tests build their own simulator, whose programs equal
+  another test's and then load instead of compiling again. Removed at the end."""
+  config.xla_cache = pathlib.Path(tempfile.mkdtemp(prefix="mjx_sidewind_xla_"))
+  settings = {"jax_compilation_cache_dir": str(config.xla_cache),
+              "jax_persistent_cache_min_compile_time_secs": 1.0,
+              "jax_persistent_cache_min_entry_size_bytes": 0}
+  for name, value in settings.items():
+    jax.config.update(name, value)
+    os.environ[name.upper()] = str(value)
+
+
+def pytest_unconfigure(config):
+  shutil.rmtree(getattr(config, "xla_cache", ""), ignore_errors=True)
 
 
 def pytest_addoption(parser):
@@ -91,12 +112,18 @@ def cli_json():
   return run
 
 
+# An executable XLA built, or one the persistent compilation cache gave back instead.
+EXECUTABLE_EVENTS = ("/jax/core/compile/backend_compile_duration",
+                     "/jax/compilation_cache/cache_retrieval_time_sec")
+
+
 def count_compiles(fn):
-  """Runs fn() and returns how many XLA backend compilations it caused."""
+  """Runs fn() and returns how many executables it needed built (XLA compilations, or their
+  retrievals from the persistent compilation cache, `pytest_configure`)."""
   events = []
 
   def listener(event, *args, **kwargs):
-    if event == "/jax/core/compile/backend_compile_duration":
+    if event in EXECUTABLE_EVENTS:
       events.append(event)
 
   jax.monitoring.register_event_duration_secs_listener(listener)

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from conftest import EXECUTABLE_EVENTS
 from mjx_sidewind import cli, dataset, provenance, store, sweep
 from mjx_sidewind.experiments import EpisodeMetrics
 from mjx_sidewind.sweep_file import load_sweep, parse_sweep
@@ -49,7 +50,7 @@ from mjx_sidewind import sweep
 from mjx_sidewind.sweep_file import load_sweep
 compiles = []
 jax.monitoring.register_event_duration_secs_listener(lambda e, *a, **k: compiles.append(e)
-    if e == "/jax/core/compile/backend_compile_duration" else None)
+    if e in EVENTS else None)
 run = sweep.open_run(load_sweep(sys.argv[1]), sys.argv[2], backend="mjx", batch_size=4,
                      quiet=True)
 per_batch = []
@@ -106,7 +107,8 @@ def two_devices(tmp_path_factory):
   (root / "tiny.toml").write_text(MJX_SWEEP)
   env = dict(os.environ, PJRT_NPROC="8", XLA_FLAGS=(
       os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip())
-  proc = subprocess.Popen([sys.executable, "-c", TWO_DEVICES, root / "tiny.toml", root / "two"],
+  script = f"EVENTS = {EXECUTABLE_EVENTS!r}\n" + TWO_DEVICES
+  proc = subprocess.Popen([sys.executable, "-c", script, root / "tiny.toml", root / "two"],
                           env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
   yield root, proc
   proc.kill()
