@@ -245,12 +245,16 @@ def terrain_figure(ds, path, n_terrains: int = 4) -> None:
           ax.add_patch(Circle((x, y), layout.post_diameter / 2, color="0.3"))
     else:
       gx, gy = terrain_lib.grid_coordinates(layout)
-      ax.pcolormesh(gx, gy, land.heights[0], cmap="terrain", shading="auto")
+      top = terrain_lib.PARAMETERS["roughness"].high  # one colour scale, m, every panel
+      ax.pcolormesh(gx, gy, land.heights[0], cmap="terrain", shading="auto", vmin=-top,
+                    vmax=top)
     ax.axhspan(0, layout.band_depth, color="tab:orange", alpha=0.08)
     ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:green" if ok else "tab:red", lw=1.5)
     ax.plot(*path_xy[0], "o", color="k", ms=3)
-    ax.set_xlim(path_xy[:, 0].mean() - 1.0, path_xy[:, 0].mean() + 1.0)
-    ax.set_ylim(-0.8, layout.band_depth + 1.0)
+    finite = path_xy[np.all(np.isfinite(path_xy), axis=1)]
+    lo, hi = finite.min(axis=0) - 0.3, finite.max(axis=0) + 0.3
+    ax.set_xlim(lo[0], max(hi[0], lo[0] + 1.5))
+    ax.set_ylim(min(lo[1], -0.8), max(hi[1], layout.band_depth + 0.5))
     ax.set_aspect("equal")
     ax.set_title(", ".join(f"{k} {v:g}" for k, v in cell.items()) + f"\nepisode {e}: "
                  + ("crossed" if ok else "did not cross"), fontsize=8)

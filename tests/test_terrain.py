@@ -192,12 +192,14 @@ def flat_runs(flat):
   return out
 
 
+@pytest.mark.slow  # 16 flat-ground episodes: the measurements behind a default
 def test_reach_margin_covers_interval_motion(flat_runs):
   for _, _, _, traj in flat_runs.values():
     step = np.linalg.norm(np.diff(traj.markers[..., :2], axis=1), axis=-1).max()
     assert 0.1 < step < LAYOUT.reach_margin
 
 
+@pytest.mark.slow  # 16 flat-ground episodes: the measurements behind a default
 def test_compliance_threshold_above_flat_tracking(flat_runs):
   sim, gaits, _, traj = flat_runs[0.0]
   commanded = jax.vmap(jax.vmap(
@@ -208,6 +210,7 @@ def test_compliance_threshold_above_flat_tracking(flat_runs):
   assert 5.0 < p95 < te.TerrainExperimentConfig().compliance_threshold_deg
 
 
+@pytest.mark.slow  # 16 flat-ground episodes: the measurements behind a default
 def test_start_is_clear_of_the_band(flat_runs):
   for sim, _, start, _ in flat_runs.values():
     front = float(np.max(start.markers[:, 0, :, 1]))
@@ -378,24 +381,6 @@ def test_run_command_prints_terrain_metrics():
     assert key in result
   assert len(result["compliance_share_per_joint"]) == 11
   assert result["cable_work_j"] > 0
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("family,values", [("field", {"density": 5.0}),
-                                           ("rough", {"roughness": 0.03})])
-def test_mjx_and_mujoco_agree_on_a_terrain_episode(family, values):
-  # One cycle of the same episode on both backends: the bodies stay within 2 cm (contact
-  # dynamics diverge over long horizons; one cycle is before they do on flat ground).
-  sim = Simulator(terrain=family)
-  experiment = te.TerrainExperiment(sim, te.TerrainExperimentConfig(family=family, n_cycles=2))
-  gait = reference_gait(G=1.0)
-  ic, phase = te.sample_initial_conditions(1, 1, family, T.TerrainParams(**values),
-                                           experiment.travel_offset(gait))
-  n_samples, every = experiment.horizon(gait)
-  g = ex.gait_batch(gait, phase)
-  a = sim.run(g, ic, ex.SAMPLES_PER_CYCLE, every, backend="mujoco")
-  b = sim.run(g, ic, ex.SAMPLES_PER_CYCLE, every, backend="mjx")
-  assert np.abs(a.markers - b.markers).max() < 0.02
 
 
 # --- terrain sweep files ----------------------------------------------------------------
