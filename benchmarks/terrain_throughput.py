@@ -11,7 +11,6 @@ benchmarks/results/terrain_throughput_<device>.json.
 """
 
 import argparse
-import json
 import os
 import pathlib
 import statistics

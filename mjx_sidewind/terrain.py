@@ -188,16 +188,18 @@ def validate(params: TerrainParams, layout: TerrainLayout = TerrainLayout(),
   if np.any(packing > MAX_PACKING_FRACTION):
     worst = np.unravel_index(np.argmax(packing), np.shape(packing)) if packing.ndim else ()
     g = float(np.broadcast_to(gap, packing.shape)[worst])
+    d = float(np.broadcast_to(density, packing.shape)[worst])
     limit = MAX_PACKING_FRACTION / (math.pi * (layout.post_diameter + g) ** 2 / 4)
-    raise ValueError(f"{_label(prefix, 'density')} = {float(np.broadcast_to(density, packing.shape)[worst]):g}"
-                     f" posts/m^2 with min_gap {g:g} m is outside the allowed range [0, "
+    raise ValueError(f"{_label(prefix, 'density')} = {d:g} posts/m^2 with min_gap {g:g} m "
+                     f"is outside the allowed range [0, "
                      f"{limit:.3g}] (hard-core packing fraction at most "
                      f"{MAX_PACKING_FRACTION:g})")
   shortest = MIN_CORRELATION_CELLS * layout.cell_size
   corr = np.asarray(params.correlation_length, float)
   if np.any(corr < shortest - 1e-12):
-    raise ValueError(f"{_label(prefix, 'correlation_length')} = {corr.min():g} m is outside the allowed "
-                     f"range [{shortest:g}, {PARAMETERS['correlation_length'].high:g}] m for "
+    raise ValueError(f"{_label(prefix, 'correlation_length')} = {corr.min():g} m is outside "
+                     f"the allowed range [{shortest:g}, "
+                     f"{PARAMETERS['correlation_length'].high:g}] m for "
                      f"a {layout.cell_size:g} m height-field grid")
   for name, top in (("roughness", layout.max_elevation / 3),
                     ("step_height", layout.max_elevation)):
@@ -205,10 +207,10 @@ def validate(params: TerrainParams, layout: TerrainLayout = TerrainLayout(),
     if np.any(x > top):
       raise ValueError(f"{_label(prefix, name)} = {x.max():g} m is outside the allowed range "
                        f"[-{top:g}, {top:g}] m for max_elevation {layout.max_elevation:g} m")
-  rise = math.tan(math.radians(float(np.max(np.abs(params.slope_deg))))) * layout.band_depth
-  if rise > layout.max_elevation:
+  steepest = float(np.max(np.abs(params.slope_deg)))
+  if math.tan(math.radians(steepest)) * layout.band_depth > layout.max_elevation:
     top = math.degrees(math.atan(layout.max_elevation / layout.band_depth))
-    raise ValueError(f"{_label(prefix, 'slope_deg')} = {float(np.max(np.abs(params.slope_deg))):g} is "
+    raise ValueError(f"{_label(prefix, 'slope_deg')} = {steepest:g} is "
                      f"outside the allowed range [-{top:.3g}, {top:.3g}] deg for a "
                      f"{layout.band_depth:g} m band and max_elevation {layout.max_elevation:g} m")
   return params
