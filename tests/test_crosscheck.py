@@ -38,9 +38,18 @@ PERTURBATION = "ground_friction=0.3"
 
 @pytest.fixture(scope="module")
 def mjx_sweep(tmp_path_factory):
+  """TINY on MJX (about 190 s of MJX compiling and stepping the post row on 2 CPU cores)."""
   out = tmp_path_factory.mktemp("cc") / "tiny"
   sweep.open_run(parse_sweep(TINY, "tiny.toml"), out, backend="mjx", batch_size=4,
                  quiet=True).run()
+  return out
+
+
+@pytest.fixture(scope="module")
+def cpu_sweep(tmp_path_factory):
+  """TINY on CPU MuJoCo: a finished sweep for the command line's checks of its input."""
+  out = tmp_path_factory.mktemp("cc_cpu") / "tiny"
+  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out, backend="mujoco", quiet=True).run()
   return out
 
 
@@ -121,6 +130,7 @@ def test_compare_on_hand_made_metrics():
   assert unstable["outcomes"]["unstable_agreement"] == 0.75 and not unstable["passed"]
 
 
+@pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
 def test_crosscheck_passes_on_tiny_mjx_sweep(mjx_sweep, capsys):
   assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--json", "--quiet"]) == 0
   out = json.loads(capsys.readouterr().out)
@@ -134,6 +144,7 @@ def test_crosscheck_passes_on_tiny_mjx_sweep(mjx_sweep, capsys):
   assert report.startswith("# Cross-check of") and "PASS" in report and "Fisher" in report
 
 
+@pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
 def test_crosscheck_fails_when_cpu_side_is_perturbed(mjx_sweep, capsys):
   assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--override", PERTURBATION,
                    "--quiet"]) == 1
@@ -144,6 +155,7 @@ def test_crosscheck_fails_when_cpu_side_is_perturbed(mjx_sweep, capsys):
   assert saved["outcomes"]["agreement"] < crosscheck.Thresholds().min_outcome_agreement
 
 
+@pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
 def test_crosscheck_of_one_cell(mjx_sweep, capsys):
   """--cell samples that cell's episodes only and writes its own report."""
   assert cli.main(["crosscheck", str(mjx_sweep), "--cell", "spacing=0.8, G=1", "--json",
@@ -169,20 +181,19 @@ def test_crosscheck_of_one_cell(mjx_sweep, capsys):
      "--override ground_friction = 20.0 is outside the allowed range [0, 10]"),
     (["--seed", "-1"], "--seed = -1 is outside"),
 ])
-def test_bad_input_exits_2_naming_the_field(mjx_sweep, args, message, capsys):
-  assert cli.main(["crosscheck", str(mjx_sweep), "--quiet", *args]) == 2
+def test_bad_input_exits_2_naming_the_field(cpu_sweep, args, message, capsys):
+  assert cli.main(["crosscheck", str(cpu_sweep), "--quiet", *args]) == 2
   assert message in capsys.readouterr().err
 
 
-def test_not_a_finished_sweep_exits_2(mjx_sweep, tmp_path, capsys):
+def test_not_a_finished_sweep_exits_2(cpu_sweep, tmp_path, capsys):
   assert cli.main(["crosscheck", str(tmp_path)]) == 2
   assert "not a sweep directory" in capsys.readouterr().err
-  (tmp_path / store.MANIFEST).write_text((mjx_sweep / store.MANIFEST).read_text())
+  (tmp_path / store.MANIFEST).write_text((cpu_sweep / store.MANIFEST).read_text())
   assert cli.main(["crosscheck", str(tmp_path)]) == 2
   assert "has not finished" in capsys.readouterr().err
 
 
-@pytest.mark.slow
 def test_cpu_sweep_is_checked_against_mjx(tmp_path):
   """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
