@@ -242,6 +242,8 @@ class Experiment:
   MuJoCo: the rollout runs in C, the same jitted metrics run on its output.
   """
 
+  metrics_type = EpisodeMetrics  # what `episode_reduce` returns; `run` gives it as numpy
+
   def __init__(self, sim: Simulator, cfg: ExperimentConfig):
     if cfg.terrain != sim.terrain:
       raise ValueError(f"experiment terrain {cfg.terrain!r} does not match the simulator's "
@@ -282,7 +284,7 @@ class Experiment:
         out = _device_metrics(self, backend, *horizon, gaits, ic, physical)
     else:
       out = self._host_metrics(gaits, ic, backend, horizon, physical)
-    return EpisodeMetrics(*(np.asarray(x) for x in out))
+    return self.metrics_type(*(np.asarray(x) for x in out))
 
   @on_host
   def _host_metrics(self, gaits, ic, backend, horizon, physical):
@@ -297,8 +299,7 @@ class Experiment:
     dtype = real_dtype()
     traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
                         traj._replace(qpos=None))  # the metrics need no qpos
-    return _host_episode_metrics(self.sim, self.cfg, traj, ic, gaits, physical,
-                                 self.sim.host_templates(gaits))
+    return _host_reduce(self, traj, ic, gaits, physical, self.sim.host_templates(gaits))
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
@@ -310,11 +311,11 @@ def _device_metrics(experiment: Experiment, backend: str, n_samples: int, sample
                                        experiment.episode_reduce)(gaits, ic, physical)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1))
-def _host_episode_metrics(sim: Simulator, cfg: ExperimentConfig, traj, ic, gaits, physical,
-                          templates):
-  """Metrics of host trajectories, one episode at a time (`rollout.per_episode`)."""
-  return per_episode(lambda t, c, g, p, tm: episode_metrics(t, c, g, sim, cfg, p, tm),
+@functools.partial(jax.jit, static_argnums=0)
+def _host_reduce(experiment: Experiment, traj, ic, gaits, physical, templates):
+  """`experiment.episode_reduce` of host trajectories, one episode at a time
+  (`rollout.per_episode`)."""
+  return per_episode(lambda t, c, g, p, tm: experiment.episode_reduce(t, g, c, p, tm),
                      traj, ic, gaits, physical, templates)
 
 

@@ -33,7 +33,6 @@ points at +y, the intended direction, plus the sampled attack angle. Definitions
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from typing import NamedTuple
 
@@ -48,8 +47,7 @@ from mjx_sidewind import metrics
 from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  on_host, per_episode, real_dtype)
+from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
@@ -70,6 +68,11 @@ class TerrainExperimentConfig:
   # after cycle 1 is 14.2 deg (CPU MuJoCo, 8 episodes x 3 cycles;
   # tests/test_terrain.py::test_compliance_threshold_above_flat_tracking); above that.
   compliance_threshold_deg: float = 20.0
+
+  @property
+  def terrain(self) -> str:
+    """The simulator's terrain this experiment runs on (`experiments.Experiment`)."""
+    return self.family
 
   def __post_init__(self):
     check_choice("terrain", self.family, terrain_lib.FAMILIES)
@@ -187,70 +190,16 @@ def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_li
   return ic, phase0
 
 
-class TerrainExperiment:
-  """One terrain family on one simulator; runs batches on any backend (`Experiment`'s
-  pattern: one jitted rollout-and-metrics function on MJX and Warp; CPU MuJoCo's rollout,
-  then the same metrics jitted on the host)."""
+class TerrainExperiment(ex.Experiment):
+  """One terrain family on one simulator: `experiments.Experiment` (its batches on every
+  backend, its travel offset and horizon) with the terrain's per-episode metrics."""
 
-  def __init__(self, sim: Simulator, cfg: TerrainExperimentConfig):
-    if cfg.family != sim.terrain:
-      raise ValueError(f"experiment terrain {cfg.family!r} does not match the simulator's "
-                       f"{sim.terrain!r}")
-    self.sim, self.cfg = sim, cfg
+  metrics_type = TerrainMetrics
 
-  @property
-  def flat(self) -> ex.Experiment:
-    """The flat-ground experiment of this robot, numerics and values (travel offsets)."""
-    return ex.Experiment(ex.flat_simulator(self.sim.robot, self.sim.sim, self.sim.physical),
-                         ex.ExperimentConfig(terrain="flat", n_cycles=self.cfg.n_cycles))
-
-  def travel_offset(self, gait: GaitParams) -> float:
-    """Flat-ground travel direction minus heading, rad (`Experiment.travel_offset`)."""
-    return self.flat.travel_offset(gait)
-
-  def horizon(self, gait: GaitParams) -> tuple[int, int]:
-    """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
-    return self.flat.horizon(gait)
-
-  def _reduce(self, traj, gait, ic, physical, template=None):
+  def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
+                     physical: PhysicalParams, template: jax.Array | None = None):
+    """One episode's terrain metrics (the template is not needed)."""
     return terrain_episode_metrics(traj, ic, gait, self.sim, self.cfg, physical)
-
-  def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
-          horizon: tuple[int, int], physical: PhysicalParams | None = None) -> TerrainMetrics:
-    """Per-episode metrics of a batch, numpy arrays (`Experiment.run`'s contract)."""
-    physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
-    if backend in DEVICE_BACKENDS:
-      self.sim.device_model(backend)  # built outside the trace (put_model makes arrays)
-      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = _device_terrain_metrics(self, backend, *horizon, gaits, ic, physical)
-    else:
-      out = self._host_metrics(gaits, ic, backend, horizon, physical)
-    return TerrainMetrics(*(np.asarray(x) for x in out))
-
-  @on_host
-  def _host_metrics(self, gaits, ic, backend, horizon, physical):
-    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
-    dtype = real_dtype()
-    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
-                        traj._replace(qpos=None))
-    return _host_terrain_metrics(self.sim, self.cfg, traj, ic, gaits, physical)
-
-
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
-def _device_terrain_metrics(experiment: TerrainExperiment, backend: str, n_samples: int,
-                            sample_every: int, gaits, ic, physical):
-  """`TerrainExperiment.run`'s batch on a device backend, jitted once per (experiment,
-  backend, horizon)."""
-  return experiment.sim.batch_episodes(n_samples, sample_every, backend,
-                                       experiment._reduce)(gaits, ic, physical)  # noqa: SLF001
-
-
-@functools.partial(jax.jit, static_argnums=(0, 1))
-def _host_terrain_metrics(sim: Simulator, cfg: TerrainExperimentConfig, traj, ic, gaits,
-                          physical):
-  """Terrain metrics of host trajectories, one episode at a time (`rollout.per_episode`)."""
-  return per_episode(lambda t, c, g, p: terrain_episode_metrics(t, c, g, sim, cfg, p),
-                     traj, ic, gaits, physical)
 
 
 def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainParams, n_ic: int,
