@@ -153,7 +153,7 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
   say = (lambda message: None) if quiet else (  # noqa: E731
       lambda message: print(message, file=sys.stderr))
   manifest = store.check_manifest(out_dir, sweep, backend, batch_size)
-  plan = plan_sweep(sweep)
+  plan, here = plan_sweep(sweep), software()  # software(): runs git, once
   if manifest is None:
     backend, batch_size, orphans = store.orphan_batches(out_dir, sweep, backend, batch_size)
     if orphans:
@@ -161,13 +161,12 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
           "writing the manifest again")
     chosen = default_backend() if backend == "auto" else backend
     say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force))
-    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, quiet, say)
+    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, here, quiet, say)
   else:
     say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True))
   run = SweepRun(plan, out_dir, manifest, quiet)
-  if manifest["software"] != software():
-    warnings.warn(f"{out_dir} was started under {manifest['software']}, resumed under "
-                  f"{software()}")
+  if manifest["software"] != here:
+    warnings.warn(f"{out_dir} was started under {manifest['software']}, resumed under {here}")
   if sweep.text != manifest["text"]:
     say(f"{sweep.source} differs from the sweep file {out_dir} was started with in "
         "its description or comments only: the dataset keeps the recorded file")
@@ -176,9 +175,11 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
 
 
 def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chosen: str,
-                      batch_size: int | None, quiet: bool, say) -> dict:
+                      batch_size: int | None, software_versions: dict, quiet: bool, say
+                      ) -> dict:
   """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
-  asked: "auto" or one); returns the one on disk."""
+  asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
+  disk."""
   n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
   size = default_batch_size(chosen, plan.n_episodes) if batch_size is None else batch_size
   if size % n_devices:
@@ -194,7 +195,7 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chos
               "overrides": s.overrides, "config": s.config(),
               "sweep_id": store.sweep_identity(s), "backend": chosen, "batch_size": size,
               "n_devices": n_devices, "device": device_description(chosen),
-              "software": software(), "started": invocation(),
+              "software": software_versions, "started": invocation(),
               "physics": store.physics_record(s.profile),
               "travel_offset_rad": travel_offsets(plan, quiet)}
   if store.atomic_write(out_dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
