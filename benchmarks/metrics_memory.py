@@ -47,7 +47,7 @@ def main():
       markers=jnp.asarray(rng.normal(size=(b, s, nm, 3)), jnp.float32),
       joint_angles=jnp.zeros((b, s, nj)), tensions=jnp.zeros((b, s, nj, 2)),
       cable_work_abs=jnp.zeros((b, s)), cable_work_signed=jnp.zeros((b, s)),
-      max_speed=jnp.zeros((b,)), unstable=jnp.zeros((b,), bool))
+      max_speed=jnp.zeros((b, s)), unstable=jnp.zeros((b, s), bool))
   t0 = time.perf_counter()
   physical = physics.batch(sim.physical, b, np.float32)
   compiled = jax.jit(jax.vmap(exp.episode_reduce)).lower(traj, gaits, ic, physical).compile()

@@ -414,9 +414,11 @@ def _add_sweep_parser(sub) -> None:
   p = sub.add_parser("sweep", help=COMMANDS["sweep"],
                      description="Runs a sweep file's grid x initial conditions in fixed-size "
                      "batches into DIR (results.nc); rerun the same command to resume.")
-  p.add_argument("file", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml, or the "
-                 "name of a packaged one, e.g. posts_demo_ci (README \"Sweeps\" lists them)")
-  p.add_argument("--out", required=True, help="results directory")
+  p.add_argument("file", nargs="+", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml, "
+                 "or the name of a packaged one, e.g. posts_demo_ci (README \"Sweeps\" lists "
+                 "them); several run one after another in this process (one start-up)")
+  p.add_argument("--out", required=True, help="results directory; with several files, "
+                 "DIR/<file name without .toml> for each")
   p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
                  help="auto: " + AUTO_BACKEND_HELP)
   p.add_argument("--batch-size", type=int, default=None,
@@ -433,6 +435,10 @@ def _add_sweep_parser(sub) -> None:
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
   p.add_argument("--force", action="store_true",
                  help=f"start a sweep of more than {MAX_STEPS:.0e} simulated steps")
+  p.add_argument("--run-decided", action="store_true",
+                 help="keep stepping episodes whose outcome is decided (by default they stop: "
+                 "the metrics are the same, bit for bit on CPU MuJoCo and MuJoCo Warp; "
+                 "README \"Decided episodes\"); recorded in the manifest")
   p.add_argument("--shard", default=None, metavar="I/N",
                  help="run only batches k with k %% N == I (0 <= I < N) into the shared DIR, "
                  "e.g. $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
@@ -458,18 +464,40 @@ def _parse_shard(text: str) -> tuple[int, int]:
 
 
 def _sweep(args) -> int:
+  import pathlib
+
   from mjx_sidewind import physics
   from mjx_sidewind.resources import resolve_sweep
 
-  path = str(resolve_sweep(args.file))
+  paths = [str(resolve_sweep(f)) for f in args.file]
+  outs = ([args.out] if len(paths) == 1 else
+          [str(pathlib.Path(args.out) / pathlib.Path(p).stem) for p in paths])
+  if len(set(outs)) < len(outs):
+    raise ValueError("two sweep files of one name would share an --out directory: "
+                     f"{', '.join(args.file)}")
   physical = physics.parse_assignments(args.set_values)
   if args.ray is not None:
     if args.shard is not None:
       raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
+    if args.run_decided:
+      raise ValueError("--run-decided is not offered with --ray")
     from mjx_sidewind import cluster
-    cluster.run_ray(path, args.out, args.ray, args.backend, args.batch_size, args.n_ic,
-                    args.shards, args.quiet, physical, args.profile, args.force)
+    for path, out in zip(paths, outs):
+      cluster.run_ray(path, out, args.ray, args.backend, args.batch_size, args.n_ic,
+                      args.shards, args.quiet, physical, args.profile, args.force)
     return 0
+  if args.shards is not None:
+    raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
+  from mjx_sidewind.sweep import run_sweep
+  shard = None if args.shard is None else _parse_shard(args.shard)
+  try:
+    for path, out in zip(paths, outs):
+      run_sweep(path, out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
+                physical, args.profile, args.force, not args.run_decided)
+  except KeyboardInterrupt:
+    print("interrupted: rerun the same command to resume", file=sys.stderr)
+    return EXIT_INTERRUPTED
+  return 0
   if args.shards is not None:
     raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
   from mjx_sidewind.sweep import run_sweep

@@ -35,6 +35,14 @@ Definitions (all measured from the markers, on the device):
     module's share of samples in contact (actual and template), the contact-pattern
     error (share of module-samples where the two differ), the mean number of contact
     patches (runs of adjacent modules in contact) and the slip speed (`metrics.slip_speed`).
+
+Decided episodes (`decided_sample`). At the post row an episode's outcome is decided at
+the first of: the sample where it went unstable; the end of the gait cycle after its
+crossing (the reorientation's window); the end of its first jam cycle. The metrics read
+the trajectory up to that sample and hold its last values after it, so an episode that
+stopped stepping there (`Simulator.run(..., decided_at=...)`, as sweeps do) has the
+metrics of one that ran on: success is decided by then, instability after a crossing
+does not undo it, and the per-cycle displacement of later cycles is NaN.
 """
 
 from __future__ import annotations
@@ -53,7 +61,8 @@ from mjx_sidewind import geometry, metrics, physics
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  batch_gait, on_host, per_episode, real_dtype, row_of_posts)
+                                  batch_fn, batch_gait, compacting_rollout, host_float, on_host, per_episode, real_dtype,
+                                  row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -115,7 +124,8 @@ class EpisodeMetrics(NamedTuple):
   cycles_to_traverse: jax.Array  # nan where not crossed
   reorientation_deg: jax.Array  # nan where not crossed
   unstable: jax.Array  # bool
-  per_cycle_displacement_m: jax.Array  # (n_cycles - 1,) net displacement over cycles 2..n
+  # (n_cycles - 1,) net displacement over cycles 2..n; NaN after the outcome was decided
+  per_cycle_displacement_m: jax.Array
   ground_contact_fraction: jax.Array  # (n_modules,) share of the steady window in contact
   template_contact_fraction: jax.Array  # (n_modules,) the same for the template's pattern
   contact_pattern_error: jax.Array  # share of module-samples where the two differ
@@ -158,32 +168,76 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
   return ic, jnp.asarray(draw["phase"], dtype), dict(draw, spacing=spacing)
 
 
+def _first(flags):
+  """Index of the first True of flags (S,), or S."""
+  return jnp.where(jnp.any(flags), jnp.argmax(flags), flags.shape[0])
+
+
+def _touching(markers, ic: InitialCondition, robot: RobotParams, cfg: ExperimentConfig):
+  """(S,) bool: some post within contact distance of the body's centre line (posts)."""
+  if cfg.terrain != "posts":
+    return jnp.zeros(markers.shape[0], bool)
+  dist = geometry.distance_to_posts(markers, ic.post_xy).min(axis=-1)
+  return dist < robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
+
+
+def decided_sample(traj: Trajectory, ic: InitialCondition, sim: Simulator,
+                   cfg: ExperimentConfig) -> jax.Array:
+  """The sample at which one episode's outcome is decided (module docstring, "Decided
+  episodes"), int32; S (the sample count) if it is not. Causal: the answer, where it is
+  below a sample s, depends on samples up to s only, so it can be asked of a trajectory
+  recorded up to s (later samples zero)."""
+  spc, markers = SAMPLES_PER_CYCLE, traj.markers
+  n_samples = markers.shape[0]
+  blown = jnp.cumsum(~jnp.all(jnp.isfinite(markers), axis=(-2, -1))) > 0
+  decided = _first(traj.unstable | (traj.max_speed > cfg.unstable_speed) | blown)
+  if cfg.terrain == "posts":
+    first_cross = _first(jnp.all(markers[..., 1] > 0.0, axis=-1))
+    touching = _touching(markers, ic, sim.robot, cfg)
+    jam = metrics.jam_cycles(metrics.per_cycle_displacement(markers, spc), touching, spc,
+                             first_cross, cfg.jam_progress)
+    cycle_end = metrics.cycle_ends(n_samples, spc)
+    decided = jnp.minimum(decided, jnp.minimum(
+        jnp.where(first_cross < n_samples, first_cross + spc - 1, n_samples),
+        jnp.where(jnp.any(jam), cycle_end[jnp.argmax(jam)], n_samples)))
+  return jnp.minimum(decided, n_samples).astype(jnp.int32)
+
+
+def held_after(traj: Trajectory, sample) -> Trajectory:
+  """`traj` with every recorded value after `sample` replaced by its value there (times
+  kept; qpos dropped)."""
+  idx = jnp.minimum(jnp.arange(traj.time.shape[0]), sample)
+  hold = lambda x: jnp.take(x, idx, axis=0)  # noqa: E731
+  return traj._replace(markers=hold(traj.markers), joint_angles=hold(traj.joint_angles),
+                       tensions=hold(traj.tensions), cable_work_abs=hold(traj.cable_work_abs),
+                       cable_work_signed=hold(traj.cable_work_signed),
+                       max_speed=hold(traj.max_speed), unstable=hold(traj.unstable), qpos=None)
+
+
 def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
                     cfg: ExperimentConfig, physical: PhysicalParams,
                     template: jax.Array | None = None) -> EpisodeMetrics:
   """Metrics of one episode with its physical values (pure jax; vmap for batches);
-  `template`: the gait's `Simulator.template` (computed here if not given)."""
+  `template`: the gait's `Simulator.template` (computed here if not given). They read the
+  trajectory up to its `decided_sample`."""
+  decided = decided_sample(traj, ic, sim, cfg)
+  traj = held_after(traj, decided)
   spc = SAMPLES_PER_CYCLE
   robot = sim.robot
   period = 1.0 / gait.omega
   markers, time = traj.markers, traj.time
   n_samples = markers.shape[0]
   idx = jnp.arange(n_samples)
-  unstable = (traj.unstable | (traj.max_speed > cfg.unstable_speed)
+  unstable = (traj.unstable[-1] | (traj.max_speed[-1] > cfg.unstable_speed)
               | ~jnp.all(jnp.isfinite(markers)))
-
-  if cfg.terrain == "posts":
-    dist = geometry.distance_to_posts(markers, ic.post_xy).min(axis=-1)
-    touching = dist < robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
-  else:
-    touching = jnp.zeros(n_samples, bool)
-  first_touch = jnp.where(jnp.any(touching), jnp.argmax(touching), n_samples)
+  touching = _touching(markers, ic, robot, cfg) & (idx <= decided)
+  first_touch = _first(touching)
 
   # Steady window: end of cycle 1 .. first contact (or the end). Shorter than one cycle
   # (a post touched during cycle 2), speed and c_mt would measure a fraction of the
   # gait's within-cycle wobble, so they are NaN (left out of the cell means).
   start = spc - 1
-  stop = jnp.maximum(jnp.minimum(first_touch, n_samples) - 1, start + 1)
+  stop = jnp.maximum(jnp.minimum(first_touch, decided + 1) - 1, start + 1)
   whole_cycle = stop - start >= spc
   speed, distance, _ = metrics.window_speed(time, markers, start, stop, period)
   speed = jnp.where(whole_cycle, speed, jnp.nan)
@@ -206,13 +260,14 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   slip = metrics.slip_speed(time, markers, contact, in_window)
 
   # Crossing, jamming, reorientation.
+  progress = jnp.where(metrics.cycle_ends(n_samples, spc) <= decided, metrics.per_cycle_displacement(markers, spc),
+                       jnp.nan)  # cycles 2..n
   if cfg.terrain == "posts":
     row_y = jnp.zeros(())
     beyond = jnp.all(markers[..., 1] > row_y, axis=-1)
     crossed = jnp.any(beyond)
     first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
-    progress = metrics.per_cycle_displacement(markers, spc)  # cycles 2..n
     jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
     heading = geometry.heading(markers)
     before = geometry.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
@@ -228,7 +283,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
                         cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,
                         jammed=jammed, success=success, cycles_to_traverse=cycles,
                         reorientation_deg=reorient, unstable=unstable,
-                        per_cycle_displacement_m=metrics.per_cycle_displacement(markers, spc),
+                        per_cycle_displacement_m=progress,
                         ground_contact_fraction=contact_fraction,
                         template_contact_fraction=template_fraction,
                         contact_pattern_error=pattern_error, contact_patches=patches,
@@ -273,22 +328,46 @@ class Experiment:
     """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
     return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical, template)
 
+  def decided_at(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
+                 physical: PhysicalParams) -> jax.Array:
+    """`decided_sample` of one episode, as `Simulator.run(..., decided_at=...)` asks it."""
+    return decided_sample(traj, ic, self.sim, self.cfg)
+
+  @property
+  def stops_decided(self) -> bool:
+    """Whether `run` stops decided episodes: at the post row, where outcomes are decided
+    early (on flat ground only an unstable episode is, and stepping in stretches would
+    cost more than it saves)."""
+    return self.cfg.terrain == "posts"
+
   def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
-          horizon: tuple[int, int], physical: PhysicalParams | None = None) -> EpisodeMetrics:
+          horizon: tuple[int, int], physical: PhysicalParams | None = None,
+          stop_decided: bool = True, mesh=None) -> EpisodeMetrics:
     """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`;
-    `physical`: per-episode values (leading axis), default the simulator's."""
+    `physical`: per-episode values (leading axis), default the simulator's.
+    `stop_decided` (where `stops_decided`): decided episodes stop stepping (module
+    docstring, "Decided episodes"; their metrics are those of a full run, exactly on
+    CPU MuJoCo). `mesh`: device backends, a 1-D mesh to shard the batch over."""
     physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
+    stop = stop_decided and self.stops_decided
     if backend in DEVICE_BACKENDS:
       self.sim.device_model(backend)  # built outside the trace (put_model makes arrays)
       with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        out = _device_metrics(self, backend, *horizon, gaits, ic, physical)
+        if stop:
+          traj = compacting_rollout(self.sim, backend, *horizon, gaits, ic, physical,
+                                    self.decided_at, SAMPLES_PER_CYCLE, mesh=mesh)
+          out = batch_fn(_reduce_batch, mesh, (self,))(traj, gaits, ic, physical)
+        else:
+          out = batch_fn(_device_metrics, mesh, (self, backend, *horizon))(gaits, ic, physical)
     else:
-      out = self._host_metrics(gaits, ic, backend, horizon, physical)
+      out = self._host_metrics(gaits, ic, backend, horizon, physical, stop)
     return self.metrics_type(*(np.asarray(x) for x in out))
 
   @on_host
-  def _host_metrics(self, gaits, ic, backend, horizon, physical):
-    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical)
+  def _host_metrics(self, gaits, ic, backend, horizon, physical, stop_decided):
+    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical,
+                        decided_at=self.decided_at if stop_decided else None,
+                        check_every=SAMPLES_PER_CYCLE)
     return self.trajectory_metrics(traj, gaits, ic, physical)
 
   @on_host
@@ -296,19 +375,22 @@ class Experiment:
                          physical: PhysicalParams) -> EpisodeMetrics:
     """Per-episode metrics of a batch of host (CPU MuJoCo) trajectories, as `run` computes
     them: in JAX's default float, one episode at a time (`rollout.per_episode`)."""
-    dtype = real_dtype()
-    traj = jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x,
-                        traj._replace(qpos=None))  # the metrics need no qpos
+    traj = host_float(traj._replace(qpos=None))  # the metrics need no qpos
     return _host_reduce(self, traj, ic, gaits, physical, self.sim.host_templates(gaits))
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
 def _device_metrics(experiment: Experiment, backend: str, n_samples: int, sample_every: int,
                     gaits, ic, physical):
-  """`Experiment.run`'s batch on a device backend: rollouts reduced to metrics, jitted once
-  per (experiment, backend, horizon)."""
+  """`Experiment.run`'s batch on a device backend without stops: rollouts reduced to
+  metrics in one program (`batch_fn` jits it once per experiment, backend and horizon)."""
   return experiment.sim.batch_episodes(n_samples, sample_every, backend,
                                        experiment.episode_reduce)(gaits, ic, physical)
+
+
+def _reduce_batch(experiment: Experiment, traj, gaits, ic, physical):
+  """`experiment.episode_reduce` of a batch of device trajectories (vmapped)."""
+  return jax.vmap(lambda t, g, c, p: experiment.episode_reduce(t, g, c, p))(
+      traj, gaits, ic, physical)
 
 
 @functools.partial(jax.jit, static_argnums=0)

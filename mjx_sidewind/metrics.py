@@ -63,15 +63,26 @@ def per_cycle_displacement(markers, samples_per_cycle):
   return jnp.linalg.norm(jnp.diff(ends, axis=-2), axis=-1)
 
 
-def jammed(progress, touching, samples_per_cycle: int, first_cross, threshold):
-  """Whether the body jammed: during some whole cycle after the first that ends before
-  sample `first_cross`, it progressed less than `threshold` (m; `progress` (n_cycles - 1,)
-  over cycles 2..n) while it touched an obstacle (`touching` (S,) bool) at one or more of
-  that cycle's samples. S is a whole number of cycles."""
+def cycle_ends(n_samples: int, samples_per_cycle: int):
+  """Last sample of each whole cycle after the first, (n_cycles - 1,): where the entries
+  of `per_cycle_displacement` end."""
+  return jnp.arange(2 * samples_per_cycle - 1, n_samples, samples_per_cycle)
+
+
+def jam_cycles(progress, touching, samples_per_cycle: int, first_cross, threshold):
+  """Which whole cycles after the first (n_cycles - 1,) are jams: the cycle ends before
+  sample `first_cross`, the body progressed less than `threshold` (m; `progress` over
+  cycles 2..n) and touched an obstacle (`touching` (S,) bool) at one or more of its
+  samples. S is a whole number of cycles."""
   spc, n = samples_per_cycle, progress.shape[-1]
   touch_cycle = jnp.any(touching[spc:].reshape(-1, spc), axis=-1)[:n]
-  cycle_end = jnp.arange(touching.shape[0])[2 * spc - 1::spc][:n]
-  return jnp.any((progress < threshold) & touch_cycle & (cycle_end < first_cross))
+  cycle_end = cycle_ends(touching.shape[0], spc)[:n]
+  return (progress < threshold) & touch_cycle & (cycle_end < first_cross)
+
+
+def jammed(progress, touching, samples_per_cycle: int, first_cross, threshold):
+  """Whether the body jammed: some cycle is one of `jam_cycles`."""
+  return jnp.any(jam_cycles(progress, touching, samples_per_cycle, first_cross, threshold))
 
 
 def cost_of_transport(work, mass, distance, gravity=9.81):

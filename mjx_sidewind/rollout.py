@@ -86,7 +86,9 @@ class Trajectory(NamedTuple):
   """Compact observables of one episode (add a leading batch axis for batches).
 
   Samples are taken every `sample_every` steps; the s-th sample is the state at
-  time `time[s]`.
+  time `time[s]`. The running values (`max_speed`, `unstable`, cable work) hold what
+  happened up to each sample, so a trajectory cut at a sample (`experiments`,
+  "Decided episodes") knows its whole past there.
   """
 
   time: jax.Array  # (S,) s
@@ -95,14 +97,34 @@ class Trajectory(NamedTuple):
   tensions: jax.Array  # (S, n_joints, 2) cable tension (left, right), N >= 0
   cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
   cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
-  max_speed: jax.Array  # () m/s, largest speed of the root module seen
-  # () bool: the state went non-finite (MJX), MuJoCo reset it (C), or MuJoCo Warp ran out
-  # of contact or constraint slots (SimConfig.warp_contacts_per_env).
+  max_speed: jax.Array  # (S,) m/s, largest speed of the root module so far
+  # (S,) bool, so far: the state went non-finite (MJX), MuJoCo reset it (C), or MuJoCo Warp
+  # ran out of contact or constraint slots (SimConfig.warp_contacts_per_env).
   unstable: jax.Array
   # (S, nq) MuJoCo qpos after each sample's last step (time[s] + dt): with the posts'
   # positions it is the whole state a replay or a rendering needs. None in trajectories
   # made by hand (e.g. from markers only).
   qpos: jax.Array | None = None
+
+
+class EpisodeState(NamedTuple):
+  """What carries an MJX or Warp episode from one stretch of samples to the next
+  (`Simulator.episode_advance`): MuJoCo's state between steps (time, qpos, qvel, act,
+  the solver's warm start, the posts), the markers the slots follow, the spools and
+  the running bookkeeping. Add a leading batch axis for batches."""
+
+  time: jax.Array  # () s
+  qpos: jax.Array  # (nq,)
+  qvel: jax.Array  # (nv,)
+  act: jax.Array  # (na,)
+  qacc_warmstart: jax.Array  # (nv,)
+  mocap_pos: jax.Array  # (n_posts, 3) m
+  markers: jax.Array  # (n_markers, 3) m, at the last step's forward pass
+  spool: jax.Array  # (n_actuators,) m, the last control
+  work_abs: jax.Array  # () J
+  work_signed: jax.Array  # () J
+  max_speed2: jax.Array  # () m^2/s^2, running maximum
+  unstable: jax.Array  # () bool, so far
 
 
 def _yaw_quat(yaw):
@@ -313,25 +335,49 @@ class Simulator:
     return mjx.forward(m, d)
 
   # --- MJX rollout ----------------------------------------------------------
-  def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
-              sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1,
-              physical: PhysicalParams | None = None,
-              template: jax.Array | None = None) -> Trajectory:
-    """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
+  def episode_model(self, ic: InitialCondition, model: mjx.Model | None = None,
+                    physical: PhysicalParams | None = None) -> mjx.Model:
+    """The mjx.Model an episode steps: `model` (default: the JAX one; `device_model`
+    gives the Warp one) with the episode's physical values (`physics.mjx_model_with`) and
+    ground heights."""
+    return self.terrain_model(physics.mjx_model_with(
+        self.mjx_model if model is None else model, self.index, self._physical(physical)), ic)
 
-    `model`: the mjx.Model to step (default: this simulator's JAX one; `device_model`
-    gives the Warp one). `physical`: this episode's physical values (traced; default:
-    the simulator's), written into the model's fields (`physics.mjx_model_with`).
-    `n_worlds`: the size of the batch this episode is vmapped in, for Warp's buffers.
-    `template`: the gait's `template` (computed here if not given).
-    """
+  def episode_start(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
+                    n_worlds: int = 1, physical: PhysicalParams | None = None,
+                    template: jax.Array | None = None) -> EpisodeState:
+    """The episode's `EpisodeState` at t = 0 (arguments as `rollout`'s). Pure and jit-able."""
+    m = self.episode_model(ic, model, physical)
+    template = self.template(gait) if template is None else template
+    d = self.initial_data(gait, ic, m, n_worlds, physical, template)
+    zero = jnp.zeros((), dtype=d.qpos.dtype)
+    return EpisodeState(time=d.time, qpos=d.qpos, qvel=d.qvel, act=d.act,
+                        qacc_warmstart=d.qacc_warmstart, mocap_pos=d.mocap_pos,
+                        markers=d.sensordata[self.layout.markers].reshape(-1, 3),
+                        spool=d.ctrl, work_abs=zero, work_signed=zero, max_speed2=zero,
+                        unstable=jnp.zeros((), bool))
+
+  def episode_advance(self, state: EpisodeState, gait: GaitParams, ic: InitialCondition,
+                      first_sample, n_samples: int, sample_every: int,
+                      model: mjx.Model | None = None, n_worlds: int = 1,
+                      physical: PhysicalParams | None = None,
+                      template: jax.Array | None = None) -> tuple[EpisodeState, Trajectory]:
+    """Samples first_sample .. first_sample + n_samples - 1 of an episode from `state`
+    (its state after sample first_sample - 1, or `episode_start`'s), and the state after
+    them. Pure and jit-able; `first_sample` may be traced. Stepping an episode in several
+    stretches gives the floats of one stretch: the state carries everything MuJoCo's
+    step reads that the step before wrote."""
     physical = self._physical(physical)
-    m = self.terrain_model(physics.mjx_model_with(
-        self.mjx_model if model is None else model, self.index, physical), ic)
+    m = self.episode_model(ic, model, physical)
     lay, nj = self.layout, self.robot.n_joints
     template = self.template(gait) if template is None else template
-    d0 = self.initial_data(gait, ic, m, n_worlds, physical, template)
-    spool0 = self.cable_targets(0.0, gait, physical, template)
+    if m.impl == mjx.Impl.WARP:
+      d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
+    else:
+      d = mjx.make_data(m)
+    d = d.replace(time=state.time, qpos=state.qpos, qvel=state.qvel, act=state.act,
+                  qacc_warmstart=state.qacc_warmstart, mocap_pos=state.mocap_pos,
+                  ctrl=state.spool)
 
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
@@ -346,27 +392,46 @@ class Simulator:
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
+      d, markers, *rest = carry
       if self.uses_slots:  # each control interval: the posts nearest the body
-        d = carry[0]
-        mocap = self.mocap_pos(ic, d.sensordata[lay.markers].reshape(-1, 3))
-        carry = (d.replace(mocap_pos=mocap.astype(d.mocap_pos.dtype)), *carry[1:])
+        d = d.replace(mocap_pos=self.mocap_pos(ic, markers).astype(d.mocap_pos.dtype))
       steps = first_step + jnp.arange(sample_every)
-      carry, _ = jax.lax.scan(physics_step, carry, steps)
-      d = carry[0]
+      (d, *rest), _ = jax.lax.scan(physics_step, (d, *rest), steps)
       s = d.sensordata
-      obs = (d.time - self.sim.dt, s[lay.markers].reshape(-1, 3), s[lay.joint_angles],
-             -s[lay.cable_forces].reshape(nj, 2), carry[2], carry[3], d.qpos)
-      return carry, obs
+      markers = s[lay.markers].reshape(-1, 3)
+      spool, work_abs, work_signed, vmax2, bad = rest
+      obs = (d.time - self.sim.dt, markers, s[lay.joint_angles],
+             -s[lay.cable_forces].reshape(nj, 2), work_abs, work_signed, jnp.sqrt(vmax2), bad,
+             d.qpos)
+      return (d, markers, *rest), obs
 
-    zero = jnp.zeros((), dtype=spool0.dtype)
-    carry0 = (d0, spool0, zero, zero, zero, jnp.zeros((), bool))
-    firsts = jnp.arange(n_samples) * sample_every
-    (_, _, _, _, vmax2, bad), (t, markers, angles, tensions, work_abs, work_signed, qpos) = (
-        jax.lax.scan(sample, carry0, firsts))
-    vmax = jnp.sqrt(vmax2)
-    return Trajectory(time=t, markers=markers, joint_angles=angles, tensions=tensions,
-                      cable_work_abs=work_abs, cable_work_signed=work_signed, max_speed=vmax,
-                      unstable=bad, qpos=qpos)
+    carry0 = (d, state.markers, state.spool, state.work_abs, state.work_signed,
+              state.max_speed2, state.unstable)
+    firsts = (first_sample + jnp.arange(n_samples)) * sample_every
+    (d, markers, spool, work_abs, work_signed, vmax2, bad), obs = jax.lax.scan(
+        sample, carry0, firsts)
+    after = EpisodeState(time=d.time, qpos=d.qpos, qvel=d.qvel, act=d.act,
+                         qacc_warmstart=d.qacc_warmstart, mocap_pos=d.mocap_pos,
+                         markers=markers, spool=spool, work_abs=work_abs,
+                         work_signed=work_signed, max_speed2=vmax2, unstable=bad)
+    return after, Trajectory(*obs)
+
+  def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
+              sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1,
+              physical: PhysicalParams | None = None,
+              template: jax.Array | None = None) -> Trajectory:
+    """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
+
+    `model`: the mjx.Model to step (default: this simulator's JAX one; `device_model`
+    gives the Warp one). `physical`: this episode's physical values (traced; default:
+    the simulator's), written into the model's fields (`physics.mjx_model_with`).
+    `n_worlds`: the size of the batch this episode is vmapped in, for Warp's buffers.
+    `template`: the gait's `template` (computed here if not given).
+    """
+    template = self.template(gait) if template is None else template
+    state = self.episode_start(gait, ic, model, n_worlds, physical, template)
+    return self.episode_advance(state, gait, ic, 0, n_samples, sample_every, model, n_worlds,
+                                physical, template)[1]
 
   def batch_episodes(self, n_samples: int, sample_every: int, backend: str = "mjx",
                      reduce=None):
@@ -396,7 +461,8 @@ class Simulator:
   @on_host
   def mujoco_rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
                      sample_every: int, n_threads: int | None = None,
-                     physical: PhysicalParams | None = None) -> Trajectory:
+                     physical: PhysicalParams | None = None, decided_at=None,
+                     check_every: int = 1) -> Trajectory:
     """The same episodes (leading batch axis) in C MuJoCo on a thread pool; numpy out.
 
     `physical`: per-episode values (leading batch axis; default: the simulator's), run
@@ -404,6 +470,12 @@ class Simulator:
     initial states are jitted for the host CPU (`on_host`). An episode's result does not
     depend on the batch it runs in: chunks and rollout calls split only whole episodes
     at fixed steps (CHUNK_STEPS), and every input is computed per episode.
+
+    `decided_at(traj, gait, ic, physical)`: a pure per-episode function giving
+    the sample from which nothing more is needed (or n_samples); asked every
+    `check_every` samples, it stops the episodes it declares decided (their later samples
+    stay zero). It must be causal: its answer, where below the samples on record, may not
+    depend on later samples.
     """
     batch = int(np.shape(np.asarray(ic.heading))[0])
     physical = self.episode_physical(physical, batch)
@@ -412,11 +484,12 @@ class Simulator:
       pick = lambda x, a=first: jax.tree.map(  # noqa: E731
           lambda y: np.asarray(y)[a:a + MAX_EPISODES_PER_CALL], x)
       parts.append(self._mujoco_call(pick(gait), pick(ic), n_samples, sample_every,
-                                     n_threads or os.cpu_count() or 1, pick(physical)))
+                                     n_threads or os.cpu_count() or 1, pick(physical),
+                                     decided_at, check_every))
     return Trajectory(*(np.concatenate(x) for x in zip(*parts)))
 
-  def _mujoco_call(self, gait, ic, n_samples, sample_every, n_threads, physical
-                   ) -> Trajectory:
+  def _mujoco_call(self, gait, ic, n_samples, sample_every, n_threads, physical,
+                   decided_at, check_every) -> Trajectory:
     """`mujoco_rollout` of at most MAX_EPISODES_PER_CALL episodes."""
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
@@ -441,62 +514,227 @@ class Simulator:
     tensions = np.zeros((batch, n_samples, nj, 2))
     work_abs, work_signed = np.zeros((batch, n_samples)), np.zeros((batch, n_samples))
     qpos_out = np.zeros((batch, n_samples, m.nq))
-    vmax2, unstable = np.zeros(batch), np.zeros(batch, bool)
+    max_speed, unstable = np.zeros((batch, n_samples)), np.zeros((batch, n_samples), bool)
     done_abs, done_signed = np.zeros(batch), np.zeros(batch)  # cumulative before this chunk
+    vmax2, bad = np.zeros(batch), np.zeros(batch, bool)  # running, before this chunk
     # Post terrains refresh their slots every sample (control interval), so a chunk is one.
     chunk = (sample_every if self.uses_slots
              else max(1, round(CHUNK_STEPS / sample_every)) * sample_every)
     qpos_state = slice(1, 1 + m.nq)  # FULLPHYSICS: time, qpos, qvel, ...
     qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)
     prev_spool = spool0
+    live = np.arange(batch)  # episodes still stepped
+    next_check = check_every
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      controls = np.asarray(_host_controls(self, stop - start, gait,
-                                           jnp.asarray(prev_spool, real_dtype()),
-                                           jnp.full(batch, start), physical, template),
-                            dtype=np.float64)
-      inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap)
-      states, sens = mujoco.rollout.rollout(models, datas, state, inputs,
-                                            control_spec=control_spec)
+      rows = lambda x: jax.tree.map(lambda y: np.asarray(y)[live], x)  # noqa: E731
+      controls = np.asarray(_host_controls(self, stop - start, rows(gait),
+                                           jnp.asarray(prev_spool[live], real_dtype()),
+                                           jnp.full(len(live), start), rows(physical),
+                                           template[live]), dtype=np.float64)
+      inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap[live])
+      states, sens = mujoco.rollout.rollout([models[i] for i in live], datas, state[live],
+                                            inputs, control_spec=control_spec)
       tension = -sens[:, :, lay.cable_forces]
-      spools = np.concatenate([prev_spool[:, None], controls], axis=1)
+      spools = np.concatenate([prev_spool[live, None], controls], axis=1)
       step_abs, step_signed = cable_work_step(tension, np.diff(spools, axis=1))
-      cum_abs = done_abs[:, None] + np.cumsum(step_abs, axis=1)
-      cum_signed = done_signed[:, None] + np.cumsum(step_signed, axis=1)
-      done_abs, done_signed = cum_abs[:, -1], cum_signed[:, -1]
-      vmax2 = np.maximum(vmax2, speed_squared(states[:, :, qvel_lin]).max(axis=1))
+      cum_abs = done_abs[live, None] + np.cumsum(step_abs, axis=1)
+      cum_signed = done_signed[live, None] + np.cumsum(step_signed, axis=1)
+      done_abs[live], done_signed[live] = cum_abs[:, -1], cum_signed[:, -1]
+      run_vmax2 = np.maximum(vmax2[live, None], np.maximum.accumulate(
+          speed_squared(states[:, :, qvel_lin]), axis=1))
       # C MuJoCo resets the data (time back to 0) when the state blows up.
-      clock = np.concatenate([state[:, :1], states[:, :, 0]], axis=1)
-      unstable |= np.any(np.diff(clock, axis=1) <= 0, axis=1) | ~np.all(np.isfinite(sens), (1, 2))
+      clock = np.concatenate([state[live, :1], states[:, :, 0]], axis=1)
+      run_bad = bad[live, None] | np.logical_or.accumulate(
+          (np.diff(clock, axis=1) <= 0) | ~np.all(np.isfinite(sens), axis=2), axis=1)
+      vmax2[live], bad[live] = run_vmax2[:, -1], run_bad[:, -1]
       sel = take[(take >= start) & (take < stop)]
       idx = np.searchsorted(take, sel)
-      markers[:, idx] = sens[:, sel - start, lay.markers].reshape(batch, len(sel), -1, 3)
-      angles[:, idx] = sens[:, sel - start, lay.joint_angles]
-      tensions[:, idx] = tension[:, sel - start].reshape(batch, len(sel), nj, 2)
-      work_abs[:, idx], work_signed[:, idx] = cum_abs[:, sel - start], cum_signed[:, sel - start]
-      qpos_out[:, idx] = states[:, sel - start, qpos_state]
-      state, prev_spool = states[:, -1], controls[:, -1]
+      at = np.ix_(live, idx)
+      markers[at] = sens[:, sel - start, lay.markers].reshape(len(live), len(sel), -1, 3)
+      angles[at] = sens[:, sel - start, lay.joint_angles]
+      tensions[at] = tension[:, sel - start].reshape(len(live), len(sel), nj, 2)
+      work_abs[at], work_signed[at] = cum_abs[:, sel - start], cum_signed[:, sel - start]
+      max_speed[at], unstable[at] = np.sqrt(run_vmax2[:, sel - start]), run_bad[:, sel - start]
+      qpos_out[at] = states[:, sel - start, qpos_state]
+      state[live], prev_spool[live] = states[:, -1], controls[:, -1]
       if self.uses_slots:
-        last = sens[:, -1, lay.markers].reshape(batch, -1, 3)
-        mocap = np.asarray(_host_slots(self, ic, jnp.asarray(last, real_dtype())), np.float64)
+        last = sens[:, -1, lay.markers].reshape(len(live), -1, 3)
+        mocap[live] = np.asarray(_host_slots(self, rows(ic), jnp.asarray(last, real_dtype())),
+                                 np.float64)
+      filled = int(np.searchsorted(take, stop))  # samples on record
+      if decided_at is not None and filled >= next_check and filled < n_samples:
+        next_check = filled + check_every
+        so_far = Trajectory(time=np.broadcast_to(take * self.sim.dt, (len(live), n_samples)),
+                            markers=markers[live], joint_angles=angles[live],
+                            tensions=tensions[live], cable_work_abs=work_abs[live],
+                            cable_work_signed=work_signed[live], max_speed=max_speed[live],
+                            unstable=unstable[live])
+        at_sample = np.asarray(_host_decided(decided_at, host_float(so_far), rows(gait),
+                                             rows(ic), rows(physical)))
+        live = live[at_sample >= filled]
+        if not len(live):
+          break
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
     return Trajectory(time=time, markers=markers, joint_angles=angles, tensions=tensions,
                       cable_work_abs=work_abs, cable_work_signed=work_signed,
-                      max_speed=np.sqrt(vmax2), unstable=unstable, qpos=qpos_out)
+                      max_speed=max_speed, unstable=unstable, qpos=qpos_out)
 
   def run(self, gait: GaitParams, ic: InitialCondition, n_samples: int, sample_every: int,
-          backend: str = "mjx", physical: PhysicalParams | None = None) -> Trajectory:
+          backend: str = "mjx", physical: PhysicalParams | None = None, decided_at=None,
+          check_every: int = 1) -> Trajectory:
     """Batched episodes on the chosen backend, as numpy arrays; `physical`: per-episode
-    values (leading batch axis), default the simulator's for every episode."""
+    values (leading batch axis), default the simulator's for every episode. With
+    `decided_at` (`mujoco_rollout`), decided episodes stop: on CPU MuJoCo they leave the
+    batch, on the device backends `compacting_rollout` moves the others into smaller
+    batches."""
     check_choice("backend", backend, BACKENDS)
     check_int_range("n_samples", n_samples, 1, 10**7)
     check_int_range("sample_every", sample_every, 1, 10**7)
+    check_int_range("check_every", check_every, 1, 10**7)
     physical = self.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     if backend == "mujoco":
-      return self.mujoco_rollout(gait, ic, n_samples, sample_every, physical=physical)
+      return self.mujoco_rollout(gait, ic, n_samples, sample_every, physical=physical,
+                                 decided_at=decided_at, check_every=check_every)
     with jax.default_matmul_precision(self.sim.matmul_precision):
-      out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic, physical)
+      if decided_at is None:
+        out = self.batch_rollout(n_samples, sample_every, backend)(gait, ic, physical)
+      else:
+        out = compacting_rollout(self, backend, n_samples, sample_every, gait, ic, physical,
+                                 decided_at, check_every)
     return jax.tree.map(np.asarray, out)
+
+
+# --- decided episodes on the device backends ------------------------------------------
+
+def compaction_sizes(batch: int, n_devices: int = 1, levels: int = 2) -> tuple[int, ...]:
+  """Batch sizes `compacting_rollout` moves live episodes into: `batch`, then halvings
+  (multiples of `n_devices`, at least one episode per device), `levels` of them at most:
+  each size compiles its own stepping function once."""
+  sizes = [batch]
+  while len(sizes) <= levels:
+    half = sizes[-1] // 2 // n_devices * n_devices
+    if half < n_devices or half == sizes[-1]:
+      break
+    sizes.append(half)
+  return tuple(sizes)
+
+
+def compacting_rollout(sim: Simulator, backend: str, n_samples: int, sample_every: int,
+                       gaits: GaitParams, ics: InitialCondition, physical: PhysicalParams,
+                       decided_at, check_every: int, sizes: tuple[int, ...] | None = None,
+                       mesh=None) -> Trajectory:
+    """Trajectories of a device-backend batch whose decided episodes stop stepping.
+
+    The episodes advance `check_every` samples at a time (`Simulator.episode_advance`);
+    after each stretch `decided_at` (see `Simulator.mujoco_rollout`) names the decided ones.
+    Once the live ones fit the next smaller of `sizes` (default `compaction_sizes`), their
+    states are gathered into a batch of that size (padded by repeating one) and stepping
+    goes on there; every size compiles once. Samples of an episode after it stopped are
+    zero. `mesh`: a 1-D device mesh to shard each batch over (`jax.shard_map`, each
+    device's slice independent); every size must be a multiple of its size.
+
+    An episode's floats do not depend on its stretches (`episode_advance`), but on MJX
+    and Warp they may on the batch size (XLA compiles another program), so a compacted
+    episode may differ from an uncompacted one in its last bits, and contact dynamics
+    can grow that; CPU MuJoCo (`mujoco_rollout`) stops episodes without that effect.
+    """
+    batch = int(ics.heading.shape[0])
+    n_dev = 1 if mesh is None else mesh.size
+    sizes = compaction_sizes(batch, n_dev) if sizes is None else tuple(sizes)
+    sim.device_model(backend)  # built outside any trace
+    inputs = (gaits, ics, physical)
+    state = batch_fn(_compact_start, mesh, (sim, backend))(*inputs)
+    traj = None
+    live = np.arange(batch)  # the episode of each row of `state`
+    real = np.ones(batch, bool)  # rows that are not padding
+    for first in range(0, n_samples, check_every):
+      n = min(check_every, n_samples - first)
+      rows = _take(inputs, jnp.asarray(live)) if len(live) < batch else inputs
+      state, obs = batch_fn(_compact_advance, mesh, (sim, backend, n, sample_every), 1)(
+          state, *rows, jnp.asarray(first, jnp.int32))
+      if traj is None:
+        traj = _empty_trajectory(obs, batch + 1, n_samples)  # row `batch`: padding's sink
+      traj = _record(traj, obs, jnp.asarray(np.where(real, live, batch)),
+                     jnp.asarray(first, jnp.int32))
+      if first + n >= n_samples:
+        break
+      at = np.asarray(batch_fn(_compact_decided, mesh, (decided_at,))(
+          _take(traj, jnp.asarray(live)), *rows))
+      real &= at >= first + n
+      if not real.any():
+        break
+      smaller = [size for size in sizes if size >= real.sum()]
+      if min(smaller) < len(live):
+        keep = np.flatnonzero(real)
+        pick = np.concatenate([keep, np.full(min(smaller) - len(keep), keep[-1])])
+        state, live = _take(state, jnp.asarray(pick)), live[pick]
+        real = np.arange(len(pick)) < len(keep)
+    return jax.tree.map(lambda x: x[:batch], traj)
+
+
+def batch_fn(fn, mesh, static: tuple = (), n_replicated: int = 0):
+  """jit(fn) of a batch, with `static` leading arguments (hashable: jit's cache and this
+  one key on them), compiled once per input shape. Over `mesh`, a 1-D device mesh, each
+  device's slice runs alone (`jax.shard_map`: under plain jit the vmapped solver loops
+  of mjx.step would all-reduce their stop condition across devices at every iteration);
+  every argument is then split along its leading axis but the last `n_replicated`."""
+  return _jitted_batch_fn(fn, mesh, tuple(static), n_replicated)
+
+
+@functools.lru_cache(maxsize=None)
+def _jitted_batch_fn(fn, mesh, static, n_replicated):
+  local = functools.partial(fn, *static)
+  if mesh is None:
+    return jax.jit(local)
+  from jax.sharding import PartitionSpec  # noqa: PLC0415
+
+  spec = PartitionSpec(mesh.axis_names[0])
+  # check_vma=False: MJX's scans start from constants that shard_map's varying-axis type
+  # check rejects; every value here is per episode anyway.
+  def sharded(*args):
+    n = len(args) - n_replicated
+    return jax.shard_map(local, mesh=mesh, in_specs=(spec,) * n + (PartitionSpec(),) * (
+        len(args) - n), out_specs=spec, check_vma=False)(*args)
+  return jax.jit(sharded)
+
+
+def _compact_start(sim, backend, gaits, ics, physical):
+  model, n_worlds = sim.device_model(backend), ics.heading.shape[0]
+  return jax.vmap(lambda g, c, p: sim.episode_start(g, c, model, n_worlds, p))(
+      gaits, ics, physical)
+
+
+def _compact_advance(sim, backend, n_samples, sample_every, state, gaits, ics, physical,
+                     first_sample):
+  model, n_worlds = sim.device_model(backend), ics.heading.shape[0]
+  return jax.vmap(lambda s, g, c, p: sim.episode_advance(
+      s, g, c, first_sample, n_samples, sample_every, model, n_worlds, p))(
+          state, gaits, ics, physical)
+
+
+def _compact_decided(decided_at, traj, gaits, ics, physical):
+  return jax.vmap(decided_at)(traj, gaits, ics, physical)
+
+
+@jax.jit
+def _take(tree, rows):
+  return jax.tree.map(lambda x: jnp.take(x, rows, axis=0), tree)
+
+
+def _empty_trajectory(stretch: Trajectory, batch: int, n_samples: int) -> Trajectory:
+  """Zero trajectories of `batch` episodes and n_samples samples, laid out as `stretch`."""
+  return jax.tree.map(lambda x: jnp.zeros((batch, n_samples, *x.shape[2:]), x.dtype), stretch)
+
+
+@functools.partial(jax.jit, donate_argnums=0)
+def _record(traj: Trajectory, stretch: Trajectory, rows, first_sample) -> Trajectory:
+  """`traj` with `stretch` (a batch of samples from first_sample) written into `rows`."""
+  def put(x, y):
+    start = (0, first_sample) + (0,) * (x.ndim - 2)
+    block = jax.lax.dynamic_slice(x, start, (x.shape[0], y.shape[1], *x.shape[2:]))
+    return jax.lax.dynamic_update_slice(x, block.at[rows].set(y), start)
+  return jax.tree.map(put, traj, stretch)
 
 
 _WAVE_SHAPE = ("amp_h", "xi_h", "amp_v", "xi_v")  # the gait fields a template depends on
@@ -536,6 +774,18 @@ def _host_initial_state(sim: Simulator, gaits, ics, physical, templates):
     markers = sim.markers_at(qpos) if sim.uses_slots else None
     return qpos, sim.mocap_pos(c, markers), sim.cable_targets(0.0, g, p, tm)
   return per_episode(one, gaits, ics, physical, templates)
+
+
+def host_float(traj: Trajectory) -> Trajectory:
+  """A CPU MuJoCo trajectory (float64) in JAX's default float, as its metrics read it."""
+  dtype = real_dtype()
+  return jax.tree.map(lambda x: x.astype(dtype) if x.dtype == np.float64 else x, traj)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _host_decided(decided_at, traj, gaits, ics, physical):
+  """The CPU path's `decided_at` of `host_float` trajectories, one episode at a time."""
+  return per_episode(decided_at, traj, gaits, ics, physical)
 
 
 @functools.partial(jax.jit, static_argnums=0)

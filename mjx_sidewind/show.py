@@ -165,7 +165,7 @@ def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: ex.EpisodeMetrics
            "physical_params": json.dumps(physics.as_dict(PhysicalParams(
                *(float(x[0]) for x in ep.physical)))),
            "dt_s": ep.sim.sim.dt, "sample_every": ep.horizon[1], "backend": "mujoco",
-           "unstable": int(traj.unstable)}
+           "unstable": int(traj.unstable[-1])}
   return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

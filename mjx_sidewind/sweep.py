@@ -136,7 +136,8 @@ def default_batch_size(backend: str, n_episodes: int) -> int:
 
 
 def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | None = None,
-             quiet: bool = False, force: bool = False) -> SweepRun:
+             quiet: bool = False, force: bool = False, stop_decided: bool | None = None
+             ) -> SweepRun:
   """The sweep bound to its results directory, ready to `run()`.
 
   A new directory is checked writable, then the sweep's travel direction is calibrated
@@ -145,6 +146,8 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
   hold this sweep; `backend` ("auto", "mjx", "warp" or "mujoco") and `batch_size`
   (default: `default_batch_size`, a multiple of the device count for MJX and Warp) must
   be the recorded ones or left out. `force` starts a job of more than MAX_STEPS steps.
+  `stop_decided` (default True for a new directory, else the recorded): decided episodes
+  stop stepping (`Experiment.run`); an existing directory refuses the other choice.
   """
   check_choice("--backend", backend, ("auto", *BACKENDS))
   if batch_size is not None:
@@ -161,9 +164,13 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
           "writing the manifest again")
     chosen = default_backend() if backend == "auto" else backend
     say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force))
-    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, here, quiet, say)
+    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, here, quiet, say,
+                                 True if stop_decided is None else stop_decided)
   else:
     say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True))
+  if stop_decided not in (None, manifest["stop_decided"]):
+    raise ValueError(f"{out_dir} was started {'without' if manifest['stop_decided'] else 'with'}"
+                     " --run-decided; resume it the same way")
   run = SweepRun(plan, out_dir, manifest, quiet)
   if manifest["software"] != here:
     warnings.warn(f"{out_dir} was started under {manifest['software']}, resumed under {here}")
@@ -175,8 +182,8 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
 
 
 def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chosen: str,
-                      batch_size: int | None, software_versions: dict, quiet: bool, say
-                      ) -> dict:
+                      batch_size: int | None, software_versions: dict, quiet: bool, say,
+                      stop_decided: bool) -> dict:
   """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
   asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
   disk."""
@@ -195,6 +202,7 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chos
               "overrides": s.overrides, "config": s.config(),
               "sweep_id": store.sweep_identity(s), "backend": chosen, "batch_size": size,
               "n_devices": n_devices, "device": device_description(chosen),
+              "stop_decided": stop_decided,
               "software": software_versions, "started": invocation(),
               "physics": store.physics_record(s.profile),
               "travel_offset_rad": travel_offsets(plan, quiet)}
@@ -222,30 +230,17 @@ class SweepRun:
     self.gait, self.ic, self.physical, self.draws = episode_inputs(plan, self.travel)
     self._verified: set[int] = set()  # batch files that verified
     self._failures: dict[int, str] = {}  # batch files that did not: why
-    self._device_fn = None  # built on the first device batch: opening a sweep needs no GPU
+    self._mesh = None  # made on the first device batch: opening a sweep needs no GPU
 
-  def _device_batch_fn(self):
-    """jit(shard_map(batch of episodes)) over a 1-D mesh of every device, inputs NamedSharded.
-
-    shard_map keeps each device's slice independent: under plain jit the vmapped
-    solver loops of mjx.step would all-reduce their stop condition across devices
-    at every iteration.
-    """
+  def _device_mesh(self) -> Mesh:
+    """A 1-D mesh of every device, which each batch is split over (`rollout.batch_fn`)."""
     if jax.default_backend() == "cpu" and self.n_devices > 1 and (
         int(os.environ.get("PJRT_NPROC", "0")) < CPU_POOL_PER_DEVICE * self.n_devices):
       warnings.warn(f"{self.n_devices} CPU devices: set PJRT_NPROC >= "
                     f"{CPU_POOL_PER_DEVICE * self.n_devices} before starting Python; jaxlib "
                     "0.10's batched LAPACK kernels can deadlock XLA's CPU thread pool when "
                     "several devices call them at once")
-    mesh = Mesh(np.array(jax.devices()), (BATCH_AXIS,))
-    self._sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
-
-    local = self.sim.batch_episodes(*self.horizon, self.backend, self.exp.episode_reduce)
-    spec = PartitionSpec(BATCH_AXIS)
-    # check_vma=False: MJX's scans start from constants that shard_map's varying-axis
-    # type check rejects; every value here is per episode anyway.
-    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(spec, spec, spec), out_specs=spec,
-                                 check_vma=False))
+    return Mesh(np.array(jax.devices()), (BATCH_AXIS,))
 
   def check_physics(self) -> None:
     """Refuses to add batches under other model/solver settings or profile values; warns
@@ -314,16 +309,18 @@ class SweepRun:
     return np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
 
   def metrics(self, episodes: np.ndarray) -> ex.EpisodeMetrics:
-    """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function."""
+    """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function
+    (decided episodes stopped where the manifest says so, `Experiment.run`)."""
+    stop = self.manifest["stop_decided"]
     if self.backend in DEVICE_BACKENDS:
-      if self._device_fn is None:
-        self._device_fn = self._device_batch_fn()
-      put = lambda a: jax.device_put(a[episodes], self._sharding)  # noqa: E731
+      if self._mesh is None:
+        self._mesh = self._device_mesh()
+      sharding = NamedSharding(self._mesh, PartitionSpec(BATCH_AXIS))
+      put = lambda a: jax.device_put(a[episodes], sharding)  # noqa: E731
       try:
-        with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-          out = self._device_fn(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
-                                jax.tree.map(put, self.physical))
-        return ex.EpisodeMetrics(*(np.asarray(x) for x in out))
+        return self.exp.run(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
+                            self.backend, self.horizon, jax.tree.map(put, self.physical),
+                            stop, self._mesh)
       except jax.errors.JaxRuntimeError as err:
         if "RESOURCE_EXHAUSTED" not in str(err):
           raise
@@ -336,7 +333,7 @@ class SweepRun:
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical))
+                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical), stop)
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -426,13 +423,14 @@ class SweepRun:
 def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
               n_ic: int | None = None, quiet: bool = False,
               shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
-              profile: str | None = None, force: bool = False) -> xr.Dataset | None:
+              profile: str | None = None, force: bool = False,
+              stop_decided: bool | None = None) -> xr.Dataset | None:
   """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
 
   `n_ic`, `physical` ({name: value}) and `profile` replace the file's initial_conditions.n,
   fixed physical values and profile (`sweep_file.parse_sweep`); `force` starts a sweep of
-  more than MAX_STEPS steps. Returns the dataset, or None while other shards' batches are
-  missing.
+  more than MAX_STEPS steps; `stop_decided` as `open_run`'s. Returns the dataset, or None
+  while other shards' batches are missing.
   """
   return open_run(load_sweep(path, n_ic, physical, profile), out_dir, backend, batch_size,
-                  quiet, force).run(shard)
+                  quiet, force, stop_decided).run(shard)

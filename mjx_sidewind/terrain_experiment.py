@@ -121,7 +121,7 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
   markers, time = traj.markers, traj.time
   n_samples = markers.shape[0]
   idx = jnp.arange(n_samples)
-  unstable = (traj.unstable | (traj.max_speed > cfg.unstable_speed)
+  unstable = (traj.unstable[-1] | (traj.max_speed[-1] > cfg.unstable_speed)
               | ~jnp.all(jnp.isfinite(markers)))
   reach = terrain_lib.contact_distance(robot, layout) + cfg.contact_margin
   if sim.uses_slots:

@@ -223,7 +223,7 @@ class Tuner:
     ic = jax.tree.map(lambda x: jnp.tile(x, (len(zs),) + (1,) * (x.ndim - 1)), self.ic)
     traj = self.sim.run(gaits, ic, self.n_samples, self.cfg.sample_every, self.cfg.backend)
     values = np.asarray(self._episode_objective_jit(traj), np.float64)
-    values = np.where(np.asarray(traj.unstable), np.nan, values)
+    values = np.where(np.asarray(traj.unstable)[:, -1], np.nan, values)
     return values.reshape(len(zs), n).mean(axis=1)
 
   @functools.cached_property

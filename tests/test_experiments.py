@@ -40,7 +40,7 @@ def trajectory(markers, power=1.0):
                     joint_angles=jnp.zeros((n, 11)), tensions=jnp.zeros((n, 11, 2)),
                     cable_work_abs=jnp.asarray(power * time, jnp.float32),
                     cable_work_signed=jnp.asarray(0.5 * power * time, jnp.float32),
-                    max_speed=jnp.float32(0.01), unstable=jnp.asarray(False))
+                    max_speed=jnp.full(n, 0.01, jnp.float32), unstable=jnp.zeros(n, bool))
 
 
 def gait():
