@@ -41,6 +41,8 @@ VARIABLES = {
                               "1"),
     "contact_patches": ("mean number of separate ground-contact patches", "1"),
     "slip_speed_m_per_s": ("mean speed of modules in ground contact", "m/s"),
+    "decided_cycles": ("cycles until the outcome was decided (experiments.decided_sample)",
+                       "cycles"),
     "ic_distance": ("initial distance from the row line", "m"),
     "ic_attack_angle_deg": ("initial attack angle", "deg"),
     "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),

@@ -131,6 +131,9 @@ class EpisodeMetrics(NamedTuple):
   contact_pattern_error: jax.Array  # share of module-samples where the two differ
   contact_patches: jax.Array  # mean number of separate contact patches
   slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
+  # cycles the outcome took to be decided (`decided_sample`; n_cycles if it was not): what
+  # an episode is stepped for when decided episodes stop (to the end of that cycle)
+  decided_cycles: jax.Array
 
 
 # Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):
@@ -287,7 +290,8 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
                         ground_contact_fraction=contact_fraction,
                         template_contact_fraction=template_fraction,
                         contact_pattern_error=pattern_error, contact_patches=patches,
-                        slip_speed_m_per_s=slip)
+                        slip_speed_m_per_s=slip,
+                        decided_cycles=jnp.minimum(decided + 1, n_samples) / spc)
 
 
 class Experiment:

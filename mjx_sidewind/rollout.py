@@ -378,6 +378,9 @@ class Simulator:
     d = d.replace(time=state.time, qpos=state.qpos, qvel=state.qvel, act=state.act,
                   qacc_warmstart=state.qacc_warmstart, mocap_pos=state.mocap_pos,
                   ctrl=state.spool)
+    # The dtypes a step leaves (int64 index fields under jax_enable_x64, int32 from
+    # make_data), so the scan's carry keeps its type; the step reads none of those fields.
+    d = jax.tree.map(lambda x, like: x.astype(like.dtype), d, jax.eval_shape(mjx.step, m, d))
 
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
@@ -607,6 +610,11 @@ class Simulator:
 
 # --- decided episodes on the device backends ------------------------------------------
 
+# Halvings of the batch `compacting_rollout` may move live episodes into, per backend: each
+# size compiles its stepping function once, which costs MuJoCo Warp 8-19 s of XLA and MJX's
+# JAX implementation 48-60 s on an H100 (benchmarks/README.md, throughput table).
+COMPACTION_LEVELS = {"warp": 2, "mjx": 1}
+
 def compaction_sizes(batch: int, n_devices: int = 1, levels: int = 2) -> tuple[int, ...]:
   """Batch sizes `compacting_rollout` moves live episodes into: `batch`, then halvings
   (multiples of `n_devices`, at least one episode per device), `levels` of them at most:
@@ -624,53 +632,55 @@ def compacting_rollout(sim: Simulator, backend: str, n_samples: int, sample_ever
                        gaits: GaitParams, ics: InitialCondition, physical: PhysicalParams,
                        decided_at, check_every: int, sizes: tuple[int, ...] | None = None,
                        mesh=None) -> Trajectory:
-    """Trajectories of a device-backend batch whose decided episodes stop stepping.
+  """Trajectories of a device-backend batch whose decided episodes stop stepping.
 
-    The episodes advance `check_every` samples at a time (`Simulator.episode_advance`);
-    after each stretch `decided_at` (see `Simulator.mujoco_rollout`) names the decided ones.
-    Once the live ones fit the next smaller of `sizes` (default `compaction_sizes`), their
-    states are gathered into a batch of that size (padded by repeating one) and stepping
-    goes on there; every size compiles once. Samples of an episode after it stopped are
-    zero. `mesh`: a 1-D device mesh to shard each batch over (`jax.shard_map`, each
-    device's slice independent); every size must be a multiple of its size.
+  The episodes advance `check_every` samples at a time (`Simulator.episode_advance`);
+  after each stretch `decided_at` (see `Simulator.mujoco_rollout`) names the decided ones.
+  Once the live ones fit the next smaller of `sizes` (default `compaction_sizes` with the
+  backend's COMPACTION_LEVELS), their states are gathered into a batch of that size
+  (padded by repeating one) and stepping goes on there; every size compiles once.
+  Samples of an episode after it stopped are zero. `mesh`: a 1-D device mesh to shard
+  each batch over (`batch_fn`); every size must be a multiple of its size.
 
-    An episode's floats do not depend on its stretches (`episode_advance`), but on MJX
-    and Warp they may on the batch size (XLA compiles another program), so a compacted
-    episode may differ from an uncompacted one in its last bits, and contact dynamics
-    can grow that; CPU MuJoCo (`mujoco_rollout`) stops episodes without that effect.
-    """
-    batch = int(ics.heading.shape[0])
-    n_dev = 1 if mesh is None else mesh.size
-    sizes = compaction_sizes(batch, n_dev) if sizes is None else tuple(sizes)
-    sim.device_model(backend)  # built outside any trace
-    inputs = (gaits, ics, physical)
-    state = batch_fn(_compact_start, mesh, (sim, backend))(*inputs)
-    traj = None
-    live = np.arange(batch)  # the episode of each row of `state`
-    real = np.ones(batch, bool)  # rows that are not padding
-    for first in range(0, n_samples, check_every):
-      n = min(check_every, n_samples - first)
-      rows = _take(inputs, jnp.asarray(live)) if len(live) < batch else inputs
-      state, obs = batch_fn(_compact_advance, mesh, (sim, backend, n, sample_every), 1)(
-          state, *rows, jnp.asarray(first, jnp.int32))
-      if traj is None:
-        traj = _empty_trajectory(obs, batch + 1, n_samples)  # row `batch`: padding's sink
-      traj = _record(traj, obs, jnp.asarray(np.where(real, live, batch)),
-                     jnp.asarray(first, jnp.int32))
-      if first + n >= n_samples:
-        break
-      at = np.asarray(batch_fn(_compact_decided, mesh, (decided_at,))(
-          _take(traj, jnp.asarray(live)), *rows))
-      real &= at >= first + n
-      if not real.any():
-        break
-      smaller = [size for size in sizes if size >= real.sum()]
-      if min(smaller) < len(live):
-        keep = np.flatnonzero(real)
-        pick = np.concatenate([keep, np.full(min(smaller) - len(keep), keep[-1])])
-        state, live = _take(state, jnp.asarray(pick)), live[pick]
-        real = np.arange(len(pick)) < len(keep)
-    return jax.tree.map(lambda x: x[:batch], traj)
+  An episode's floats do not depend on its stretches (`episode_advance`). MuJoCo Warp
+  runs every world alone, so a moved episode is the same too; under MJX's JAX
+  implementation XLA compiles another float32 program for another batch size, so a
+  moved episode may differ in its last bits (as in another batch), and contact dynamics
+  can grow that.
+  """
+  batch = int(ics.heading.shape[0])
+  n_dev = 1 if mesh is None else mesh.size
+  sizes = (compaction_sizes(batch, n_dev, COMPACTION_LEVELS[backend]) if sizes is None
+           else tuple(sizes))
+  sim.device_model(backend)  # built outside any trace
+  inputs = (gaits, ics, physical)
+  state = batch_fn(_compact_start, mesh, (sim, backend))(*inputs)
+  traj = None
+  live = np.arange(batch)  # the episode of each row of `state`
+  real = np.ones(batch, bool)  # rows that are not padding
+  for first in range(0, n_samples, check_every):
+    n = min(check_every, n_samples - first)
+    rows = _take(inputs, jnp.asarray(live)) if len(live) < batch else inputs
+    state, obs = batch_fn(_compact_advance, mesh, (sim, backend, n, sample_every), 1)(
+        state, *rows, jnp.asarray(first, jnp.int32))
+    if traj is None:
+      traj = _empty_trajectory(obs, batch + 1, n_samples)  # row `batch`: padding's sink
+    traj = _record(traj, obs, jnp.asarray(np.where(real, live, batch)),
+                   jnp.asarray(first, jnp.int32))
+    if first + n >= n_samples:
+      break
+    at = np.asarray(batch_fn(_compact_decided, mesh, (decided_at,))(
+        _take(traj, jnp.asarray(live)), *rows))
+    real &= at >= first + n
+    if not real.any():
+      break
+    smaller = [size for size in sizes if size >= real.sum()]
+    if min(smaller) < len(live):
+      keep = np.flatnonzero(real)
+      pick = np.concatenate([keep, np.full(min(smaller) - len(keep), keep[-1])])
+      state, live = _take(state, jnp.asarray(pick)), live[pick]
+      real = np.arange(len(pick)) < len(keep)
+  return jax.tree.map(lambda x: x[:batch], traj)
 
 
 def batch_fn(fn, mesh, static: tuple = (), n_replicated: int = 0):

@@ -228,15 +228,10 @@ def test_other_sweep_into_same_dir_is_refused(posts_run, capsys):
 
 def test_batch_out_of_device_memory_names_batch_size(tmp_path, capsys, monkeypatch):
   """XLA's out-of-memory error becomes an exit 2 that names --batch-size and a smaller one."""
-  build = sweep.SweepRun._device_batch_fn
-
-  def out_of_memory(self):
-    build(self)  # its sharding; the jitted function is never called
-    def batch(gaits, ics, physical):
-      raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to "
-                                       "allocate 158.59GiB")
-    return batch
-  monkeypatch.setattr(sweep.SweepRun, "_device_batch_fn", out_of_memory)
+  def out_of_memory(self, *args, **kwargs):
+    raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to "
+                                     "allocate 158.59GiB")
+  monkeypatch.setattr(sweep.ex.Experiment, "run", out_of_memory)
   (tmp_path / "tiny.toml").write_text(MJX_SWEEP)
   args = ["sweep", str(tmp_path / "tiny.toml"), "--backend", "mjx", "--batch-size", "8",
           "--out", str(tmp_path / "run"), "--quiet"]
