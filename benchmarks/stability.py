@@ -23,7 +23,9 @@ reference gait's frequency at every dt:
     flag / `experiments.failure_codes` equal the reference's; cycles_to_traverse
     per episode (NaN where not crossed) and the mean difference and mean
     |difference| to the reference over episodes that crossed in both
-    (cycles_diff_mean, cycles_abs_diff_mean).
+    (cycles_diff_mean, cycles_abs_diff_mean). Post rows run only for
+    `--posts-integrators` x `--posts-iterations`, and only where a flat episode
+    of the case stayed stable.
   Every row: sample_every (`Experiment.horizon`: whole steps per cycle, rounded,
   over 20), sample_period_error (20 sample_every dt omega - 1: how far 20 samples
   drift from one cycle) and wall_s_per_sim_s (wall time of the rollout over
@@ -169,6 +171,7 @@ def print_row(r):
 
 
 def save(out, args, base, rows):
+  """Writes the rows so far (after every case: a long run leaves partial results)."""
   out.write_text(json.dumps({
       "command": " ".join(sys.argv), "backend": "mujoco (CPU, C)",
       "mujoco": mujoco.__version__, "physical": physics.as_dict(base),
