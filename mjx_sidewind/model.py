@@ -23,13 +23,14 @@ dead-band tendon spring.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import mujoco
 import numpy as np
 
 from mjx_sidewind import physics
-from mjx_sidewind.params import HORIZONTAL, RobotParams, SimConfig
+from mjx_sidewind.params import HORIZONTAL, VERTICAL, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.terrain import TerrainLayout
 
@@ -71,6 +72,102 @@ def left_direction(plane: str) -> np.ndarray:
 def _friction5(mu: float) -> list[float]:
   # Sliding, torsional, rolling. Torsional and rolling are unused at condim 3.
   return [mu, mu, 0.005, 1e-4, 1e-4]
+
+
+# Bend past a joint's limit that the self-contact culling allows for, deg: the stops are
+# soft (solref), so a loaded joint can pass its limit. Assumption, with headroom over the
+# CPU MuJoCo measurement in README ("Contact pairs").
+SELF_CONTACT_MARGIN_DEG = 10.0
+
+
+def self_contact_limits(robot: RobotParams) -> np.ndarray:
+  """Bend bound of joints 1..n_joints the self-contact culling assumes, rad: the largest
+  limit an episode may be given (`physics.PARAMETERS`) plus SELF_CONTACT_MARGIN_DEG."""
+  high = {HORIZONTAL: physics.PARAMETERS["yaw_limit_deg"].high,
+          VERTICAL: physics.PARAMETERS["pitch_limit_deg"].high}
+  return np.radians([high[p] + SELF_CONTACT_MARGIN_DEG for p in robot.joint_planes])
+
+
+def _segment_distance(p1, d1, p2, d2) -> np.ndarray:
+  """Distance between segments p1 + s d1 and p2 + t d2, s, t in [-1, 1] (batched (N, 3))."""
+  w = p1 - p2
+  a, b, c = (d1 * d1).sum(-1), (d1 * d2).sum(-1), (d2 * d2).sum(-1)
+  e, f = (d1 * w).sum(-1), (d2 * w).sum(-1)
+  den = a * c - b * b
+  safe = np.where(den > 1e-12 * a * c, den, 1.0)
+  s = np.where(den > 1e-12 * a * c, (b * f - c * e) / safe, 0.0)
+  t = np.where(den > 1e-12 * a * c, (a * f - b * e) / safe, 0.0)
+  # The minimum is the interior one or lies on an edge (one parameter at +-1).
+  candidates = [(np.clip(s, -1, 1), np.clip(t, -1, 1))]
+  for end in (-1.0, 1.0):
+    candidates.append((np.full_like(s, end), np.clip((f + b * end) / c, -1, 1)))
+    candidates.append((np.clip((b * end - e) / a, -1, 1), np.full_like(s, end)))
+  return np.min([np.linalg.norm(w + s_[:, None] * d1 - t_[:, None] * d2, axis=-1)
+                 for s_, t_ in candidates], axis=0)
+
+
+def capsule_clearance(robot: RobotParams, planes: tuple[str, ...], q: np.ndarray) -> np.ndarray:
+  """Surface distance, m (< 0: overlap), between the capsules of modules i and i + k for the
+  angles q (N, k), rad, of the k joints between them, bending in `planes`."""
+  n = q.shape[0]
+  rot, pos = np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3))
+  half = np.array([robot.pitch / 2, 0.0, 0.0])
+  for m, plane in enumerate(planes):
+    anchor = pos - rot @ half  # the hinge, half a pitch behind the parent's centre
+    c, s, zero, one = np.cos(q[:, m]), np.sin(q[:, m]), np.zeros(n), np.ones(n)
+    if plane == HORIZONTAL:
+      r = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    else:
+      r = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
+    rot = rot @ np.moveaxis(np.array(r), (0, 1), (-2, -1))
+    pos = anchor - rot @ half
+  h = robot.capsule_half_length
+  return (_segment_distance(np.zeros((n, 3)), np.broadcast_to([h, 0.0, 0.0], (n, 3)), pos,
+                            h * rot[:, :, 0]) - 2 * robot.module_radius)
+
+
+@functools.lru_cache(maxsize=None)
+def capsules_can_touch(robot: RobotParams, planes: tuple[str, ...],
+                       limits: tuple[float, ...], max_boxes: int = 1 << 18) -> bool:
+  """Whether modules k = len(planes) apart can touch with each joint between them within
+  +-limits (rad). False is proved: branch and bound over the box of joint angles, where a
+  box's clearance is at least its centre's less sum_m half_width_m rho_m, rho_m the chain
+  length from joint m to the far end of the last capsule's axis (no point moves further per
+  radian of that joint). True: a sampled or bisected configuration touches, or the bound
+  needs more than `max_boxes` boxes (the pair is kept)."""
+  k, lim = len(planes), np.asarray(limits)
+  rho = (k - np.arange(k) - 0.5) * robot.pitch + robot.capsule_half_length
+  q = np.random.default_rng(0).uniform(-lim, lim, (4096, k))
+  if np.any(capsule_clearance(robot, planes, q) <= 0):
+    return True
+  lo, hi = -lim[None], lim[None]
+  while len(lo):
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    clearance = capsule_clearance(robot, planes, centre)
+    if np.any(clearance <= 0):
+      return True
+    open_ = clearance - half @ rho <= 0
+    lo, hi, half = lo[open_], hi[open_], half[open_]
+    if len(lo) > max_boxes:
+      return True
+    rows, axis = np.arange(len(lo)), np.argmax(half * rho, axis=1)
+    mid = (lo[rows, axis] + hi[rows, axis]) / 2
+    lower_hi, upper_lo = hi.copy(), lo.copy()
+    lower_hi[rows, axis], upper_lo[rows, axis] = mid, mid
+    lo, hi = np.concatenate([lo, upper_lo]), np.concatenate([lower_hi, hi])
+  return False
+
+
+def self_contact_pairs(robot: RobotParams) -> list[tuple[int, int]]:
+  """The module pairs (i, j) that get a self-contact pair: j >= i + self_contact_min_separation,
+  less (with `self_contact_culling`) those that cannot touch within `self_contact_limits`."""
+  if not robot.self_contact:
+    return []
+  limits = self_contact_limits(robot)
+  return [(i, j) for i in range(robot.n_modules)
+          for j in range(i + robot.self_contact_min_separation, robot.n_modules)
+          if not robot.self_contact_culling
+          or capsules_can_touch(robot, robot.joint_planes[i:j], tuple(limits[i:j]))]
 
 
 def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
@@ -169,10 +266,8 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
   for p in range(n_posts):
     for i in range(robot.n_modules):
       add_pair(post_name(p), module_name(i), float(phys.post_friction))
-  if robot.self_contact:
-    for i in range(robot.n_modules):
-      for j in range(i + robot.self_contact_min_separation, robot.n_modules):
-        add_pair(module_name(i), module_name(j), float(phys.ground_friction))
+  for i, j in self_contact_pairs(robot):
+    add_pair(module_name(i), module_name(j), float(phys.ground_friction))
 
   for m in range(robot.n_modules + 1):
     spec.add_sensor(name=f"marker_{m}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,

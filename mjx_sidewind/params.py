@@ -59,6 +59,10 @@ class RobotParams:
   # tests/test_model.py); 3 or more apart can when the body coils.
   self_contact: bool = True
   self_contact_min_separation: int = 3
+  # Leave out the self-contact pairs that cannot touch at any bend up to the largest limit an
+  # episode may be given plus a margin (`model.self_contact_pairs`): they never make a
+  # contact, and MJX would step their contact slots and constraint rows regardless.
+  self_contact_culling: bool = True
 
   def __post_init__(self):
     check_int_range("n_modules", self.n_modules, 3, 64)

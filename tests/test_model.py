@@ -1,5 +1,6 @@
 """The MjSpec-built model: cable lengths by construction, joints, contact filtering."""
 
+import dataclasses
 import itertools
 import math
 
@@ -62,9 +63,57 @@ def test_actuators_pull_only_up_to_stall_tension():
 
 def test_contact_pairs_are_filtered():
   m = ml.build_model(ROBOT, ms.SimConfig(), n_posts=5)
-  n_self = sum(1 for i, j in itertools.combinations(range(12), 2) if j - i >= 3)
-  assert m.npair == 12 + 12 * 5 + n_self
+  assert m.npair == 12 + 12 * 5 + len(ml.self_contact_pairs(ROBOT))
   assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)  # no implicit pairs
+  every = ml.build_model(dataclasses.replace(ROBOT, self_contact_culling=False), ms.SimConfig(),
+                         n_posts=5)
+  n_self = sum(1 for i, j in itertools.combinations(range(12), 2) if j - i >= 3)
+  assert every.npair == 12 + 12 * 5 + n_self
+
+
+def test_self_contact_culling_bound_covers_every_allowed_limit():
+  limits = np.degrees(ml.self_contact_limits(ROBOT))
+  assert np.all(limits >= max(physics.PARAMETERS["yaw_limit_deg"].high,
+                              physics.PARAMETERS["pitch_limit_deg"].high) + 10.0 - 1e-9)
+
+
+def test_capsule_clearance_is_mujocos_distance():
+  m = ml.build_model(ROBOT, ms.SimConfig())
+  d = mujoco.MjData(m)
+  rng = np.random.default_rng(1)
+  gids = [m.geom(ml.module_name(i)).id for i in range(12)]
+  for _ in range(50):
+    d.qpos[7:] = rng.uniform(-1.8, 1.8, 11)
+    mujoco.mj_kinematics(m, d)
+    for i, j in [(0, 3), (1, 5), (2, 9), (0, 11), (4, 8)]:
+      ours = ml.capsule_clearance(ROBOT, ROBOT.joint_planes[i:j], d.qpos[None, 7 + i:7 + j])
+      assert ours[0] == pytest.approx(mujoco.mj_geomDistance(m, d, gids[i], gids[j], 10.0, None),
+                                      abs=1e-9)
+
+
+def test_culled_self_contact_pairs_cannot_touch():
+  """Random and extreme bends within the culling's bound (every allowed limit + 10 deg): the
+  pairs left out stay apart in MuJoCo's own distance. Modules 2 and 6, which the bound
+  keeps, touch with joints 3-6 at 100 deg (34 mm apart at 90 deg)."""
+  kept = set(ml.self_contact_pairs(ROBOT))
+  culled = [(i, j) for i, j in itertools.combinations(range(12), 2)
+            if j - i >= ROBOT.self_contact_min_separation and (i, j) not in kept]
+  assert len(culled) == 15 and {j - i for i, j in culled} == {3, 4}
+  m = ml.build_model(ROBOT, ms.SimConfig())
+  d = mujoco.MjData(m)
+  rng = np.random.default_rng(0)
+  limits = ml.self_contact_limits(ROBOT)
+  gids = [m.geom(ml.module_name(i)).id for i in range(12)]
+  closest = np.inf
+  for _ in range(1500):
+    d.qpos[7:] = limits * rng.choice([rng.uniform(-1, 1, 11), rng.choice([-1.0, 1.0], 11)])
+    mujoco.mj_kinematics(m, d)
+    closest = min(closest, *(mujoco.mj_geomDistance(m, d, gids[i], gids[j], 1.0, None)
+                             for i, j in culled))
+  assert closest > 0.005
+  assert (2, 6) in kept
+  coil = np.radians([[100.0] * 4])
+  assert ml.capsule_clearance(ROBOT, ROBOT.joint_planes[2:6], coil)[0] < 0
 
 
 def test_modules_two_apart_cannot_touch_within_joint_range():
