@@ -158,16 +158,28 @@ def capsules_can_touch(robot: RobotParams, planes: tuple[str, ...],
   return False
 
 
-def self_contact_pairs(robot: RobotParams) -> list[tuple[int, int]]:
-  """The module pairs (i, j) that get a self-contact pair: j >= i + self_contact_min_separation,
-  less (with `self_contact_culling`) those that cannot touch within `self_contact_limits`."""
+def _self_contact_candidates(robot: RobotParams) -> list[tuple[int, int]]:
+  """Module pairs (i, j), j >= i + self_contact_min_separation (none without self-contact)."""
   if not robot.self_contact:
     return []
-  limits = self_contact_limits(robot)
   return [(i, j) for i in range(robot.n_modules)
-          for j in range(i + robot.self_contact_min_separation, robot.n_modules)
+          for j in range(i + robot.self_contact_min_separation, robot.n_modules)]
+
+
+def self_contact_pairs(robot: RobotParams) -> list[tuple[int, int]]:
+  """The module pairs (i, j) that get a self-contact pair: the candidates, less (with
+  `self_contact_culling`) those that cannot touch within `self_contact_limits`."""
+  limits = self_contact_limits(robot)
+  return [(i, j) for i, j in _self_contact_candidates(robot)
           if not robot.self_contact_culling
           or capsules_can_touch(robot, robot.joint_planes[i:j], tuple(limits[i:j]))]
+
+
+def self_contact_bend_bound(robot: RobotParams) -> np.ndarray:
+  """Bend of joints 1..n_joints, rad, past which a left-out self-contact pair might touch:
+  `self_contact_limits` where `self_contact_pairs` leaves any out, else inf."""
+  culled = len(self_contact_pairs(robot)) < len(_self_contact_candidates(robot))
+  return self_contact_limits(robot) if culled else np.full(robot.n_joints, np.inf)
 
 
 def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,

@@ -96,8 +96,9 @@ class Trajectory(NamedTuple):
   cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
   cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
   max_speed: jax.Array  # () m/s, largest speed of the root module seen
-  # () bool: the state went non-finite (MJX), MuJoCo reset it (C), or MuJoCo Warp ran out
-  # of contact or constraint slots (SimConfig.warp_contacts_per_env).
+  # () bool: the state went non-finite (MJX), MuJoCo reset it (C), MuJoCo Warp ran out
+  # of contact or constraint slots (SimConfig.warp_contacts_per_env), or a joint bent past
+  # the bound the model's self-contact pairs hold for (model.self_contact_bend_bound).
   unstable: jax.Array
   # (S, nq) MuJoCo qpos after each sample's last step (time[s] + dt): with the posts'
   # positions it is the whole state a replay or a rendering needs. None in trajectories
@@ -142,6 +143,7 @@ class Simulator:
     self.index = model_lib.model_index(self.mj_model, robot, physical)
     self.mjx_model = mjx.put_model(self._traced_friction_model(), impl="jax")
     self.layout = model_lib.sensor_layout(robot)
+    self.bend_bound = model_lib.self_contact_bend_bound(robot)
     self._module_geoms = np.array([self.mj_model.geom(model_lib.module_name(i)).id
                                    for i in range(robot.n_modules)])
     self._half_cyl = self.mj_model.geom_size[self._module_geoms, 1]
@@ -342,7 +344,7 @@ class Simulator:
       work_abs, work_signed = work_abs + step_abs, work_signed + step_signed
       vmax2 = jnp.maximum(vmax2, speed_squared(d.qvel[:3]))
       bad = (bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
-             | _warp_overflow(d))
+             | _warp_overflow(d) | jnp.any(jnp.abs(d.qpos[7:]) > self.bend_bound))
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
@@ -468,6 +470,7 @@ class Simulator:
       # C MuJoCo resets the data (time back to 0) when the state blows up.
       clock = np.concatenate([state[:, :1], states[:, :, 0]], axis=1)
       unstable |= np.any(np.diff(clock, axis=1) <= 0, axis=1) | ~np.all(np.isfinite(sens), (1, 2))
+      unstable |= np.any(np.abs(states[:, :, 1 + 7:1 + m.nq]) > self.bend_bound, axis=(1, 2))
       sel = take[(take >= start) & (take < stop)]
       idx = np.searchsorted(take, sel)
       markers[:, idx] = sens[:, sel - start, lay.markers].reshape(batch, len(sel), -1, 3)

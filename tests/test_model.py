@@ -136,3 +136,10 @@ def test_modules_two_apart_cannot_touch_within_joint_range():
 def test_total_mass():
   m = ml.build_model(ROBOT, ms.SimConfig())
   assert sum(m.body_mass) == pytest.approx(PHYS.total_mass(ROBOT), rel=1e-9)
+
+
+def test_bend_bound_is_the_culling_bound_only_where_pairs_are_culled():
+  np.testing.assert_array_equal(ml.self_contact_bend_bound(ROBOT), ml.self_contact_limits(ROBOT))
+  for robot in (dataclasses.replace(ROBOT, self_contact_culling=False),
+                dataclasses.replace(ROBOT, self_contact=False)):
+    assert np.all(np.isinf(ml.self_contact_bend_bound(robot)))
