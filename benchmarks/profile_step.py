@@ -6,10 +6,10 @@ conditions), then times each stage of `mjx.step` as its own jit(vmap(stage))
 on those states — kinematics/inertia/tendons, collision, constraint assembly,
 velocity and actuation terms, the constraint solver, integration, sensors —
 against the whole step. Then, for each variant of the solver settings
-(Newton iterations, line-search iterations) and of the contact set (self-contact
-on/off), it times the stages that change and measures the solver's accuracy:
-the relative error of qacc against a converged solve (50 iterations, 50
-line-search iterations) on the same states. Prints a table and writes
+(Newton iterations, line-search iterations) and of the contact set (every
+self-contact pair kept, self-contact off), it times the stages that change and
+measures the solver's accuracy: the relative error of qacc against a converged
+solve (50 iterations, 50 line-search iterations) on the same states. Prints a table and writes
 benchmarks/results/profile_<device>_<scene>.json.
 
 Uses MJX's private stage functions (mujoco.mjx._src), pinned by the tested
@@ -146,6 +146,7 @@ VARIANTS = [  # label, RobotParams changes, SimConfig changes
     ("ls 4 iter", {}, {"ls_iterations": 4}),
     ("newton 2, ls 4", {}, {"iterations": 2, "ls_iterations": 4}),
     ("newton 1 iter", {}, {"iterations": 1}),
+    ("all self pairs", {"self_contact_culling": False}, {}),
     ("no self-contact", {"self_contact": False}, {}),
 ]
 

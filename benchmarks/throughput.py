@@ -23,6 +23,7 @@ import time
 
 import jax
 import numpy as np
+from mujoco import mjx
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
@@ -132,11 +133,14 @@ def main():
   parser.add_argument("--scenes", nargs="+", default=["flat", "posts"])
   parser.add_argument("--raw-pool", action="store_true",
                       help="also time mujoco.rollout alone (precomputed controls) per CPU batch")
+  parser.add_argument("--no-self-contact-culling", action="store_true",
+                      help="keep every self-contact pair (RobotParams.self_contact_culling)")
   parser.add_argument("--out", default=None)
   args = parser.parse_args()
   result = new_result(platform=jax.devices()[0].platform, cpu_count=os.cpu_count(),
                       host=platform.processor() or platform.machine(), dt=ms.SimConfig().dt,
-                      steps=args.steps, rows=[])
+                      steps=args.steps, self_contact_culling=not args.no_self_contact_culling,
+                      rows=[])
   import mujoco
   result["mujoco"] = mujoco.__version__
   out = results_path(args.out, "throughput_{device}", result["device"])
@@ -146,7 +150,11 @@ def main():
   n_samples = max(1, args.steps // sample_every)
   steps = n_samples * sample_every
   for scene in args.scenes:
-    sim = ms.Simulator(terrain=scene)
+    sim = ms.Simulator(ms.RobotParams(self_contact_culling=result["self_contact_culling"]),
+                       terrain=scene)
+    impl = mjx.make_data(sim.mjx_model)._impl  # noqa: SLF001 -- MJX's JAX implementation
+    result[f"{scene}_contact_slots"] = int(impl.ncon)
+    result[f"{scene}_constraint_rows"] = int(impl.nefc)
     for backend in args.device_backends:
       for batch in batches:
         try:
@@ -176,6 +184,9 @@ def main():
 
   print(f"\n{result['device']} ({result['platform']}), jax {result['jax']}, mujoco "
         f"{result['mujoco']}, {result['cpu_count']} CPU cores, dt {result['dt']} s, {steps} steps")
+  for scene in args.scenes:
+    print(f"{scene}: {result[f'{scene}_contact_slots']} contact slots, "
+          f"{result[f'{scene}_constraint_rows']} constraint rows per environment (MJX JAX)")
   print(f"{'scene':6} {'backend':7} {'batch':>6} {'steps/s':>11} {'episodes/s':>11} "
         f"{'compile s':>9} {'peak MiB':>9}")
   for r in result["rows"]:

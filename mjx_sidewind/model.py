@@ -75,8 +75,11 @@ def _friction5(mu: float) -> list[float]:
 
 
 # Bend past a joint's limit that the self-contact culling allows for, deg: the stops are
-# soft (solref), so a loaded joint can pass its limit. Assumption, with headroom over the
-# CPU MuJoCo measurement in README ("Contact pairs").
+# soft (solref), so a loaded joint passes its limit. Assumption: CPU MuJoCo measured joints
+# at most 23 deg past the calibrated 50.4 deg limit (73.5 deg) and 1.5 deg past a 90 deg
+# one, reference gait and a 90 deg coil, G 0-1, flat and posts. The pairs left out stay
+# apart up to 108.5 deg; an episode bending past the bound is reported unstable
+# (`self_contact_bend_bound`), as a soft stop (stop_timeconst 0.2 s) lets a joint fold.
 SELF_CONTACT_MARGIN_DEG = 10.0
 
 

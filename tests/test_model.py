@@ -100,6 +100,7 @@ def test_culled_self_contact_pairs_cannot_touch():
             if j - i >= ROBOT.self_contact_min_separation and (i, j) not in kept]
   assert len(culled) == 15 and {j - i for i, j in culled} == {3, 4}
   m = ml.build_model(ROBOT, ms.SimConfig())
+  assert np.all(m.pair_margin == 0) and np.all(m.pair_gap == 0)  # contact at distance < 0
   d = mujoco.MjData(m)
   rng = np.random.default_rng(0)
   limits = ml.self_contact_limits(ROBOT)
