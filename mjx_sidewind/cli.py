@@ -411,6 +411,7 @@ def _add_sweep_parser(sub) -> None:
   from mjx_sidewind import physics
   from mjx_sidewind.rollout import AUTO_BACKEND_HELP, BACKENDS
   from mjx_sidewind.sweep import MAX_SHARDS, MAX_STEPS
+  from mjx_sidewind.sweep_file import MAX_DT
   p = sub.add_parser("sweep", help=COMMANDS["sweep"],
                      description="Runs a sweep file's grid x initial conditions in fixed-size "
                      "batches into DIR (results.nc); rerun the same command to resume.")
@@ -432,6 +433,10 @@ def _add_sweep_parser(sub) -> None:
   p.add_argument("--profile", default=None,
                  help=f"physical profile of the values not named ({', '.join(physics.PROFILES)}),"
                  f" replacing the file's (default: the file's, else {physics.DEFAULT_PROFILE})")
+  p.add_argument("--dt", type=float, default=None,
+                 help=f"physics and control step, s, in (0, {MAX_DT:g}], replacing the file's "
+                 "(default: the file's, else 0.002; README \"Numerics\" gives the accuracy "
+                 "of 3-5 ms)")
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
   p.add_argument("--force", action="store_true",
                  help=f"start a sweep of more than {MAX_STEPS:.0e} simulated steps")
@@ -479,8 +484,8 @@ def _sweep(args) -> int:
   if args.ray is not None:
     if args.shard is not None:
       raise ValueError("--shard and --ray exclude each other: with --ray, Ray runs every shard")
-    if args.run_decided:
-      raise ValueError("--run-decided is not offered with --ray")
+    if args.run_decided or args.dt is not None:
+      raise ValueError("--run-decided and --dt are not offered with --ray")
     from mjx_sidewind import cluster
     for path, out in zip(paths, outs):
       cluster.run_ray(path, out, args.ray, args.backend, args.batch_size, args.n_ic,
@@ -493,7 +498,7 @@ def _sweep(args) -> int:
   try:
     for path, out in zip(paths, outs):
       run_sweep(path, out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
-                physical, args.profile, args.force, not args.run_decided)
+                physical, args.profile, args.force, not args.run_decided, args.dt)
   except KeyboardInterrupt:
     print("interrupted: rerun the same command to resume", file=sys.stderr)
     return EXIT_INTERRUPTED

@@ -24,7 +24,7 @@ import numpy as np
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.params import RobotParams, SimConfig
+from mjx_sidewind.params import RobotParams
 from mjx_sidewind.sweep_file import Sweep, parse_recorded
 
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
@@ -67,13 +67,14 @@ def atomic_write(path: pathlib.Path, write, first_wins: bool = False) -> bool:
     tmp.unlink()
 
 
-def physics_record(profile: str) -> dict:
-  """The model and solver settings sweeps run with (this version's defaults) and the named
-  physical profile's values (the compiled model's), JSON-ready."""
+def physics_record(sweep: Sweep) -> dict:
+  """The model and solver settings a sweep runs with (this version's defaults at the
+  sweep's time step) and its physical profile's values (the compiled model's),
+  JSON-ready."""
   return json.loads(json.dumps({"robot": dataclasses.asdict(RobotParams()),
-                                "sim": dataclasses.asdict(SimConfig()),
-                                "physical": physics.as_dict(physics.profile(profile)),
-                                "profile": {"name": profile}}))
+                                "sim": dataclasses.asdict(sweep.sim_config()),
+                                "physical": physics.as_dict(physics.profile(sweep.profile)),
+                                "profile": {"name": sweep.profile}}))
 
 
 def differences(old: dict, new: dict) -> list[str]:
@@ -101,7 +102,7 @@ def check_writable(directory: pathlib.Path, flag: str) -> None:
 
 def flags_of(overrides: dict) -> str:
   """Command-line overrides (`Sweep.overrides`) as the flags that give them."""
-  flags = {"initial_conditions.n": "--n-ic {}", "profile": "--profile {}"}
+  flags = {"initial_conditions.n": "--n-ic {}", "profile": "--profile {}", "dt": "--dt {}"}
   return " ".join(flags[k].format(v) if k in flags else f"--set {k.removeprefix('fixed.')}={v}"
                   for k, v in overrides.items())
 
@@ -147,7 +148,7 @@ def sweep_identity(sweep: Sweep) -> str:
   every setting; the description and comments excluded), its command-line overrides and
   the model, solver and profile values (`_physics`)."""
   record = {"config": sweep.config(), "overrides": sweep.overrides,
-            "physics": physics_record(sweep.profile)}
+            "physics": physics_record(sweep)}
   return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
 
 

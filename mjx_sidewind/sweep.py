@@ -204,7 +204,7 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chos
               "n_devices": n_devices, "device": device_description(chosen),
               "stop_decided": stop_decided,
               "software": software_versions, "started": invocation(),
-              "physics": store.physics_record(s.profile),
+              "physics": store.physics_record(s),
               "travel_offset_rad": travel_offsets(plan, quiet)}
   if store.atomic_write(out_dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1)
                                                               .encode()), first_wins=True):
@@ -245,7 +245,7 @@ class SweepRun:
   def check_physics(self) -> None:
     """Refuses to add batches under other model/solver settings or profile values; warns
     for a finished sweep. Parts an older manifest lacks are not compared."""
-    recorded, here = self.manifest["physics"], store.physics_record(self.sweep.profile)
+    recorded, here = self.manifest["physics"], store.physics_record(self.sweep)
     diff = [f"{part}.{k}" for part in here if part in recorded
             for k in store.differences(recorded[part], here[part])]
     if not diff:
@@ -424,13 +424,15 @@ def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = Non
               n_ic: int | None = None, quiet: bool = False,
               shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
               profile: str | None = None, force: bool = False,
-              stop_decided: bool | None = None) -> xr.Dataset | None:
+              stop_decided: bool | None = None, dt: float | None = None
+              ) -> xr.Dataset | None:
   """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
 
-  `n_ic`, `physical` ({name: value}) and `profile` replace the file's initial_conditions.n,
-  fixed physical values and profile (`sweep_file.parse_sweep`); `force` starts a sweep of
+  `n_ic`, `physical` ({name: value}), `profile` and `dt` (s) replace the file's
+  initial_conditions.n, fixed physical values, profile and time step
+  (`sweep_file.parse_sweep`); `force` starts a sweep of
   more than MAX_STEPS steps; `stop_decided` as `open_run`'s. Returns the dataset, or None
   while other shards' batches are missing.
   """
-  return open_run(load_sweep(path, n_ic, physical, profile), out_dir, backend, batch_size,
+  return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, backend, batch_size,
                   quiet, force, stop_decided).run(shard)

@@ -4,6 +4,7 @@
     terrain = "posts"              # "flat" or "posts"
     n_cycles = 10                  # gait cycles per episode
     work = "absolute"              # optional: cable work in the cost of transport
+    dt = 0.002                     # optional: physics and control step, s (default SimConfig's)
     profile = "uncalibrated"       # optional: physical values not named below (physics.PROFILES;
                                    # default physics.DEFAULT_PROFILE)
 
@@ -27,8 +28,9 @@
 
 Parameters (PARAMS: gait and scene, and the physical ones of physics.PARAMETERS, in their
 units and allowed ranges) may appear in [fixed] or [grid] (once); `spacing` only for
-posts. The command line may replace initial_conditions.n (--n-ic), the profile
-(--profile) and fixed physical values (--set NAME=VALUE, not of a parameter in [grid]);
+posts. The command line may replace initial_conditions.n (--n-ic), the time step (--dt),
+the profile (--profile) and fixed physical values (--set NAME=VALUE, not of a parameter in
+[grid]);
 `Sweep.overrides` records them. A derived omega uses the profile's values (reel
 speed, anchors), whatever [fixed], [grid] or --set give: one horizon per sweep.
 Every error names the offending key.
@@ -62,12 +64,16 @@ PARAMS = {**{k: GAIT_PARAMETERS[k] for k in SWEPT_GAIT}, **SCENE_PARAMETERS,
 PHYSICAL = tuple(physics.PARAMETERS)  # the physical parameters among PARAMS
 OMEGA_KEY = "omega"  # Hz, [fixed] only: every episode of a sweep shares one horizon
 RESERVED_DIMS = ("ic", "cycle")
-_TOP = ("description", "terrain", "n_cycles", "work", "profile", "initial_conditions", "fixed",
+_TOP = ("description", "terrain", "n_cycles", "work", "dt", "profile", "initial_conditions", "fixed",
         "grid")
 _RANGES = tuple(f.name for f in dataclasses.fields(InitialConditionRanges))
 _IC = ("n", "seed", *_RANGES)
 _RANGE = ("start", "stop", "step")
 MAX_CELLS, MAX_IC = 10**6, 10**6
+# Largest time step a sweep may take, s: with implicitfast and the default profile, 5 ms
+# keeps the flat-ground speed within 4.2 % of 1 ms's and 26 of 32 post-row outcomes; 8 ms
+# blows up (benchmarks/results/stability.json, README "Numerics").
+MAX_DT = 0.005
 
 
 class Dim(NamedTuple):
@@ -90,6 +96,7 @@ class Sweep:
   terrain: str
   n_cycles: int
   work: str
+  dt: float  # s, the physics and control step (SimConfig.dt)
   profile: str  # physical profile (physics.PROFILES) of the parameters not named
   n_ic: int  # initial conditions per cell
   seed: int
@@ -99,8 +106,8 @@ class Sweep:
   fixed: dict[str, float]
   omega: float | None  # Hz; None: the smallest trackable frequency over the sweep's gaits
   dims: tuple[Dim, ...]
-  # Command-line replacements, e.g. {"initial_conditions.n": 4, "profile": "uncalibrated",
-  # "fixed.ground_friction": 0.5}
+  # Command-line replacements, e.g. {"initial_conditions.n": 4, "dt": 0.003,
+  # "profile": "uncalibrated", "fixed.ground_friction": 0.5}
   overrides: dict[str, int | float | str]
 
   @property
@@ -130,6 +137,10 @@ class Sweep:
         return np.broadcast_to(v, self.shape).reshape(-1).copy()
     return np.full(math.prod(self.shape), self.fixed[name], np.float64)
 
+  def sim_config(self) -> SimConfig:
+    """The numerics the sweep runs with: SimConfig's defaults at the sweep's time step."""
+    return SimConfig(dt=self.dt)
+
   def physical(self) -> PhysicalParams:
     """Every cell's physical values (physics.PARAMETERS' units): host float64 arrays of
     shape (n_cells,), in the order of `cells`."""
@@ -139,7 +150,7 @@ class Sweep:
     """Everything that determines the results, JSON-ready (the text's comments excluded):
     with the profile and every physical value of every cell ([fixed] and [grid])."""
     return json.loads(json.dumps({
-        "terrain": self.terrain, "n_cycles": self.n_cycles, "work": self.work,
+        "terrain": self.terrain, "n_cycles": self.n_cycles, "work": self.work, "dt": self.dt,
         "profile": self.profile, "n_ic": self.n_ic, "seed": self.seed,
         "ranges": dataclasses.asdict(self.ranges), "fixed": self.fixed, "omega": self.omega,
         "dims": [[d.name, d.values] for d in self.dims]}))
@@ -243,11 +254,12 @@ def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[st
 
 
 def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
-                physical: Mapping[str, float] | None = None, profile: str | None = None
-                ) -> Sweep:
+                physical: Mapping[str, float] | None = None, profile: str | None = None,
+                dt: float | None = None) -> Sweep:
   """Parses and validates sweep-file text. Command-line replacements (recorded in
   `Sweep.overrides`): `n_ic` of initial_conditions.n, `physical` ({name: value}, --set) of
-  fixed physical values, `profile` (--profile) of the file's profile."""
+  fixed physical values, `profile` (--profile) of the file's profile, `dt` (--dt, s) of
+  its time step."""
   try:
     raw = tomllib.loads(text)
   except tomllib.TOMLDecodeError as err:
@@ -275,8 +287,10 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
       name = check_choice("--profile", profile, tuple(physics.PROFILES))
     dims = _grid(raw.get("grid", {}), exp.terrain)
     set_values = _set_values(physical or {}, dims)
-    overrides = {k: v for k, v in (("initial_conditions.n", n_ic), ("profile", profile))
-                 if v is not None}
+    overrides = {k: v for k, v in (("initial_conditions.n", n_ic), ("profile", profile),
+                                   ("dt", dt)) if v is not None}
+    step = (check_range("dt", raw.get("dt", SimConfig().dt), 0.0, MAX_DT, low_inclusive=False)
+            if dt is None else check_range("--dt", dt, 0.0, MAX_DT, low_inclusive=False))
     overrides.update({f"fixed.{k}": v for k, v in set_values.items()})
     n = (check_int_range("initial_conditions.n", ic.get("n"), 1, MAX_IC) if n_ic is None
          else check_int_range("--n-ic", n_ic, 1, MAX_IC))
@@ -314,11 +328,11 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
     if not isinstance(description, str):
       raise ValueError(f"description must be a string, got {description!r}")
     sweep = Sweep(source=source, text=text, description=description, terrain=exp.terrain,
-                  n_cycles=exp.n_cycles, work=exp.work, profile=name, n_ic=n, seed=seed,
+                  n_cycles=exp.n_cycles, work=exp.work, dt=step, profile=name, n_ic=n, seed=seed,
                   ranges=ranges, fixed=values, omega=omega, dims=dims, overrides=overrides)
     # Ranges hold; what remains is geometry (anchors inside the module) and time constants
     # the step resolves, over every cell.
-    physics.validate(sweep.physical(), RobotParams(), SimConfig().dt)
+    physics.validate(sweep.physical(), RobotParams(), step)
   except ValueError as err:
     raise ValueError(f"{source}: {err}") from None
   return sweep
@@ -328,13 +342,14 @@ def parse_recorded(text: str, source: str, overrides: Mapping) -> Sweep:
   """The sweep of a manifest: its file text with its `Sweep.overrides` applied again."""
   physical = {k.removeprefix("fixed."): v for k, v in overrides.items() if k.startswith("fixed.")}
   return parse_sweep(text, source, overrides.get("initial_conditions.n"), physical,
-                     overrides.get("profile"))
+                     overrides.get("profile"), overrides.get("dt"))
 
 
 def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | None = None,
-               profile: str | None = None) -> Sweep:
-  """Reads and validates a sweep file; `n_ic`, `physical` ({name: value}) and `profile`
-  replace its initial_conditions.n, fixed physical values and profile (`parse_sweep`)."""
+               profile: str | None = None, dt: float | None = None) -> Sweep:
+  """Reads and validates a sweep file; `n_ic`, `physical` ({name: value}), `profile` and
+  `dt` (s) replace its initial_conditions.n, fixed physical values, profile and time step
+  (`parse_sweep`)."""
   path = pathlib.Path(path)
   try:
     text = path.read_text()
@@ -343,4 +358,4 @@ def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | No
   except UnicodeDecodeError as err:
     raise ValueError(f"sweep file {path}: not UTF-8 text (byte {err.start}: "
                      f"{err.object[err.start:err.start + 1]!r})") from None
-  return parse_sweep(text, path.name, n_ic, physical, profile)
+  return parse_sweep(text, path.name, n_ic, physical, profile, dt)

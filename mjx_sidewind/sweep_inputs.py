@@ -20,7 +20,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT, GaitParams,
-                                  RobotParams, SimConfig, gait_from_values, validate_gait)
+                                  RobotParams, gait_from_values, validate_gait)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import InitialCondition, Simulator, real_dtype
 from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
@@ -57,7 +57,8 @@ class SweepPlan:
 def plan_sweep(sweep: Sweep) -> SweepPlan:
   """The sweep's simulator (compiled at its profile's values), experiment, cells, gait
   frequency (the file's `omega`, else `derived_omega`) and horizon."""
-  simulator = Simulator(RobotParams(), SimConfig(), sweep.terrain, physics.profile(sweep.profile))
+  simulator = Simulator(RobotParams(), sweep.sim_config(), sweep.terrain,
+                        physics.profile(sweep.profile))
   experiment = ex.Experiment(simulator, ex.ExperimentConfig(
       terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
   cells = tuple(sweep.cells())

@@ -41,8 +41,9 @@ def near_row_runs(near_row):
   full = exp.sim.run(gaits, ic, *horizon, backend="mujoco")
   stopped = exp.sim.run(gaits, ic, *horizon, backend="mujoco", decided_at=exp.decided_at,
                         check_every=SPC)
-  return full, stopped, (exp.run(gaits, ic, "mujoco", horizon, stop_decided=False),
-                         exp.run(gaits, ic, "mujoco", horizon))
+  physical = exp.sim.episode_physical(None, len(ic.heading))
+  return full, stopped, tuple(exp.trajectory_metrics(t, gaits, ic, physical)
+                              for t in (full, stopped))
 
 
 def test_stopped_episodes_have_the_metrics_of_full_ones(near_row, near_row_runs):
@@ -123,6 +124,7 @@ def fast_flat():
   return sim, gaits, ic, (3 * SPC, sim.steps_per_cycle(gait) // SPC)
 
 
+@pytest.mark.slow  # two MJX compiles, 90 s on a 2-core CPU
 def test_mjx_stretches_continue_the_state_exactly(fast_flat):
   """Stepped a cycle at a time (no episode decided), MJX episodes are bit for bit those
   stepped in one go."""
@@ -154,6 +156,7 @@ def test_warp_compaction_is_exact(fast_flat):
   np.testing.assert_array_equal(markers[2:], whole.markers[2:])
 
 
+@pytest.mark.slow  # MJX compiles
 def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
   """Decided episodes that stop but stay in their batch (one size) leave the others' floats
   alone: the experiment's metrics equal those of episodes that ran on, bit for bit."""

@@ -154,6 +154,7 @@ def test_paper_protocols():
     ("spacing = [0.60, 0.80]", "spacing = {start = 0.6, stop = 0.8}", "grid.spacing"),
     ("distance = [0.3, 0.35]", "distance = [0.3]", "initial_conditions.distance"),
     ('terrain = "posts"', 'terrain = "sand"', "terrain"),
+    ("n_cycles = 3", "n_cycles = 3\ndt = 0.008", "dt"),
 ])
 def test_bad_key_is_rejected_naming_it(old, new, key, tmp_path, capsys):
   text = POSTS_CI.read_text()
@@ -165,6 +166,20 @@ def test_bad_key_is_rejected_naming_it(old, new, key, tmp_path, capsys):
   assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "out")]) == 2
   assert key in capsys.readouterr().err
   assert not (tmp_path / "out").exists()
+
+
+def test_time_step_from_the_file_or_the_command_line():
+  """A sweep's dt (file key or --dt) reaches its numerics, its identity and its record."""
+  text = POSTS_CI.read_text()
+  default, from_file = parse_sweep(text), parse_sweep(
+      text.replace("n_cycles = 3", "n_cycles = 3\ndt = 0.003"))
+  flag = parse_sweep(text, dt=0.003)
+  assert default.sim_config().dt == 0.002 and from_file.sim_config().dt == 0.003
+  assert flag.sim_config().dt == 0.003 and flag.overrides == {"dt": 0.003}
+  assert store.physics_record(flag)["sim"]["dt"] == 0.003
+  assert len({store.sweep_identity(s) for s in (default, from_file, flag)}) == 3
+  with pytest.raises(ValueError, match=r"--dt = 0.01 is outside the allowed range \(0, 0.005\]"):
+    parse_sweep(text, dt=0.01)
 
 
 def test_end_to_end_dataset_and_figures(posts_run, capsys):
