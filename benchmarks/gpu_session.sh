@@ -14,6 +14,10 @@
 #                                               # default (calibrated) profile, with figures
 #   bash benchmarks/gpu_session.sh vertical N   # sweeps/vertical_flat + vertical_posts at N
 #                                               # ICs per cell on Warp, with the report
+#   bash benchmarks/gpu_session.sh protocol N [ARGS]  # SPEC 5.2 + 5.3 at N ICs per cell on
+#                                               # Warp in one process (`sweep A B`), decided
+#                                               # episodes stopped, ARGS e.g. --dt 0.003
+#   bash benchmarks/gpu_session.sh lane         # the GPU test lane (pytest -m gpu)
 #   bash benchmarks/gpu_session.sh terrain N    # sweeps/terrain/field (Warp) + rough
 #                                               # (MJX: no per-episode hfield on Warp) at N
 #                                               # episodes per cell, and terrain throughput
@@ -84,6 +88,17 @@ case "${1:-}" in
     done
     python3 benchmarks/vertical_report.py "$RUNS/vertical_flat" "$RUNS/vertical_posts" \
       --out "$OUT/vertical.json" --figure "$OUT/vertical_pareto.png" | tee "$OUT/vertical.md" ;;
+  protocol)
+    n_ic=${2:-1024}; shift $(( $# < 2 ? $# : 2 ))
+    start=$(date +%s.%N)
+    python3 -m mjx_sidewind.cli sweep sweeps/posts_G_spacing.toml sweeps/posts_G_wavelength.toml \
+      --backend warp --n-ic "$n_ic" --out "$RUNS/protocol" "$@" 2>&1 | tr '\r' '\n' \
+      | grep -v '^$' | tail -6
+    echo "protocol $n_ic $* $start $(date +%s.%N)" | tee -a "$OUT/protocol_wall.txt"
+    tar czf "$OUT/protocol.tgz" -C "$RUNS" protocol ;;
+  lane)
+    python3 -m pytest -m gpu tests/test_gpu.py -v -rA -p no:cacheprovider 2>&1 \
+      | tee "$OUT/gpu_lane.txt" | tail -60 ;;
   terrain)
     n_ic=${2:-256}
     terrain_sweep_on warp terrain/field "$n_ic" terrain_field terrain_wall.txt
@@ -94,6 +109,6 @@ case "${1:-}" in
     python3 benchmarks/terrain_throughput.py --backends mjx warp --batch 4096 --repeats 1 \
       --out "$OUT/terrain_throughput_gpu.json" ;;
   *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" \
-          "| vertical N | terrain N" >&2
+          "| vertical N | terrain N | protocol N [ARGS] | lane" >&2
      exit 2 ;;
 esac

@@ -8,6 +8,8 @@ import json
 import pathlib
 import sys
 
+import numpy as np
+
 ROOT = pathlib.Path(__file__).resolve().parent
 RESULTS = ROOT / "results"
 
@@ -92,13 +94,29 @@ def stability(lines):
   s = load("stability.json")
   if not s:
     return
-  lines.append("**Time step and solver** (`stability.py`, CPU MuJoCo, 2 episodes of 3 cycles; "
-               "unstable = MuJoCo reset the state):\n")
-  lines += table(["dt, ms", "Newton iterations", "G", "stable", "speed, BL/cycle"],
-                 [[f"{r['dt'] * 1e3:g}", r["iterations"], f"{r['G']:g}",
-                   "yes" if r["stable"] else "no",
-                   ", ".join(f"{v:.3f}" for v in r["speed_bl_per_cycle"]) if r["stable"] else "-"]
-                  for r in s["rows"] if "error" not in r])
+  ref = tuple(s["reference"][k] for k in ("dt", "integrator", "iterations"))
+  key = lambda r: (r["dt"], r["integrator"], r["iterations"])  # noqa: E731
+  flat_ref = {r["G"]: np.asarray(r["speed_bl_per_cycle"]) for r in s["rows"]
+              if r["kind"] == "flat" and key(r) == ref}
+  rows = []
+  for case in sorted({key(r) for r in s["rows"]}):
+    flat = [r for r in s["rows"] if key(r) == case and r["kind"] == "flat"]
+    posts = [r for r in s["rows"] if key(r) == case and r["kind"] == "posts"]
+    error = max(float(np.max(np.abs(np.asarray(r["speed_bl_per_cycle"]) / flat_ref[r["G"]] - 1)))
+                for r in flat)
+    same = (f"{sum(r['same_success'] for r in posts)} of {sum(r['n_episodes'] for r in posts)}"
+            if posts and "same_success" in posts[0] else "reference" if posts else "-")
+    rows.append([f"{case[0] * 1e3:g}", case[1], case[2],
+                 "yes" if all(r["stable"] for r in flat + posts) else "no",
+                 "reference" if case == ref else f"{100 * error:.1f} %", same,
+                 f"{posts[0]['cpu_s_per_sim_s']:.4f}" if posts else "-"])
+  lines.append("**Time step and solver** (`stability.py`, CPU MuJoCo, default profile; flat: "
+               "the reference gait at G 0, 0.5, 1, 2 episodes of 3 cycles; post row: 16 "
+               "episodes at G 0 and 1, spacing 0.7 m, 10 cycles; against dt 1 ms, "
+               "implicitfast, Newton 4; unstable = MuJoCo reset the state or a speed over 5 m/s):\n")
+  lines += table(["dt, ms", "integrator", "Newton iterations", "stable",
+                  "flat speed error, max", "post-row success as at 1 ms",
+                  "CPU s per simulated s (post row)"], rows)
   lines.append("")
 
 
