@@ -496,6 +496,9 @@ class Simulator:
   def _mujoco_call(self, gait, ic, n_samples, sample_every, n_threads, physical,
                    decided_at, check_every) -> Trajectory:
     """`mujoco_rollout` of at most MAX_EPISODES_PER_CALL episodes."""
+    if decided_at is not None and self.uses_slots:
+      raise ValueError(f"terrain {self.terrain!r}: its slots follow every episode to the end; "
+                       "decided episodes cannot stop")
     n_steps = n_samples * sample_every
     batch = int(np.shape(ic.heading)[0])
     template = self.host_templates(gait)
@@ -532,11 +535,12 @@ class Simulator:
     next_check = check_every
     for start in range(0, n_steps, chunk):
       stop = min(start + chunk, n_steps)
-      rows = lambda x: jax.tree.map(lambda y: np.asarray(y)[live], x)  # noqa: E731
-      controls = np.asarray(_host_controls(self, stop - start, rows(gait),
-                                           jnp.asarray(prev_spool[live], real_dtype()),
-                                           jnp.full(len(live), start), rows(physical),
-                                           template[live]), dtype=np.float64)
+      # Controls (and decisions, below) of every episode of the call, the stopped ones'
+      # unused: their jitted functions keep one shape, so the live count compiles nothing.
+      controls = np.asarray(_host_controls(self, stop - start, gait,
+                                           jnp.asarray(prev_spool, real_dtype()),
+                                           jnp.full(batch, start), physical, template),
+                            dtype=np.float64)[live]
       inputs, control_spec = mujoco_rollout_inputs(m, controls, mocap[live])
       states, sens = mujoco.rollout.rollout([models[i] for i in live], datas, state[live],
                                             inputs, control_spec=control_spec)
@@ -564,21 +568,19 @@ class Simulator:
       max_speed[at], unstable[at] = np.sqrt(run_vmax2[:, sel - start]), run_bad[:, sel - start]
       qpos_out[at] = states[:, sel - start, qpos_state]
       state[live], prev_spool[live] = states[:, -1], controls[:, -1]
-      if self.uses_slots:
-        last = sens[:, -1, lay.markers].reshape(len(live), -1, 3)
-        mocap[live] = np.asarray(_host_slots(self, rows(ic), jnp.asarray(last, real_dtype())),
-                                 np.float64)
+      if self.uses_slots:  # post terrains run to the end: `live` is every episode
+        last = sens[:, -1, lay.markers].reshape(batch, -1, 3)
+        mocap = np.asarray(_host_slots(self, ic, jnp.asarray(last, real_dtype())), np.float64)
       filled = int(np.searchsorted(take, stop))  # samples on record
       if decided_at is not None and filled >= next_check and filled < n_samples:
         next_check = filled + check_every
-        so_far = Trajectory(time=np.broadcast_to(take * self.sim.dt, (len(live), n_samples)),
-                            markers=markers[live], joint_angles=angles[live],
-                            tensions=tensions[live], cable_work_abs=work_abs[live],
-                            cable_work_signed=work_signed[live], max_speed=max_speed[live],
-                            unstable=unstable[live])
-        at_sample = np.asarray(_host_decided(decided_at, host_float(so_far), rows(gait),
-                                             rows(ic), rows(physical)))
-        live = live[at_sample >= filled]
+        so_far = Trajectory(time=np.broadcast_to(take * self.sim.dt, (batch, n_samples)),
+                            markers=markers, joint_angles=angles, tensions=tensions,
+                            cable_work_abs=work_abs, cable_work_signed=work_signed,
+                            max_speed=max_speed, unstable=unstable)
+        at_sample = np.asarray(_host_decided(decided_at, host_float(so_far), gait, ic,
+                                             physical))
+        live = live[at_sample[live] >= filled]
         if not len(live):
           break
     time = np.broadcast_to(take * self.sim.dt, (batch, n_samples)).copy()
