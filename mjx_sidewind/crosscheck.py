@@ -39,7 +39,6 @@ import numpy as np
 import xarray as xr
 
 from mjx_sidewind import experiments as ex
-from mjx_sidewind import physics
 from mjx_sidewind.rollout import device_description
 from mjx_sidewind.provenance import software
 from mjx_sidewind.store import MANIFEST, RESULTS, atomic_write, check_writable, read_manifest
