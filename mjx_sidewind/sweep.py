@@ -7,12 +7,14 @@ seed SeedSequence([seed, c]). Every episode of a sweep shares one gait
 frequency (the file's `omega`, else the smallest trackable one over the
 sweep's gaits at its profile's values), hence one horizon, so batch k
 (episodes k*B .. k*B+B-1, the last one padded by repeating the final episode)
-always goes through the same compiled function: the sweep compiles once.
-Physical values (`physics.PhysicalParams`) are inputs of that function like
+always goes through the same compiled functions: the sweep compiles once (on MJX and
+Warp, once per batch size decided episodes are moved into, `rollout.compacting_rollout`).
+Physical values (`physics.PhysicalParams`) are inputs of those functions like
 the gait: each episode carries its cell's, so a physical parameter in [grid]
 compiles nothing more. On the device backends (MJX, MuJoCo Warp) each batch is
-split over every device along its batch axis
-(`SweepRun._device_batch_fn`).
+split over every device along its batch axis (`rollout.batch_fn`). Decided
+episodes stop stepping unless the manifest says otherwise (`experiments`, "Decided
+episodes"; `--run-decided`).
 
 The pieces: `sweep_inputs` (the plan and every episode's inputs), `store` (the results
 directory: manifest, batch files, their checks), `dataset` (results.nc), and here the
@@ -99,7 +101,7 @@ MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
 WARP_PER_DEVICE = 16384
 MAX_SHARDS = 100_000
 MAX_BATCH_SIZE = 10**7
-CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_batch_fn
+CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_mesh
 
 
 def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool) -> str:
