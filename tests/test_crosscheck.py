@@ -195,6 +195,7 @@ def test_not_a_finished_sweep_exits_2(cpu_sweep, tmp_path, capsys):
   assert "has not finished" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # an MJX compile, 40-50 s on a 2-core CPU (the trim for tests/test_decided.py)
 def test_cpu_sweep_is_checked_against_mjx(tmp_path):
   """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
