@@ -78,6 +78,7 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
       "n_samples": horizon[0], "sample_every": horizon[1],
       "dt_s": manifest["physics"]["sim"]["dt"],
       "backend": manifest["backend"], "batch_size": manifest["batch_size"],
+      "stop_decided": int(manifest["stop_decided"]),
       "device": manifest["device"], "n_devices": manifest["n_devices"],
       "robot_params": json.dumps(manifest["physics"]["robot"]),
       "sim_config": json.dumps(manifest["physics"]["sim"]), "physical_profile": s.profile,
