@@ -503,17 +503,6 @@ def _sweep(args) -> int:
     print("interrupted: rerun the same command to resume", file=sys.stderr)
     return EXIT_INTERRUPTED
   return 0
-  if args.shards is not None:
-    raise ValueError("--shards needs --ray (one shard alone is --shard I/N)")
-  from mjx_sidewind.sweep import run_sweep
-  shard = None if args.shard is None else _parse_shard(args.shard)
-  try:
-    run_sweep(path, args.out, args.backend, args.batch_size, args.n_ic, args.quiet, shard,
-              physical, args.profile, args.force)
-  except KeyboardInterrupt:
-    print("interrupted: rerun the same command to resume", file=sys.stderr)
-    return EXIT_INTERRUPTED
-  return 0
 
 
 def _add_plot_parser(sub) -> None:

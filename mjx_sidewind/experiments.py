@@ -61,8 +61,8 @@ from mjx_sidewind import geometry, metrics, physics
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  batch_fn, batch_gait, compacting_rollout, host_float, on_host, per_episode, real_dtype,
-                                  row_of_posts)
+                                  batch_fn, batch_gait, compacting_rollout, host_float,
+                                  on_host, per_episode, real_dtype, row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 SAMPLES_PER_CYCLE = 20
@@ -176,6 +176,11 @@ def _first(flags):
   return jnp.where(jnp.any(flags), jnp.argmax(flags), flags.shape[0])
 
 
+def _beyond_row(markers):
+  """(S,) bool: every marker past the row line y = 0."""
+  return jnp.all(markers[..., 1] > 0.0, axis=-1)
+
+
 def _touching(markers, ic: InitialCondition, robot: RobotParams, cfg: ExperimentConfig):
   """(S,) bool: some post within contact distance of the body's centre line (posts)."""
   if cfg.terrain != "posts":
@@ -195,7 +200,7 @@ def decided_sample(traj: Trajectory, ic: InitialCondition, sim: Simulator,
   blown = jnp.cumsum(~jnp.all(jnp.isfinite(markers), axis=(-2, -1))) > 0
   decided = _first(traj.unstable | (traj.max_speed > cfg.unstable_speed) | blown)
   if cfg.terrain == "posts":
-    first_cross = _first(jnp.all(markers[..., 1] > 0.0, axis=-1))
+    first_cross = _first(_beyond_row(markers))
     touching = _touching(markers, ic, sim.robot, cfg)
     jam = metrics.jam_cycles(metrics.per_cycle_displacement(markers, spc), touching, spc,
                              first_cross, cfg.jam_progress)
@@ -263,13 +268,12 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   slip = metrics.slip_speed(time, markers, contact, in_window)
 
   # Crossing, jamming, reorientation.
-  progress = jnp.where(metrics.cycle_ends(n_samples, spc) <= decided, metrics.per_cycle_displacement(markers, spc),
-                       jnp.nan)  # cycles 2..n
+  progress = jnp.where(metrics.cycle_ends(n_samples, spc) <= decided,
+                       metrics.per_cycle_displacement(markers, spc), jnp.nan)  # cycles 2..n
   if cfg.terrain == "posts":
-    row_y = jnp.zeros(())
-    beyond = jnp.all(markers[..., 1] > row_y, axis=-1)
+    beyond = _beyond_row(markers)
     crossed = jnp.any(beyond)
-    first_cross = jnp.where(crossed, jnp.argmax(beyond), n_samples)
+    first_cross = _first(beyond)
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
     heading = geometry.heading(markers)

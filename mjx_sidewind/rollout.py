@@ -128,6 +128,15 @@ class EpisodeState(NamedTuple):
   unstable: jax.Array  # () bool, so far
 
 
+def _episode_state(d: mjx.Data, markers, spool, work_abs, work_signed, max_speed2, unstable
+                   ) -> EpisodeState:
+  """The `EpisodeState` of data `d` (MuJoCo's state in it) and the bookkeeping beside it."""
+  return EpisodeState(time=d.time, qpos=d.qpos, qvel=d.qvel, act=d.act,
+                      qacc_warmstart=d.qacc_warmstart, mocap_pos=d.mocap_pos, markers=markers,
+                      spool=spool, work_abs=work_abs, work_signed=work_signed,
+                      max_speed2=max_speed2, unstable=unstable)
+
+
 def _yaw_quat(yaw):
   return jnp.stack([jnp.cos(yaw / 2), 0.0 * yaw, 0.0 * yaw, jnp.sin(yaw / 2)])
 
@@ -319,6 +328,13 @@ class Simulator:
     data = terrain_lib.hfield_data(ic.heights, self.terrain_layout)
     return m.replace(hfield_data=data.astype(m.hfield_data.dtype))
 
+  def _blank_data(self, m: mjx.Model, n_worlds: int) -> mjx.Data:
+    """`mjx.make_data` for model `m`; a Warp model's with buffers for a batch of `n_worlds`
+    episodes (`warp_sizes`)."""
+    if m.impl == mjx.Impl.WARP:
+      return mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
+    return mjx.make_data(m)
+
   def initial_data(self, gait: GaitParams, ic: InitialCondition, model: mjx.Model | None = None,
                    n_worlds: int = 1, physical: PhysicalParams | None = None,
                    template: jax.Array | None = None) -> mjx.Data:
@@ -326,10 +342,7 @@ class Simulator:
     has buffers for a batch of `n_worlds` episodes (`warp_sizes`)."""
     m = self.mjx_model if model is None else model
     template = self.template(gait) if template is None else template
-    if m.impl == mjx.Impl.WARP:
-      d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
-    else:
-      d = mjx.make_data(m)
+    d = self._blank_data(m, n_worlds)
     qpos = self.initial_qpos(gait, ic, physical)
     markers = self.markers_at(qpos) if self.uses_slots else None
     d = d.replace(qpos=qpos, mocap_pos=self.mocap_pos(ic, markers),
@@ -353,11 +366,8 @@ class Simulator:
     template = self.template(gait) if template is None else template
     d = self.initial_data(gait, ic, m, n_worlds, physical, template)
     zero = jnp.zeros((), dtype=d.qpos.dtype)
-    return EpisodeState(time=d.time, qpos=d.qpos, qvel=d.qvel, act=d.act,
-                        qacc_warmstart=d.qacc_warmstart, mocap_pos=d.mocap_pos,
-                        markers=d.sensordata[self.layout.markers].reshape(-1, 3),
-                        spool=d.ctrl, work_abs=zero, work_signed=zero, max_speed2=zero,
-                        unstable=jnp.zeros((), bool))
+    return _episode_state(d, d.sensordata[self.layout.markers].reshape(-1, 3), d.ctrl, zero,
+                          zero, zero, jnp.zeros((), bool))
 
   def episode_advance(self, state: EpisodeState, gait: GaitParams, ic: InitialCondition,
                       first_sample, n_samples: int, sample_every: int,
@@ -373,13 +383,9 @@ class Simulator:
     m = self.episode_model(ic, model, physical)
     lay, nj = self.layout, self.robot.n_joints
     template = self.template(gait) if template is None else template
-    if m.impl == mjx.Impl.WARP:
-      d = mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes(n_worlds))
-    else:
-      d = mjx.make_data(m)
-    d = d.replace(time=state.time, qpos=state.qpos, qvel=state.qvel, act=state.act,
-                  qacc_warmstart=state.qacc_warmstart, mocap_pos=state.mocap_pos,
-                  ctrl=state.spool)
+    d = self._blank_data(m, n_worlds).replace(
+        time=state.time, qpos=state.qpos, qvel=state.qvel, act=state.act,
+        qacc_warmstart=state.qacc_warmstart, mocap_pos=state.mocap_pos, ctrl=state.spool)
     # The dtypes a step leaves (int64 index fields under jax_enable_x64, int32 from
     # make_data), so the scan's carry keeps its type; the step reads none of those fields.
     d = jax.tree.map(lambda x, like: x.astype(like.dtype), d, jax.eval_shape(mjx.step, m, d))
@@ -413,13 +419,8 @@ class Simulator:
     carry0 = (d, state.markers, state.spool, state.work_abs, state.work_signed,
               state.max_speed2, state.unstable)
     firsts = (first_sample + jnp.arange(n_samples)) * sample_every
-    (d, markers, spool, work_abs, work_signed, vmax2, bad), obs = jax.lax.scan(
-        sample, carry0, firsts)
-    after = EpisodeState(time=d.time, qpos=d.qpos, qvel=d.qvel, act=d.act,
-                         qacc_warmstart=d.qacc_warmstart, mocap_pos=d.mocap_pos,
-                         markers=markers, spool=spool, work_abs=work_abs,
-                         work_signed=work_signed, max_speed2=vmax2, unstable=bad)
-    return after, Trajectory(*obs)
+    (d, *rest), obs = jax.lax.scan(sample, carry0, firsts)
+    return _episode_state(d, *rest), Trajectory(*obs)
 
   def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
               sample_every: int, model: mjx.Model | None = None, n_worlds: int = 1,
