@@ -21,7 +21,7 @@ import numpy as np
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.rollout import Trajectory
+from mjx_sidewind.types import Trajectory
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from startup import append_row  # noqa: E402

@@ -9,8 +9,8 @@ import importlib
 from mjx_sidewind import _startup  # noqa: F401  (XLA flags before jax starts a backend)
 
 _EXPORTS = {"GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
-            "reference_gait": "gait", "InitialCondition": "rollout", "Simulator": "rollout",
-            "Trajectory": "rollout",
+            "reference_gait": "gait", "InitialCondition": "types", "Simulator": "rollout",
+            "Trajectory": "types",
             # An experiment's episodes and their metrics (docs/library.md).
             "Experiment": "experiments", "ExperimentConfig": "experiments",
             "sample_initial_conditions": "experiments", "gait_batch": "experiments",

@@ -60,10 +60,11 @@ from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import geometry, metrics, physics
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import (DEVICE_BACKENDS, InitialCondition, Simulator, Trajectory,
-                                  batch_fn, batch_gait, compacting_rollout, host_float,
-                                  on_host, per_episode, real_dtype, row_of_posts)
+from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_gait,
+                                  compacting_rollout, host_float, on_host, per_episode,
+                                  real_dtype, row_of_posts)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 SAMPLES_PER_CYCLE = 20
 WORK_KINDS = ("absolute", "signed")

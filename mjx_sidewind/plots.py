@@ -50,8 +50,9 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind.files import no_data, save_figure
 from mjx_sidewind.params import GaitParams, RobotParams
-from mjx_sidewind.rollout import Simulator, Trajectory
+from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.sweep_file import PARAMS
+from mjx_sidewind.types import Trajectory
 
 MAX_LINES = 8  # more columns than this: speed and c_mt are pooled over them
 FORMATS = ("png", "svg")

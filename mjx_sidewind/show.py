@@ -42,8 +42,9 @@ from mjx_sidewind import model as model_lib
 from mjx_sidewind.files import atomic_write
 from mjx_sidewind import physics
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory
+from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.validate import check_choice, check_int_range
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
 GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "

@@ -21,9 +21,10 @@ from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT, GaitParams,
                                   RobotParams, gait_from_values, validate_gait)
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import InitialCondition, Simulator, real_dtype, step_progress
+from mjx_sidewind.rollout import Simulator, real_dtype, step_progress
 from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
 from mjx_sidewind.validate import check_range
+from mjx_sidewind.types import InitialCondition
 
 DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).

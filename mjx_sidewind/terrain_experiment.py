@@ -47,8 +47,9 @@ from mjx_sidewind import metrics
 from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import InitialCondition, Simulator, Trajectory, real_dtype
+from mjx_sidewind.rollout import Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
 

@@ -14,9 +14,10 @@ import pytest
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.rollout import (InitialCondition, Simulator, Trajectory, compaction_sizes,
-                                  compacting_rollout, flat_initial_conditions, host_float,
-                                  row_of_posts, warp_available)
+from mjx_sidewind.rollout import (Simulator, compaction_sizes, compacting_rollout,
+                                  flat_initial_conditions, host_float, row_of_posts,
+                                  warp_available)
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 SPC = ex.SAMPLES_PER_CYCLE
 NEAR = ex.InitialConditionRanges(distance=(0.3, 0.4))

@@ -13,7 +13,7 @@ from scipy import stats
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import geometry, metrics
-from mjx_sidewind.rollout import InitialCondition, Trajectory
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 SPC = ex.SAMPLES_PER_CYCLE
 PERIOD = 15.0  # s, for the hand-made trajectories

@@ -13,7 +13,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gl
 from mjx_sidewind import metrics, physics, vertical
 from mjx_sidewind.params import VERTICAL_STRATEGIES, vertical_strategy
-from mjx_sidewind.rollout import InitialCondition, Trajectory
+from mjx_sidewind.types import InitialCondition, Trajectory
 
 ROBOT = ms.RobotParams()
 PHYS = physics.profile()
