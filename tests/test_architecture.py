@@ -27,33 +27,57 @@ STAGES = (
 STAGE = {module: i for i, stage in enumerate(STAGES) for module in stage}
 
 
+def _module_name(path: pathlib.Path) -> str:
+  """The dotted name under the package: `sweep`, `cli` (cli/__init__.py), `cli.run`."""
+  parts = path.relative_to(PACKAGE).with_suffix("").parts
+  return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))
+           if p != PACKAGE / "__init__.py"}
+
+
+def _stage(module: str) -> int:
+  """A module's own stage, else its subpackage's (`cli.run`: the stage of `cli`)."""
+  return STAGE[module] if module in STAGE else STAGE[module.split(".")[0]]
+
+
+def _resolve(dotted: str) -> str:
+  """The package module `mjx_sidewind.<dotted>` names (or the module holding the name)."""
+  while dotted not in MODULES and "." in dotted:
+    dotted = dotted.rsplit(".", 1)[0]
+  return dotted
+
+
 def _imports(path: pathlib.Path) -> set[str]:
   """The package modules `path` imports anywhere in it (`from mjx_sidewind import x`,
-  `from mjx_sidewind.x import y`, `import mjx_sidewind.x`)."""
+  `from mjx_sidewind.x import y`, `import mjx_sidewind.x`, `from mjx_sidewind.cli import
+  run`: `cli.run`)."""
   found = set()
   for node in ast.walk(ast.parse(path.read_text())):
-    if isinstance(node, ast.ImportFrom) and node.module:
-      if node.module == "mjx_sidewind":
-        found |= {alias.name for alias in node.names}
-      elif node.module.startswith("mjx_sidewind."):
-        found.add(node.module.split(".")[1])
+    assert not (isinstance(node, ast.ImportFrom) and node.level), f"{path}: a relative import"
+    if isinstance(node, ast.ImportFrom) and node.module and (
+        node.module == "mjx_sidewind" or node.module.startswith("mjx_sidewind.")):
+      base = node.module.removeprefix("mjx_sidewind").removeprefix(".")
+      found |= {_resolve(f"{base}.{alias.name}".lstrip(".")) for alias in node.names}
     elif isinstance(node, ast.Import):
-      found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("mjx_sidewind.")}
-  return found - {path.stem}
+      found |= {_resolve(a.name.removeprefix("mjx_sidewind.")) for a in node.names
+                if a.name.startswith("mjx_sidewind.")}
+  return found - {_module_name(path), ""}
 
 
-GRAPH = {p.stem: _imports(p) for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
+GRAPH = {module: _imports(path) for module, path in MODULES.items()}
 
 
 def test_every_module_has_a_stage():
-  assert sorted(set(GRAPH) - set(STAGE)) == []
+  assert sorted(m for m in GRAPH if m.split(".")[0] not in STAGE) == []
   assert sorted(set(STAGE) - set(GRAPH)) == []
 
 
 @pytest.mark.parametrize("module", sorted(GRAPH))
 def test_imports_only_from_its_stage_or_earlier(module):
-  upward = sorted(m for m in GRAPH[module] if STAGE[m] > STAGE[module])
-  assert upward == [], f"{module} (stage {STAGE[module]}) imports a later stage: {upward}"
+  upward = sorted(m for m in GRAPH[module] if _stage(m) > _stage(module))
+  assert upward == [], f"{module} (stage {_stage(module)}) imports a later stage: {upward}"
 
 
 def test_no_import_loops():
@@ -66,5 +90,5 @@ def test_no_import_loops():
 
 
 def test_argparse_only_in_the_command_line():
-  users = sorted(p.stem for p in PACKAGE.glob("*.py") if "argparse" in p.read_text())
-  assert users == ["cli"]
+  users = sorted(m for m, p in MODULES.items() if "argparse" in p.read_text())
+  assert users and all(m == "cli" or m.startswith("cli.") for m in users), users

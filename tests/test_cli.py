@@ -4,6 +4,7 @@ import pytest
 
 from conftest import PLAIN_RUN
 from mjx_sidewind import cli
+from mjx_sidewind.cli import run as run_command
 
 
 def test_run_json_cpu_mujoco(cli_json):
@@ -33,7 +34,7 @@ def test_run_table(capsys):
   # One episode: its spread says "n < 3" (not "+- nan"); the scene is named as one says it.
   assert out.startswith("flat ground, backend mujoco") and "(n < 3)" in out
   assert "nan" not in out
-  assert [cli._scene(t) for t in ("posts", "field")] == ["post row", "field terrain"]
+  assert [run_command._scene(t) for t in ("posts", "field")] == ["post row", "field terrain"]
 
 
 @pytest.mark.parametrize("args, field", [

@@ -26,6 +26,7 @@ import xarray as xr
 from mjx_sidewind import (cli, crosscheck, experiments, plots, resources, show, sweep,
                           sweep_file, terrain_sweep, tune)
 from mjx_sidewind import calibrate as calibrate_lib
+from mjx_sidewind.cli import plot as plot_command
 from mjx_sidewind import store as store_lib
 from mjx_sidewind import terrain_experiment as te
 
@@ -257,7 +258,7 @@ def test_each_failure_has_its_exit_status_and_one_line(error, status, message, m
                                                        capsys, tmp_path):
   def fail(args):
     raise error
-  monkeypatch.setattr(cli, "_plot", fail)
+  monkeypatch.setattr(plot_command, "execute", fail)
   assert cli.main(["plot", str(tmp_path)]) == status
   err = capsys.readouterr().err
   assert message in err and "Traceback" not in err and err.count("\n") == 1
@@ -531,8 +532,8 @@ WRITING_METHODS = ("write_text", "write_bytes", "savefig", "to_netcdf", "savez",
 
 
 def test_every_file_is_written_through_the_atomic_writer():
-  package = Path(cli.__file__).parent
-  assert [w for p in sorted(package.glob("*.py")) if p.name != "files.py"
+  package = Path(sweep.__file__).parent
+  assert [w for p in sorted(package.rglob("*.py")) if p.name != "files.py"
           for w in _direct_writes(p)] == []
 
 
