@@ -48,9 +48,12 @@ def main():
   backend_up = time.perf_counter()
   sweep = load_sweep(args.sweep, n_ic=args.n_ic)
   with tempfile.TemporaryDirectory() as out_dir:
-    # open_run (this version) or the SweepRun constructor (versions before it)
-    open_run = getattr(sweep_lib, "open_run", None) or sweep_lib.SweepRun
-    run = open_run(sweep, out_dir, backend=args.backend, quiet=True)
+    if hasattr(sweep_lib, "SweepOptions"):  # this version
+      run = sweep_lib.open_run(sweep, out_dir,
+                               sweep_lib.SweepOptions(backend=args.backend, quiet=True))
+    else:  # open_run's keywords, or the SweepRun constructor (versions before open_run)
+      open_run = getattr(sweep_lib, "open_run", None) or sweep_lib.SweepRun
+      run = open_run(sweep, out_dir, backend=args.backend, quiet=True)
     opened = time.perf_counter()
   row = {"label": args.label, "package": str(pathlib.Path(mjx_sidewind.__file__).parent),
          "sweep": args.sweep, "n_ic": sweep.n_ic, "backend": run.backend,

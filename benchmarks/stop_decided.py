@@ -35,8 +35,8 @@ def run_once(path: str, n_ic, backend: str, batch_size, stop: bool) -> dict:
   """One sweep into a temporary directory: its wall time (batches and results.nc), steps
   and the dataset (loaded)."""
   with tempfile.TemporaryDirectory() as out:
-    run = sweep_lib.open_run(load_sweep(path, n_ic), out, backend, batch_size, quiet=True,
-                             stop_decided=stop)
+    run = sweep_lib.open_run(load_sweep(path, n_ic), out, sweep_lib.SweepOptions(
+        backend=backend, batch_size=batch_size, quiet=True, stop_decided=stop))
     start = time.perf_counter()
     ds = run.run()
     wall = time.perf_counter() - start

@@ -18,6 +18,7 @@ files. DIR must be the same path on every node: a shared filesystem (docs/sweeps
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 import time
@@ -42,25 +43,24 @@ def _import_ray():
   return ray
 
 
-def _run_shard(text: str, source: str, overrides: dict, out_dir: str, backend: str,
-               batch_size: int | None, shard: tuple[int, int], force: bool) -> None:
-  """A Ray task: shard (I, N) of the sweep file's text, with the driver's command-line
-  overrides (`Sweep.overrides`), into out_dir."""
-  sweep = parse_recorded(text, source, overrides)
-  sw.open_run(sweep, out_dir, backend, batch_size, quiet=True, force=force).run(shard)
+def _run_shard(recorded: tuple[str, str, dict], out_dir: str, options: sw.SweepOptions,
+               shard: tuple[int, int]) -> None:
+  """A Ray task: shard (I, N) of the sweep `recorded` as (file text, source, the driver's
+  command-line overrides: `Sweep.overrides`) into out_dir."""
+  sweep = parse_recorded(*recorded)
+  sw.open_run(sweep, out_dir, options).run(shard)
 
 
-def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int | None = None,
-            n_ic: int | None = None, n_shards: int | None = None, quiet: bool = False,
-            physical: dict[str, float] | None = None, profile: str | None = None,
-            force: bool = False):
-  """Runs the sweep file at `path` into `out_dir` as shards on the Ray cluster at `address`.
+def run_ray(path, out_dir, address: str, options: sw.SweepOptions = sw.SweepOptions(), *,
+            n_shards: int | None = None, n_ic: int | None = None,
+            physical: dict[str, float] | None = None, profile: str | None = None):
+  """Runs the sweep file at `path` into `out_dir` as shards on the Ray cluster at `address`,
+  every shard with `options` (`sweep.SweepOptions`; the shards run quietly).
 
   Each shard is a task claiming one GPU (one CPU where the cluster has no GPU);
   n_shards defaults to the cluster's GPUs, else its CPUs. `n_ic`, `physical` ({name:
   value}) and `profile` replace the file's settings (`sweep_file.parse_sweep`), in every
-  shard alike; `force` starts a sweep of more than sweep.MAX_STEPS steps. Returns the
-  dataset.
+  shard alike. Returns the dataset.
   """
   if n_shards is not None:
     check_int_range("--shards", n_shards, 1, sw.MAX_SHARDS)
@@ -68,6 +68,7 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
   sweep = load_sweep(path, n_ic, physical, profile)  # refuse bad input before the cluster
   out = store.results_dir(out_dir)
   n_episodes = len(sweep.cells()) * sweep.n_ic
+  quietly = dataclasses.replace(options, quiet=True)
   ray.init(address=address, logging_level=logging.WARNING)
   try:
     gpus = int(ray.cluster_resources().get("GPU", 0))
@@ -75,11 +76,10 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
     if not n:
       raise ValueError(f"the Ray cluster at {address} has no GPU or CPU to run shards on")
     task = ray.remote(_run_shard).options(num_gpus=1 if gpus else 0, max_retries=MAX_RETRIES)
-    refs = [task.remote(sweep.text, sweep.source, sweep.overrides, str(out), backend,
-                        batch_size, (i, n), force)
+    refs = [task.remote((sweep.text, sweep.source, sweep.overrides), str(out), quietly, (i, n))
             for i in range(n)]
     start, waiting = time.perf_counter(), refs
-    with tqdm(total=n_episodes, unit="ep", disable=quiet, dynamic_ncols=True,
+    with tqdm(total=n_episodes, unit="ep", disable=options.quiet, dynamic_ncols=True,
               desc=f"{sweep.source}, {n} shards on Ray") as bar:
       while waiting:
         ready, waiting = ray.wait(waiting, num_returns=len(waiting), timeout=POLL_S)
@@ -95,8 +95,8 @@ def run_ray(path, out_dir, address: str, backend: str = "auto", batch_size: int 
         bar.update(store.episodes_on_disk(out, n_episodes) - bar.n)
   finally:
     ray.shutdown()
-  ds = sw.open_run(sweep, out, backend, batch_size, quiet=True).run()
-  if not quiet:
+  ds = sw.open_run(sweep, out, quietly).run()
+  if not options.quiet:
     print(f"{n} shards in {time.perf_counter() - start:.1f} s on Ray; {n_episodes} episodes "
           f"in {out / store.RESULTS}", file=sys.stderr)
   return ds

@@ -59,6 +59,7 @@ depend on the thread count.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -85,7 +86,7 @@ from mjx_sidewind.store import BATCHES, MANIFEST, MANIFEST_FORMAT, RESULTS, Batc
 from mjx_sidewind.sweep_file import Sweep, load_sweep
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
                                        travel_steps)
-from mjx_sidewind.validate import check_choice, check_int_range
+from mjx_sidewind.validate import check_bool, check_choice, check_int_range
 
 BATCH_AXIS = "batch"
 # Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
@@ -171,23 +172,46 @@ def default_batch_size(backend: str, n_episodes: int) -> int:
   return n_dev * min(per, -(-n_episodes // n_dev))
 
 
-def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | None = None,
-             quiet: bool = False, force: bool = False, stop_decided: bool | None = None
-             ) -> SweepRun:
+@dataclasses.dataclass(frozen=True)
+class SweepOptions:
+  """How a sweep runs (`open_run`, `run_sweep`, `cluster.run_ray`), each field checked here.
+
+  backend: "auto" (`rollout.default_backend`), "mjx", "warp" or "mujoco"; a started
+    results directory takes only its recorded one (or "auto").
+  batch_size: episodes per compiled batch, [1, MAX_BATCH_SIZE]; None: `default_batch_size`
+    (a multiple of the device count on MJX and Warp), or the recorded one.
+  quiet: no progress bar or messages.
+  force: start a job of more than MAX_STEPS physics steps.
+  stop_decided: decided episodes stop stepping (`Experiment.run`); None: True for a new
+    directory, else the recorded choice, and a started directory refuses the other one.
+  """
+  backend: str = "auto"
+  batch_size: int | None = None
+  quiet: bool = False
+  force: bool = False
+  stop_decided: bool | None = None
+
+  def __post_init__(self):
+    check_choice("backend (--backend)", self.backend, ("auto", *BACKENDS))
+    if self.batch_size is not None:
+      check_int_range("batch_size (--batch-size)", self.batch_size, 1, MAX_BATCH_SIZE)
+    check_bool("quiet (--quiet)", self.quiet)
+    check_bool("force (--force)", self.force)
+    if self.stop_decided is not None:
+      check_bool("stop_decided", self.stop_decided)
+
+
+def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> SweepRun:
   """The sweep bound to its results directory, ready to `run()`.
 
   A new directory is checked writable, then the sweep's travel direction is calibrated
   and its manifest written (the first writer wins: a shard started at the same time may
   have written it, and its manifest is then checked as on resume). An existing one must
-  hold this sweep; `backend` ("auto", "mjx", "warp" or "mujoco") and `batch_size`
-  (default: `default_batch_size`, a multiple of the device count for MJX and Warp) must
-  be the recorded ones or left out. `force` starts a job of more than MAX_STEPS steps.
-  `stop_decided` (default True for a new directory, else the recorded): decided episodes
-  stop stepping (`Experiment.run`); an existing directory refuses the other choice.
+  hold this sweep and the recorded `options` (`SweepOptions`: backend, batch size and
+  stop_decided as recorded or left out).
   """
-  check_choice("--backend", backend, ("auto", *BACKENDS))
-  if batch_size is not None:
-    check_int_range("--batch-size", batch_size, 1, MAX_BATCH_SIZE)
+  backend, batch_size, quiet = options.backend, options.batch_size, options.quiet
+  force, stop_decided = options.force, options.stop_decided
   out_dir = store.results_dir(out_dir)
   say = (lambda message: None) if quiet else (  # noqa: E731
       lambda message: print(message, file=sys.stderr))
@@ -470,19 +494,16 @@ class SweepRun:
     return ds
 
 
-def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
-              n_ic: int | None = None, quiet: bool = False,
-              shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
-              profile: str | None = None, force: bool = False,
-              stop_decided: bool | None = None, dt: float | None = None
-              ) -> xr.Dataset | None:
-  """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
+def run_sweep(path, out_dir, options: SweepOptions = SweepOptions(), *,
+              shard: tuple[int, int] | None = None, n_ic: int | None = None,
+              physical: dict[str, float] | None = None, profile: str | None = None,
+              dt: float | None = None) -> xr.Dataset | None:
+  """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`
+  with `options` (`SweepOptions`, as `open_run`).
 
   `n_ic`, `physical` ({name: value}), `profile` and `dt` (s) replace the file's
   initial_conditions.n, fixed physical values, profile and time step
-  (`sweep_file.parse_sweep`); `force` starts a sweep of
-  more than MAX_STEPS steps; `stop_decided` as `open_run`'s. Returns the dataset, or None
-  while other shards' batches are missing.
+  (`sweep_file.parse_sweep`). Returns the dataset, or None while other shards' batches are
+  missing.
   """
-  return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, backend, batch_size,
-                  quiet, force, stop_decided).run(shard)
+  return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, options).run(shard)

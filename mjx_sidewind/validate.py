@@ -60,6 +60,13 @@ def check_output_file(flag: str, path, suffixes: Sequence[str] = ()) -> None:
                   f"({err.strerror})") from None
 
 
+def check_bool(name: str, value: bool) -> bool:
+  """Returns `value` if it is True or False, else raises ValueError."""
+  if not isinstance(value, bool):
+    raise ValueError(f"{name} must be True or False, got {value!r}")
+  return value
+
+
 def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
   """Returns `value` if it is one of `choices`, else raises ValueError."""
   if value not in choices:

@@ -75,7 +75,8 @@ def tiny_posts_sweep(tmp_path_factory):
 
   root = tmp_path_factory.mktemp("tiny_posts")
   (root / "tiny.toml").write_text(TINY_POSTS)
-  ds = sweep.run_sweep(root / "tiny.toml", root / "out", backend="mujoco", quiet=True)
+  ds = sweep.run_sweep(root / "tiny.toml", root / "out",
+                       sweep.SweepOptions(backend="mujoco", quiet=True))
   return root / "out", ds
 
 

@@ -40,8 +40,8 @@ PERTURBATION = "ground_friction=0.3"
 def mjx_sweep(tmp_path_factory):
   """TINY on MJX (about 190 s of MJX compiling and stepping the post row on 2 CPU cores)."""
   out = tmp_path_factory.mktemp("cc") / "tiny"
-  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out, backend="mjx", batch_size=4,
-                 quiet=True).run()
+  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out,
+                 sweep.SweepOptions(backend="mjx", batch_size=4, quiet=True)).run()
   return out
 
 
@@ -49,7 +49,8 @@ def mjx_sweep(tmp_path_factory):
 def cpu_sweep(tmp_path_factory):
   """TINY on CPU MuJoCo: a finished sweep for the command line's checks of its input."""
   out = tmp_path_factory.mktemp("cc_cpu") / "tiny"
-  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out, backend="mujoco", quiet=True).run()
+  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out,
+                 sweep.SweepOptions(backend="mujoco", quiet=True)).run()
   return out
 
 
@@ -200,7 +201,7 @@ def test_cpu_sweep_is_checked_against_mjx(tmp_path):
   """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
                      '[fixed]\nomega = 2.0\n[grid]\nG = [0.0, 1.0]\n', "flat.toml")
-  sweep.open_run(flat, tmp_path, backend="mujoco", quiet=True).run()
+  sweep.open_run(flat, tmp_path, sweep.SweepOptions(backend="mujoco", quiet=True)).run()
   result = crosscheck.crosscheck(tmp_path, quiet=True)
   assert result["reference_backend"] == "mujoco" and result["check_backend"] == "mjx"
   assert "reverse" in result["direction"] and result["n_samples"] == 4

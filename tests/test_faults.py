@@ -419,13 +419,14 @@ def test_batch_size_zero_is_refused(copy, capsys):
   file, out = copy
   assert cli.main(["sweep", str(file), "--out", str(out.with_name("new")), "--batch-size",
                    "0"]) == 2
-  assert "--batch-size = 0 is outside the allowed range [1, 10000000]" in (
+  assert "batch_size (--batch-size) = 0 is outside the allowed range [1, 10000000]" in (
       capsys.readouterr().err)
 
 
 def test_oversized_batch_is_said(copy, capsys):
   file, out = copy
-  sweep.open_run(sweep_file.load_sweep(file), out.with_name("new"), "mujoco", 10)
+  sweep.open_run(sweep_file.load_sweep(file), out.with_name("new"),
+                 sweep.SweepOptions(backend="mujoco", batch_size=10))
   assert ("--batch-size 10 is larger than the sweep's 4 episodes: its one batch repeats the "
           "last episode 6 times") in capsys.readouterr().err
 
@@ -484,7 +485,8 @@ def test_run_errors_name_the_flag(args, message, capsys):
 def test_forgotten_n_ic_is_named(copy, capsys):
   file, out = copy
   new = out.with_name("new")
-  sweep.open_run(sweep_file.load_sweep(file, n_ic=1), new, "mujoco", quiet=True)
+  sweep.open_run(sweep_file.load_sweep(file, n_ic=1), new,
+                 sweep.SweepOptions(backend="mujoco", quiet=True))
   assert cli.main(["sweep", str(file), "--out", str(new), "--quiet"]) == 2
   err = capsys.readouterr().err
   assert f"{new} was started with --n-ic 1, this command gives none" in err

@@ -32,8 +32,8 @@ def test_gpu_backends_are_there():
 @pytest.mark.parametrize("backend", ["mjx", "warp"])
 def test_small_sweep_agrees_with_cpu_mujoco(backend, tmp_path):
   out = tmp_path / backend
-  ds = sweep.run_sweep(resources.resolve_sweep(SWEEP), out, backend=backend, n_ic=N_IC,
-                       quiet=True)
+  ds = sweep.run_sweep(resources.resolve_sweep(SWEEP), out,
+                       sweep.SweepOptions(backend=backend, quiet=True), n_ic=N_IC)
   assert ds.attrs["backend"] == backend and int(ds["unstable"].sum()) == 0
   n = ds["success"].size
   result = crosscheck.crosscheck(out, samples=n, quiet=True)

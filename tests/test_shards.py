@@ -130,12 +130,12 @@ def test_mjx_batches_on_other_devices_are_refused(tmp_path):
   """A shard on another GPU kind (here: a manifest edited to claim one) must not add batches."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 1\n'
                      '[grid]\nG = [0.0]\n')
-  sweep.open_run(flat, tmp_path, backend="mjx", batch_size=1, quiet=True)
+  sweep.open_run(flat, tmp_path, sweep.SweepOptions(backend="mjx", batch_size=1, quiet=True))
   path = tmp_path / store.MANIFEST
   manifest = json.loads(path.read_text())
   path.write_text(json.dumps(store.seal_manifest(dict(manifest, device="1 x Other GPU"))))
   with pytest.raises(ValueError, match=f"started on 1 x Other GPU.*has {manifest['device']}"):
-    sweep.open_run(flat, tmp_path, quiet=True).run((0, 2))
+    sweep.open_run(flat, tmp_path, sweep.SweepOptions(quiet=True)).run((0, 2))
   assert not _batches(tmp_path)
 
 

@@ -51,8 +51,8 @@ from mjx_sidewind.sweep_file import load_sweep
 compiles = []
 jax.monitoring.register_event_duration_secs_listener(lambda e, *a, **k: compiles.append(e)
     if e in EVENTS else None)
-run = sweep.open_run(load_sweep(sys.argv[1]), sys.argv[2], backend="mjx", batch_size=4,
-                     quiet=True)
+run = sweep.open_run(load_sweep(sys.argv[1]), sys.argv[2],
+                     sweep.SweepOptions(backend="mjx", batch_size=4, quiet=True))
 per_batch = []
 for k in range(run.n_batches):
   n = len(compiles)
@@ -292,8 +292,8 @@ def test_sharded_over_two_devices(mjx_runs):
   """
   root, info, two = mjx_runs
   assert info["devices"] == 2 and two.attrs["n_devices"] == 2 and info["swap_exact"]
-  one = sweep.open_run(load_sweep(root / "tiny.toml"), root / "one", backend="mjx",
-                       batch_size=4, quiet=True)
+  one = sweep.open_run(load_sweep(root / "tiny.toml"), root / "one",
+                       sweep.SweepOptions(backend="mjx", batch_size=4, quiet=True))
   assert one.n_devices == 1
   for name, draws in one.draws.items():
     np.testing.assert_array_equal(two[f"ic_{name}"].values.reshape(draws.shape), draws)

@@ -48,7 +48,7 @@ def yaw_file(tmp_path_factory):
 def yaw_run(yaw_file):
   """The sweep, batch by batch, with the XLA compilations of each batch."""
   run = sweep.open_run(load_sweep(yaw_file, physical=SET), yaw_file.parent / "run",
-                       backend="mujoco", batch_size=2, quiet=True)
+                       sweep.SweepOptions(backend="mujoco", batch_size=2, quiet=True))
   compiles = [count_compiles(lambda k=k: run.run_batch(k)) for k in range(run.n_batches)]
   run.run()
   return run, compiles, xr.load_dataset(run.dir / store.RESULTS)
@@ -160,11 +160,11 @@ def test_recorded_profile_values_are_checked(yaw_run, tmp_path):
   changed["physics"]["physical"]["reel_speed"] = 0.02
   path.write_text(json.dumps(store.seal_manifest(changed)))
   with pytest.raises(ValueError, match="physical.reel_speed.*new batches would not match"):
-    sweep.open_run(run.sweep, copy, quiet=True)
+    sweep.open_run(run.sweep, copy, sweep.SweepOptions(quiet=True))
   old = json.loads(json.dumps(manifest))
   del old["physics"]["physical"], old["physics"]["profile"]
   path.write_text(json.dumps(store.seal_manifest(old)))
-  assert sweep.open_run(run.sweep, copy, quiet=True).pending() == [0]
+  assert sweep.open_run(run.sweep, copy, sweep.SweepOptions(quiet=True)).pending() == [0]
 
 
 def test_fixed_set_and_zipped_values_reach_each_episode(tmp_path):
@@ -177,7 +177,7 @@ def test_fixed_set_and_zipped_values_reach_each_episode(tmp_path):
   assert s.dim_names == ("stop", "module_mass") and s.shape == (2, 2)
   assert s.overrides == {"initial_conditions.n": 2, "profile": physics.DEFAULT_PROFILE,
                          "fixed.ground_friction": 0.5}
-  run = sweep.open_run(s, tmp_path / "zip", backend="mujoco", quiet=True)
+  run = sweep.open_run(s, tmp_path / "zip", sweep.SweepOptions(backend="mujoco", quiet=True))
   p = run.physical  # episodes: (stop, module_mass, ic) in C order
   np.testing.assert_array_equal(p.yaw_limit_deg, np.repeat([50, 60], 4))
   np.testing.assert_array_equal(p.stop_timeconst, np.repeat([0.01, 0.02], 4))

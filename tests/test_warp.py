@@ -124,8 +124,9 @@ seed = 0
 G = [0.0]
 """
   monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
-  run = sweep.open_run(parse_sweep(text, "w.toml"), tmp_path, backend="warp", quiet=True)
+  run = sweep.open_run(parse_sweep(text, "w.toml"), tmp_path,
+                       sweep.SweepOptions(backend="warp", quiet=True))
   assert run.backend == "warp" and run.pending() == [0]
-  again = sweep.open_run(parse_sweep(text, "w.toml"), tmp_path, quiet=True)
+  again = sweep.open_run(parse_sweep(text, "w.toml"), tmp_path, sweep.SweepOptions(quiet=True))
   with pytest.raises(RuntimeError, match="warp-lang"):
     again.run_batch(0)

@@ -95,18 +95,20 @@ def execute(args) -> int:
   from mjx_sidewind.sweep_file import load_sweep
   # Every file parsed and checked before any of them runs.
   sweeps = [load_sweep(p, args.n_ic, physical, args.profile, args.dt) for p in paths]
+  from mjx_sidewind.sweep import SweepOptions, open_run
+  options = SweepOptions(backend=args.backend, batch_size=args.batch_size, quiet=args.quiet,
+                         force=args.force,
+                         stop_decided=None if args.ray is not None else not args.run_decided)
   if args.ray is not None:
     from mjx_sidewind import cluster
     for path, out in zip(paths, outs):
-      cluster.run_ray(path, out, args.ray, args.backend, args.batch_size, args.n_ic,
-                      args.shards, args.quiet, physical, args.profile, args.force)
+      cluster.run_ray(path, out, args.ray, options, n_shards=args.shards, n_ic=args.n_ic,
+                      physical=physical, profile=args.profile)
     return 0
   from mjx_sidewind.dataset import cell_table
-  from mjx_sidewind.sweep import open_run
   try:
     for sweep, out in zip(sweeps, outs):
-      ds = open_run(sweep, out, args.backend, args.batch_size, args.quiet, args.force,
-                    not args.run_decided).run(shard)
+      ds = open_run(sweep, out, options).run(shard)
       if ds is not None and not args.quiet:
         print(cell_table(ds), flush=True)
   except KeyboardInterrupt:
