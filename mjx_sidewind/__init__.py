@@ -8,16 +8,22 @@ import importlib
 
 from mjx_sidewind import _startup  # noqa: F401  (XLA flags before jax starts a backend)
 
-_EXPORTS = {"GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
-            "reference_gait": "gait", "InitialCondition": "types", "Simulator": "rollout",
-            "Trajectory": "types",
-            # An experiment's episodes and their metrics (docs/library.md).
-            "Experiment": "experiments", "ExperimentConfig": "experiments",
-            "sample_initial_conditions": "experiments", "gait_batch": "experiments",
-            "summarize": "experiments",
-            # A sweep from Python: parsed, run (resumable) into a directory, its dataset.
-            "parse_sweep": "sweep_file", "load_sweep": "sweep_file", "open_run": "sweep",
-            "run_sweep": "sweep", "load_results": "dataset", "cell_table": "dataset"}
+# The public API (docs/library.md): name -> the module that defines it.
+_EXPORTS = {
+    # The simulator: parameters, the gait, one batch of episodes and its records.
+    "GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
+    "PhysicalParams": "physics", "reference_gait": "gait", "Simulator": "rollout",
+    "batch_gait": "rollout", "flat_initial_conditions": "rollout",
+    "InitialCondition": "types", "Trajectory": "types",
+    # An experiment's episodes and their metrics.
+    "Experiment": "experiments", "ExperimentConfig": "experiments",
+    "EpisodeMetrics": "experiments", "sample_initial_conditions": "experiments",
+    "gait_batch": "experiments", "summarize": "experiments",
+    # A sweep from Python: parsed, run (resumable) into a directory, its dataset.
+    "parse_sweep": "sweep_file", "load_sweep": "sweep_file", "SweepOptions": "sweep",
+    "SweepRun": "sweep", "open_run": "sweep", "run_sweep": "sweep", "run_ray": "cluster",
+    "load_results": "dataset", "cell_table": "dataset",
+}
 __all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"
 

@@ -9,6 +9,8 @@ MJX_SIDEWIND_KEEP_XLA_FLAGS=1 to leave XLA_FLAGS untouched.
 import importlib.metadata
 import os
 
+__all__: list[str] = []
+
 _FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 

@@ -75,6 +75,13 @@ from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_d
                                   flat_initial_conditions)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
+__all__ = ["Unknown", "UNKNOWNS", "TIED", "Condition", "REFERENCE_G", "WAVES", "CONDITIONS",
+           "Target", "SPEED_SIGMA", "WAVELENGTH_SIGMA", "COT_RATIO_SIGMA", "REFERENCE",
+           "WAVELENGTH_METRIC", "TARGETS", "SUMMARIES", "UNSTABLE_TOLERANCE", "MISSING_RESIDUAL",
+           "CalibrationConfig", "QUICK", "Calibration", "CHECKPOINT_FORMAT", "checkpoint_key",
+           "read_checkpoint", "write_checkpoint", "DAMPING_LADDER", "refine", "model_values",
+           "residuals", "calibrate", "plot", "as_profile", "print_summary", "to_json"]
+
 
 class Unknown(NamedTuple):
   """A parameter to identify: its plausible range and why."""

@@ -30,6 +30,8 @@ from mjx_sidewind import sweep as sw
 from mjx_sidewind.sweep_file import load_sweep, parse_recorded
 from mjx_sidewind.validate import check_int_range
 
+__all__ = ["MAX_RETRIES", "POLL_S", "run_ray"]
+
 MAX_RETRIES = 3  # reruns of a shard whose worker or node died
 POLL_S = 1.0  # progress-bar refresh, s
 

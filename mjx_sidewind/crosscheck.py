@@ -48,6 +48,10 @@ from mjx_sidewind.sweep_file import parse_recorded
 from mjx_sidewind.sweep_inputs import plan_sweep
 from mjx_sidewind.validate import check_int_range
 
+__all__ = ["OUTCOMES", "OTHER", "NAMES", "DEFAULT_SAMPLES", "Thresholds", "N_TESTS", "PAIRED",
+           "fisher_exact", "mcnemar_exact", "compare", "swept_values", "cell_label", "find_cell",
+           "open_sweep", "saved_metrics", "rerun", "crosscheck", "summary", "report"]
+
 OUTCOMES = ("success", "jammed", "unstable")
 OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
 NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}

@@ -17,6 +17,9 @@ from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
 
+__all__ = ["IC_DIM", "CYCLE_DIM", "MODULE_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
+           "dataset_attrs", "build_dataset", "cell_table", "load_results"]
+
 IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
 # The dimension of each per-episode metric with one (the others are scalars per episode).
 METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,

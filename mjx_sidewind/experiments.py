@@ -66,6 +66,13 @@ from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_ga
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
+__all__ = ["SAMPLES_PER_CYCLE", "WORK_KINDS", "InitialConditionRanges",
+           "REFERENCE_SPEED_M_PER_CYCLE", "reach_warning", "ExperimentConfig", "EpisodeMetrics",
+           "FAILURES", "failure_codes", "sample_initial_conditions", "decided_sample", "held_after",
+           "episode_metrics", "Experiment", "flat_simulator", "EpisodeBatch", "episode_batch",
+           "wilson_interval", "MIN_SPREAD_N", "circular_mean_sd", "spread_text", "summarize",
+           "gait_batch"]
+
 SAMPLES_PER_CYCLE = 20
 WORK_KINDS = ("absolute", "signed")
 

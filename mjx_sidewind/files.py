@@ -19,6 +19,9 @@ import pathlib
 import socket
 import textwrap
 
+__all__ = ["atomic_write", "write_text", "write_netcdf", "read_text", "save_figure",
+           "json_checksum", "differences", "no_data"]
+
 
 def atomic_write(path, write, first_wins: bool = False) -> bool:
   """write(file) into a temporary file, then moves it to path; True if it did.

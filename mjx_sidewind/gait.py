@@ -28,6 +28,11 @@ from mjx_sidewind.params import (HORIZONTAL, REEL_SPEED_MARGIN, VERTICAL, GaitPa
                                   RobotParams, gait_from_values)
 from mjx_sidewind.physics import PhysicalParams
 
+__all__ = ["TEMPLATE_CONTACT_MARGIN", "TEMPLATE_PHASES", "wave_coordinate", "commanded_angles",
+           "geometric_lengths", "compliant_lengths", "body_points", "template_contact",
+           "template_contact_table", "template_contact_at", "vertical_gate", "commanded_lengths",
+           "servo_step", "max_cable_rate_per_hz", "trackable_frequency", "reference_gait"]
+
 
 # float32 rounding of positions of order 1 m: coplanar points within this of a face's
 # plane are on it (m), and triangles of smaller doubled area are degenerate (m^2).

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+__all__ = ["centre_of_geometry", "body_axis", "heading", "mean_angle", "wrap_angle",
+           "distance_to_posts"]
+
 
 def centre_of_geometry(markers):
   """Mean of the markers, (..., S, n_markers, 3) -> (..., S, 3), m (model §5.1)."""

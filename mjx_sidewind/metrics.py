@@ -11,6 +11,11 @@ import jax.numpy as jnp
 
 from mjx_sidewind.geometry import body_axis, centre_of_geometry
 
+__all__ = ["window_displacement", "distance", "window_speed", "steady_speed",
+           "per_cycle_displacement", "cycle_ends", "jam_cycles", "jammed", "cost_of_transport",
+           "wavelength_per_sample", "window_mean", "wavelength", "projected_length",
+           "wavelength_per_wave", "ground_clearance", "contact_patches", "slip_speed"]
+
 
 def window_displacement(time, markers, start, stop=-1):
   """Centre-of-geometry displacement (..., 2) and elapsed time (...) from sample `start` to

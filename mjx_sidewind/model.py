@@ -34,6 +34,12 @@ from mjx_sidewind.params import HORIZONTAL, VERTICAL, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.terrain import TerrainLayout
 
+__all__ = ["SIDES", "N_MARKERS_DEFAULT", "module_name", "joint_name", "cable_name", "post_name",
+           "joint_axis", "left_direction", "SELF_CONTACT_MARGIN_DEG", "self_contact_limits",
+           "capsule_clearance", "capsules_can_touch", "self_contact_pairs",
+           "self_contact_bend_bound", "build_spec", "SensorLayout", "sensor_layout", "build_model",
+           "model_index"]
+
 SIDES = ("left", "right")
 N_MARKERS_DEFAULT = 13  # model §5.1: centre of geometry from 13 markers
 _X_TO_Z_QUAT = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)  # capsule z -> x

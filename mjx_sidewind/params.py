@@ -26,6 +26,15 @@ import numpy as np
 
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
+__all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG",
+           "PULLEY_INNER_DIAMETER_M", "HORIZONTAL", "VERTICAL", "PHASE_REFERENCES", "CONE_TYPES",
+           "INTEGRATORS", "SOLVERS", "BACKENDS", "AUTO_BACKEND_HELP", "RobotParams", "MAX_DT",
+           "SimConfig", "GaitParams", "REFERENCE_AMP_H_DEG", "REFERENCE_XI_H",
+           "REFERENCE_AMP_V_DEG", "REFERENCE_XI_V", "REEL_SPEED_MARGIN", "G_MAX", "DROOP_RATIO_MAX",
+           "FREQUENCY_MAX_HZ", "ASYMMETRIC_DROOP_RATIO", "AMP_MAX_DEG", "Parameter",
+           "GAIT_PARAMETERS", "SWEPT_GAIT", "SCENE_PARAMETERS", "gait_from_values", "gait_values",
+           "VERTICAL_STRATEGIES", "vertical_strategy", "validate_gait"]
+
 # --- Servo: DYNAMIXEL 2XL430-W250-T datasheet, per axis at 11.1 V (model §1). ---
 SERVO_STALL_TORQUE_NM = 1.4
 SERVO_NO_LOAD_SPEED_RPM = 57.0

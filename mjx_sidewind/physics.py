@@ -40,6 +40,12 @@ from mjx_sidewind.params import (PULLEY_INNER_DIAMETER_M, SERVO_MASS_KG, Paramet
                                   SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM, RobotParams)
 from mjx_sidewind.validate import check_choice, check_range
 
+__all__ = ["PhysicalParams", "UNCALIBRATED_CABLE_STIFFNESS", "STALL_TENSION_N",
+           "NO_LOAD_REEL_SPEED", "LOOSENING_RATE_M_PER_RAD", "parts_module_mass", "PARAMETERS",
+           "UNCALIBRATED", "CALIBRATED_V1", "CALIBRATED", "PROFILES", "DEFAULT_PROFILE", "profile",
+           "validate", "with_values", "parse_assignments", "as_dict", "batch", "stack", "FIELDS",
+           "ModelIndex", "model_fields", "FRICTION_FLOOR", "mjx_model_with", "mj_models_with"]
+
 
 class PhysicalParams(NamedTuple):
   """Physical values of the robot and its contacts (SI units, angles in deg). Traced."""

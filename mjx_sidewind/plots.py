@@ -54,6 +54,12 @@ from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.sweep_file import PARAMS
 from mjx_sidewind.types import Trajectory
 
+__all__ = ["MAX_LINES", "FORMATS", "RATIO_LABEL", "SPACING_LABEL", "G_LABEL", "heatmap",
+           "traverse_vs_spacing", "traverse_vs_ratio", "speed_cot_vs_G", "traverse_distributions",
+           "FIGURES", "plot_sweep", "sweep_figure", "convergence_vs_n_ic", "body_outline",
+           "timelapse", "tracking_and_tensions", "animate_episode", "animate_frames",
+           "qpos_from_trajectory", "gl_available", "render_episode", "backend_comparison"]
+
 MAX_LINES = 8  # more columns than this: speed and c_mt are pooled over them
 FORMATS = ("png", "svg")
 RATIO_LABEL = "post spacing / measured body wavelength, d/λ"

@@ -14,6 +14,8 @@ import sys
 
 import mjx_sidewind
 
+__all__ = ["git_revision", "RECORDED_PACKAGES", "PROCESS_ATTRS", "software", "invocation"]
+
 
 def git_revision() -> str:
   """HEAD (+"-dirty") of the source checkout this package runs from (a clone, an editable

@@ -7,6 +7,8 @@ from __future__ import annotations
 import importlib.resources
 import pathlib
 
+__all__ = ["SWEEP_SUFFIX", "TERRAIN", "sweeps_dir", "packaged_sweeps", "resolve_sweep"]
+
 SWEEP_SUFFIX = ".toml"
 TERRAIN = "terrain"  # the folder of the terrain sweep files, inside sweeps/
 

@@ -38,6 +38,13 @@ import mujoco.rollout
 import numpy as np
 from tqdm import tqdm
 
+__all__ = ["TERRAINS", "DEVICE_BACKENDS", "CHUNK_STEPS", "MAX_EPISODES_PER_CALL", "step_progress",
+           "on_host", "EpisodeState", "Simulator", "COMPACTION_LEVELS", "compaction_sizes",
+           "compacting_rollout", "batch_fn", "per_episode", "host_float", "warp_available",
+           "require_warp", "mujoco_initial_states", "mujoco_rollout_inputs", "cable_work_step",
+           "speed_squared", "real_dtype", "batch_gait", "flat_initial_conditions", "row_of_posts",
+           "default_backend", "device_description", "sample_every_for"]
+
 # MJX's optional Warp backend prints to stdout when warp-lang is absent, which would corrupt
 # `--json` output; MJX is imported here first (the only module that imports it), quietly.
 with contextlib.redirect_stdout(io.StringIO()):

@@ -46,6 +46,12 @@ from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.validate import check_choice, check_int_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
+__all__ = ["GL_PLATFORMS", "GL_INSTALL", "PATH_RGBA", "ROW_RGBA", "GRID_RGBA", "GRID_STEP",
+           "GRID_HALF_SIZE", "CAMERAS", "MAX_PIXELS", "Episode", "from_batch", "from_sweep",
+           "simulate", "episode_model", "post_positions", "cable_lengths", "trajectory_dataset",
+           "model_xml", "gl_platform", "grid_lines", "row_view", "render_frames", "write_gif",
+           "metrics_equal", "json_float"]
+
 GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
 GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "
               "apt-get install libegl1 libgl1-mesa-dri) or OSMesa (apt-get install "

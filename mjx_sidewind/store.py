@@ -28,6 +28,12 @@ from mjx_sidewind.files import atomic_write, differences, json_checksum
 from mjx_sidewind.params import RobotParams
 from mjx_sidewind.sweep_file import Sweep, parse_recorded
 
+__all__ = ["RESULTS", "MANIFEST", "BATCHES", "MANIFEST_FORMAT", "MANIFEST_KEYS", "CHECKSUMS",
+           "IDENTITY", "physics_record", "check_writable", "flags_of", "read_manifest",
+           "seal_manifest", "results_dir", "sweep_identity", "checksum", "BatchFileError",
+           "read_batch", "batch_path", "write_batch", "episodes_on_disk", "check_manifest",
+           "orphan_batches"]
+
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 # 2: records the device count; 3: the model and solver settings; 4: the sweep identity
 # (batch files carry it, their episode range and a checksum); 5: ground-contact metrics;

@@ -88,6 +88,12 @@ from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, tr
                                        travel_steps)
 from mjx_sidewind.validate import check_bool, check_choice, check_int_range
 
+__all__ = ["BATCH_AXIS", "MAX_STEPS", "ESTIMATED_STEPS_PER_S", "STARTUP_CPU_S",
+           "ESTIMATED_STARTUP_S", "ESTIMATED_COMPILE_S", "MJX_CPU_PER_DEVICE",
+           "MJX_ACCELERATOR_PER_DEVICE", "MUJOCO_PER_THREAD", "WARP_PER_DEVICE", "MAX_SHARDS",
+           "MAX_BATCH_SIZE", "CPU_POOL_PER_DEVICE", "job_size", "compiles_of", "default_batch_size",
+           "SweepOptions", "open_run", "SweepRun", "run_sweep"]
+
 BATCH_AXIS = "batch"
 # Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
 # about 5 h for MuJoCo Warp on an H100 at its 5.6 M steps/s (docs/backends.md).

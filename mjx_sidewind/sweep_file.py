@@ -57,6 +57,9 @@ from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, MAX_DT, SCEN
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
+__all__ = ["PARAMS", "PHYSICAL", "OMEGA_KEY", "RESERVED_DIMS", "MAX_CELLS", "MAX_IC", "Dim",
+           "Sweep", "parameter_value", "grid_values", "parse_sweep", "parse_recorded", "load_sweep"]
+
 # Every parameter a sweep file may name (`params.Parameter` rows): the gait's but omega
 # (OMEGA_KEY), the scene's and the physical ones; a physical parameter's default (None) is
 # the sweep's profile's value.

@@ -26,6 +26,9 @@ from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
 from mjx_sidewind.validate import check_range
 from mjx_sidewind.types import InitialCondition
 
+__all__ = ["DRAWS", "TRAVEL_EPISODES", "TRAVEL_CYCLES", "SweepPlan", "plan_sweep", "derived_omega",
+           "travel_steps", "travel_offsets", "cell_seed", "EpisodeInputs", "episode_inputs"]
+
 DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).
 TRAVEL_EPISODES, TRAVEL_CYCLES = 4, 3

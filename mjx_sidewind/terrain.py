@@ -46,6 +46,11 @@ from mjx_sidewind.terrain_params import (  # noqa: F401
     TerrainParams, check_used, validate)
 from mjx_sidewind.validate import check_choice, check_int_range
 
+__all__ = ["FAR_POST", "CANDIDATES_PER_POST", "random_field", "lattice", "grid_coordinates",
+           "band_mask", "rough_ground", "step_ground", "slope_ground", "Terrain", "generate",
+           "episode_seeds", "generate_batch", "hfield_data", "contact_distance", "nearest_posts",
+           "slot_positions", "slot_miss"]
+
 FAR_POST = 1.0e3  # m: where unused post entries stand, beyond any reach
 CANDIDATES_PER_POST = 8  # candidate draws per post slot of the field generator
 

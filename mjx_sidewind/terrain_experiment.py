@@ -51,6 +51,10 @@ from mjx_sidewind.rollout import Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
+__all__ = ["SAMPLES_PER_CYCLE", "TerrainExperimentConfig", "START_RANGES", "TerrainMetrics",
+           "terrain_episode_metrics", "sample_initial_conditions", "TerrainExperiment",
+           "terrain_batch", "summarize", "format_summary"]
+
 SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
 
 

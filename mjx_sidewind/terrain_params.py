@@ -13,6 +13,10 @@ import numpy as np
 from mjx_sidewind.params import Parameter
 from mjx_sidewind.validate import check_int_range, check_range
 
+__all__ = ["POST_FAMILIES", "GROUND_FAMILIES", "FAMILIES", "MAX_PACKING_FRACTION", "TerrainLayout",
+           "MIN_CORRELATION_CELLS", "TerrainParams", "PARAMETERS", "FAMILY_PARAMETERS",
+           "check_used", "validate"]
+
 POST_FAMILIES = ("field", "square", "hex")
 GROUND_FAMILIES = ("rough", "step", "slope")
 FAMILIES = POST_FAMILIES + GROUND_FAMILIES

@@ -50,6 +50,9 @@ from mjx_sidewind.files import (differences, json_checksum, read_text, save_figu
 from mjx_sidewind.sweep_inputs import cell_seed
 from mjx_sidewind.validate import check_int_range
 
+__all__ = ["GRID_KEYS", "CELLS", "RESULTS", "SUMMARY", "load", "terrain_params", "settings",
+           "cell_path", "run", "dataset", "plot", "terrain_figure"]
+
 GRID_KEYS = ("G",)  # besides the terrain values
 CELLS, RESULTS, SUMMARY = "cells", "results.nc", "summary.json"
 _TOP = ("description", "terrain", "n_cycles", "initial_conditions", "fixed", "grid")

@@ -53,6 +53,10 @@ from mjx_sidewind.params import GAIT_PARAMETERS, GaitParams
 from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
+__all__ = ["BOUNDS", "ESTIMATORS", "default_estimator", "OBJECTIVES", "TuneConfig", "to_params",
+           "to_unconstrained", "Tuner", "random_search", "CMA_SIGMA", "cma_es", "start_gait",
+           "plot_history"]
+
 # The tunable parameters (GaitParams fields) and their boxes, in the fields' units (rad,
 # waves per body, Hz, 1): params.GAIT_PARAMETERS's `tune` column.
 BOUNDS = {p.field: (p.tune[0] * p.scale, p.tune[1] * p.scale)

@@ -7,6 +7,8 @@ import pathlib
 import tempfile
 from collections.abc import Sequence
 
+__all__ = ["check_range", "check_int_range", "check_output_file", "check_bool", "check_choice"]
+
 
 def check_range(name: str, value: float, low: float, high: float, *,
                 low_inclusive: bool = True, high_inclusive: bool = True) -> float:

@@ -21,6 +21,9 @@ from scipy import stats
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import VERTICAL_STRATEGIES
 
+__all__ = ["FLAT_METRICS", "Z95", "strategy_name", "flat_table", "best_settings", "posts_table",
+           "pareto_front", "pareto_figure"]
+
 FLAT_METRICS = ("speed_bl_per_cycle", "cost_of_transport", "contact_pattern_error",
                 "contact_patches", "slip_speed_m_per_s")
 Z95 = float(stats.norm.ppf(0.975))  # two-sided 95 % quantile of the standard normal

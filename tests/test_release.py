@@ -3,9 +3,11 @@ NaN with a reason code in the dataset, provenance from the installed package, a 
 `--help` and `--version`, no matplotlib backend switching, tune's estimator by device."""
 
 import datetime
+import importlib
 import os
 import pathlib
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -191,18 +193,31 @@ def test_step_progress_counts_cpu_mujoco_steps(flat_sim, reference):
   assert bar.n == 1200
 
 
-def test_python_path_is_exported_at_the_top_level():
-  """docs/library.md: a sweep from Python (parse_sweep, open_run, the dataset) and
-  an experiment's metrics come from `import mjx_sidewind`, loaded on first use."""
-  import importlib
-
+def test_top_level_names_resolve_to_their_modules():
+  """Every name of `mjx_sidewind.__all__` (docs/library.md) is its module's own, public
+  there (in that module's `__all__`) and loaded on first use."""
   import mjx_sidewind as ms
-  for name, module in (("parse_sweep", "sweep_file"), ("load_sweep", "sweep_file"),
-                       ("open_run", "sweep"), ("run_sweep", "sweep"),
-                       ("load_results", "dataset"), ("cell_table", "dataset"),
-                       ("Experiment", "experiments"), ("ExperimentConfig", "experiments"),
-                       ("sample_initial_conditions", "experiments"),
-                       ("gait_batch", "experiments"), ("summarize", "experiments")):
-    assert getattr(ms, name) is getattr(importlib.import_module(f"mjx_sidewind.{module}"),
-                                        name), name
-    assert name in ms.__all__
+  assert ms.__all__ == sorted(ms._EXPORTS)
+  for name, module in ms._EXPORTS.items():
+    home = importlib.import_module(f"mjx_sidewind.{module}")
+    assert getattr(ms, name) is getattr(home, name) and name in home.__all__, name
+
+
+@pytest.mark.parametrize("module", sorted(
+    ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+    for p in (ROOT / "mjx_sidewind").rglob("*.py") if p.name != "__main__.py"))
+def test_every_module_names_its_public_api(module):
+  """Each module's `__all__` lists names it has, none of them private."""
+  names = importlib.import_module(module).__all__
+  assert [n for n in names if n.startswith("_") or not hasattr(sys.modules[module], n)] == []
+  assert len(set(names)) == len(names)
+
+
+def test_library_examples_import_only_the_top_level():
+  """README's and docs/library.md's Python examples use `import mjx_sidewind as ms` alone."""
+  for doc in (ROOT / "README.md", ROOT / "docs" / "library.md"):
+    blocks = re.findall(r"```python\n(.*?)```", doc.read_text(), re.S)
+    assert blocks, doc
+    internal = [line for b in blocks for line in b.splitlines()
+                if re.match(r"\s*(from|import) mjx_sidewind\.", line)]
+    assert internal == [], f"{doc.name}: {internal}"
