@@ -39,7 +39,7 @@ def main():
   rows = []
   for G in G_VALUES:
     for sign in (1, -1):
-      case = statics.hold(G, sign * args.force, args.module, args.phase, p)
+      case = statics.hold(G, sign * args.force, args.module, args.phase, physical=p)
       servo = statics.servo_deflection(case, p)
       rows.append({"G": G, "force_N": sign * args.force,
                    "commanded_deg": np.degrees(case.commanded).round(3).tolist(),

@@ -226,7 +226,7 @@ def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> ex.Epi
   return ex.EpisodeMetrics(*out)
 
 
-def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
+def rerun(run: SweepRun, episodes: np.ndarray, *, backend: str, overrides: dict,
           batch_size: int, quiet: bool = False) -> ex.EpisodeMetrics:
   """The given episodes of `run` on `backend`, with the physical values `overrides`
   replaced (name -> value), in batches (the last one padded)."""
@@ -247,7 +247,7 @@ def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
   return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
 
 
-def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
+def crosscheck(out_dir, *, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
                batch_size: int | None = None, thresholds: Thresholds = Thresholds(),
                quiet: bool = False, cell: str | None = None) -> dict:
   """Re-runs a seeded sample of a finished sweep on the other backend; writes, returns the result.
@@ -285,7 +285,8 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
     print(f"re-running {samples} of {n_total} episodes of {run.dir} ({run.backend}) on "
           f"{backend}", file=sys.stderr)
   start = time.perf_counter()
-  check = rerun(run, episodes, backend, overrides, batch_size, quiet)
+  check = rerun(run, episodes, backend=backend, overrides=overrides, batch_size=batch_size,
+                quiet=quiet)
   wall = time.perf_counter() - start
   ref = saved_metrics(run, ds, episodes)
   steps = samples * run.horizon[0] * run.horizon[1]

@@ -96,7 +96,7 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
   return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
 
-def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics,
+def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics, *,
                   draws: dict[str, np.ndarray], travel: list[float], omega: float,
                   horizon: tuple[int, int], n_modules: int, batches_checksum: str
                   ) -> xr.Dataset:

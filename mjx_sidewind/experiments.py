@@ -178,7 +178,7 @@ def failure_codes(m: EpisodeMetrics) -> np.ndarray:
   return np.select([unstable, jammed, ~crossed], [1, 2, 3], 0).astype(np.int8)
 
 
-def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0,
+def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0, *,
                               ranges: InitialConditionRanges = InitialConditionRanges()):
   """Reproducible initial conditions for a post row (or flat ground if n_posts = 0).
 
@@ -254,7 +254,7 @@ def held_after(traj: Trajectory, sample) -> Trajectory:
 
 
 def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, sim: Simulator,
-                    cfg: ExperimentConfig, physical: PhysicalParams,
+                    cfg: ExperimentConfig, *, physical: PhysicalParams,
                     template: jax.Array | None = None) -> EpisodeMetrics:
   """Metrics of one episode with its physical values (pure jax; vmap for batches);
   `template`: the gait's `Simulator.template` (computed here if not given). They read the
@@ -356,8 +356,9 @@ class Experiment:
     """
     physical = self.sim.physical if physical is None else physical
     return _travel_offset(self.sim.robot, self.sim.sim, self.sim.physical,
-                          tuple(float(x) for x in gait), tuple(float(x) for x in physical),
-                          n_episodes, cycles, self.horizon(gait)[1])
+                          gait=tuple(float(x) for x in gait),
+                          physical=tuple(float(x) for x in physical), n_episodes=n_episodes,
+                          cycles=cycles, sample_every=self.horizon(gait)[1])
 
   def horizon(self, gait: GaitParams) -> tuple[int, int]:
     """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
@@ -367,7 +368,8 @@ class Experiment:
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                      physical: PhysicalParams, template: jax.Array | None = None):
     """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
-    return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical, template)
+    return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical=physical,
+                           template=template)
 
   def decided_at(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                  physical: PhysicalParams) -> jax.Array:
@@ -382,7 +384,7 @@ class Experiment:
     return self.cfg.terrain == "posts"
 
   def run(self, gaits: GaitParams, ic: InitialCondition, backend: str,
-          horizon: tuple[int, int], physical: PhysicalParams | None = None,
+          horizon: tuple[int, int], physical: PhysicalParams | None = None, *,
           stop_decided: bool = True, mesh=None) -> EpisodeMetrics:
     """Per-episode metrics of a batch, numpy arrays. All gaits must share `horizon`;
     `physical`: per-episode values (leading axis), default the simulator's.
@@ -401,11 +403,11 @@ class Experiment:
         else:
           out = batch_fn(_device_metrics, mesh, (self, backend, *horizon))(gaits, ic, physical)
     else:
-      out = self._host_metrics(gaits, ic, backend, horizon, physical, stop)
+      out = self._host_metrics(gaits, ic, backend, horizon, physical, stop_decided=stop)
     return self.metrics_type(*(np.asarray(x) for x in out))
 
   @on_host
-  def _host_metrics(self, gaits, ic, backend, horizon, physical, stop_decided):
+  def _host_metrics(self, gaits, ic, backend, horizon, physical, *, stop_decided):
     traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical,
                         decided_at=self.decided_at if stop_decided else None,
                         check_every=SAMPLES_PER_CYCLE)
@@ -417,7 +419,8 @@ class Experiment:
     """Per-episode metrics of a batch of host (CPU MuJoCo) trajectories, as `run` computes
     them: in JAX's default float, one episode at a time (`rollout.per_episode`)."""
     traj = host_float(traj._replace(qpos=None))  # the metrics need no qpos
-    return _host_reduce(self, traj, ic, gaits, physical, self.sim.host_templates(gaits))
+    return _host_reduce(self, traj, ic, gaits, physical,
+                        templates=self.sim.host_templates(gaits))
 
 
 def _device_metrics(experiment: Experiment, backend: str, n_samples: int, sample_every: int,
@@ -435,7 +438,7 @@ def _reduce_batch(experiment: Experiment, traj, gaits, ic, physical):
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _host_reduce(experiment: Experiment, traj, ic, gaits, physical, templates):
+def _host_reduce(experiment: Experiment, traj, ic, gaits, physical, *, templates):
   """`experiment.episode_reduce` of host trajectories, one episode at a time
   (`rollout.per_episode`)."""
   return per_episode(lambda t, c, g, p, tm: experiment.episode_reduce(t, g, c, p, tm),
@@ -449,7 +452,7 @@ def flat_simulator(robot: RobotParams, sim_cfg, physical: PhysicalParams) -> Sim
 
 
 @functools.lru_cache(maxsize=None)
-def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams,
+def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams, *,
                    gait: tuple[float, ...], physical: tuple[float, ...], n_episodes: int,
                    cycles: int, sample_every: int) -> float:
   """`Experiment.travel_offset` of host values (tuples of floats): CPU MuJoCo on the
@@ -482,7 +485,7 @@ class EpisodeBatch:
     return gait_batch(self.gait, self.phase0)
 
 
-def episode_batch(gait: GaitParams, terrain: str, n_ic: int, seed: int, n_cycles: int,
+def episode_batch(gait: GaitParams, terrain: str, *, n_ic: int, seed: int, n_cycles: int,
                   spacing: float, physical: PhysicalParams, sim_cfg, work: str = "absolute"
                   ) -> EpisodeBatch:
   """`n_ic` episodes of `gait` (host values) on `terrain`, initial conditions drawn with

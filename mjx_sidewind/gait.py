@@ -207,7 +207,7 @@ def vertical_gate(rests: jax.Array, gait: GaitParams) -> jax.Array:
 
 
 def commanded_lengths(t: jax.Array, gait: GaitParams, robot: RobotParams,
-                      physical: PhysicalParams, phase_reference: str,
+                      physical: PhysicalParams, *, phase_reference: str,
                       template: jax.Array) -> jax.Array:
   """Commanded cable lengths at time t, shape (n_joints, 2), m.
 

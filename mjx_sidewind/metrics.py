@@ -31,7 +31,7 @@ def distance(displacement, smoothing: float = 0.0):
   return jnp.sqrt(squared + smoothing if smoothing else squared)
 
 
-def window_speed(time, markers, start, stop, cycle_period, smoothing: float = 0.0):
+def window_speed(time, markers, start, stop, cycle_period, *, smoothing: float = 0.0):
   """Speed over samples `start`..`stop` (`window_displacement`): distance per gait cycle
   (m/cycle, `cycle_period` s) and the distance (m) and displacement (..., 2) it comes from.
   The one definition of speed: sweeps, `run`, tuning and calibration all use it."""

@@ -411,7 +411,7 @@ def _draw_posts(ax, post_xy, robot: RobotParams) -> None:
     ax.add_patch(Circle((x, y), robot.post_diameter / 2, color="0.3", zorder=3))
 
 
-def timelapse(ax, markers: np.ndarray, time: np.ndarray, post_xy: np.ndarray | None = None,
+def timelapse(ax, markers: np.ndarray, time: np.ndarray, post_xy: np.ndarray | None = None, *,
               n_outlines: int = 8, robot: RobotParams = RobotParams()) -> None:
   """Body outlines seen from above at `n_outlines` regular instants, coloured by time.
 
@@ -463,7 +463,7 @@ def _animation(fig: Figure, update, n_frames: int, interval_ms: float) -> FuncAn
 
 
 def animate_episode(markers: np.ndarray, time: np.ndarray, post_xy: np.ndarray | None = None,
-                    robot: RobotParams = RobotParams(), every: int = 1,
+                    *, robot: RobotParams = RobotParams(), every: int = 1,
                     interval_ms: float = 80) -> FuncAnimation:
   """Top-view animation of one episode's body outline (markers (S, n, 3) m, time (S,) s).
 
@@ -538,7 +538,7 @@ def gl_available() -> bool:
     return False
 
 
-def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None = None,
+def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None = None, *,
                    size: tuple[int, int] = (240, 320), every: int = 1, distance: float = 2.2,
                    elevation_deg: float = -50.0) -> np.ndarray:
   """MuJoCo-rendered frames (F, H, W, 3) uint8 of one episode, the camera following the body
@@ -555,8 +555,8 @@ def render_episode(sim: Simulator, traj: Trajectory, post_xy: np.ndarray | None 
   post_xyz = (np.column_stack([post_xy, np.full(sim.n_posts, sim.robot.post_height / 2)])
               if sim.n_posts else np.zeros((0, 3)))
   return show.render_frames(sim.mj_model, qpos, post_xyz, np.asarray(traj.markers),
-                            np.asarray(traj.time), show.gl_platform(), size, every, distance,
-                            elevation_deg)
+                            np.asarray(traj.time), platform=show.gl_platform(), size=size,
+                            every=every, distance=distance, elevation_deg=elevation_deg)
 
 
 def backend_comparison(fig: Figure, a: Trajectory, b: Trajectory, labels=("MJX", "CPU MuJoCo"),

@@ -247,7 +247,8 @@ class Simulator:
     """Commanded cable lengths at time t, flattened in actuator order, m; `template`:
     `Simulator.template(gait)`."""
     return gait_lib.commanded_lengths(t, gait, self.robot, self._physical(physical),
-                                      self.sim.phase_reference, template).reshape(-1)
+                                      phase_reference=self.sim.phase_reference,
+                                      template=template).reshape(-1)
 
   def spool_update(self, spool: jax.Array, step: jax.Array, gait: GaitParams,
                    physical: PhysicalParams | None, template: jax.Array) -> jax.Array:

@@ -78,7 +78,7 @@ class Episode:
   """
 
   def __init__(self, sim: Simulator, exp: ex.Experiment, gait, ic: InitialCondition,
-               physical: PhysicalParams, horizon: tuple[int, int], source: dict,
+               physical: PhysicalParams, *, horizon: tuple[int, int], source: dict,
                stored: ex.EpisodeMetrics | None = None, sweep_backend: str | None = None):
     self.sim, self.exp, self.gait, self.ic, self.physical = sim, exp, gait, ic, physical
     self.horizon, self.source, self.stored, self.sweep_backend = (horizon, source, stored,
@@ -92,8 +92,8 @@ def from_batch(batch: ex.EpisodeBatch, episode: int, source: dict) -> Episode:
   pick = lambda a: jnp.asarray(a)[episode:episode + 1]  # noqa: E731
   sim = batch.simulator
   return Episode(sim, batch.experiment, jax.tree.map(pick, batch.gaits()),
-                 jax.tree.map(pick, batch.ic), sim.episode_physical(None, 1), batch.horizon,
-                 dict(source, episode=episode))
+                 jax.tree.map(pick, batch.ic), sim.episode_physical(None, 1),
+                 horizon=batch.horizon, source=dict(source, episode=episode))
 
 
 def from_sweep(out_dir, cell: str, ic: int) -> Episode:
@@ -115,8 +115,8 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
             "cell": c, "cell_values": values[c], "ic": ic, "episode": int(e[0]),
             "sweep_backend": run.backend}
   return Episode(run.sim, run.exp, jax.tree.map(take, run.gait), jax.tree.map(take, run.ic),
-                 jax.tree.map(lambda a: a[e], run.physical), run.horizon, source,
-                 crosscheck.saved_metrics(run, ds, e), run.backend)
+                 jax.tree.map(lambda a: a[e], run.physical), horizon=run.horizon, source=source,
+                 stored=crosscheck.saved_metrics(run, ds, e), sweep_backend=run.backend)
 
 
 def simulate(ep: Episode) -> tuple[Trajectory, ex.EpisodeMetrics]:
@@ -275,7 +275,7 @@ def row_view(path_xy: np.ndarray, aspect: float, fovy_deg: float) -> tuple[np.nd
 
 
 def render_frames(m: mujoco.MjModel, qpos: np.ndarray, post_xyz: np.ndarray,
-                  markers: np.ndarray, time: np.ndarray, platform: str,
+                  markers: np.ndarray, time: np.ndarray, *, platform: str,
                   size: tuple[int, int] = (240, 320), every: int = 1,
                   distance: float = 2.5, elevation_deg: float = -55.0,
                   camera: str = "follow") -> np.ndarray:

@@ -79,7 +79,8 @@ def _commands(gait: GaitParams, physical: PhysicalParams, robot: RobotParams,
   """Template angles and commanded cable lengths at t = 0 (one compile per structure)."""
   table = gait_lib.template_contact_table(gait, robot, phase_reference)
   return (gait_lib.commanded_angles(0.0, gait, robot, phase_reference),
-          gait_lib.commanded_lengths(0.0, gait, robot, physical, phase_reference, table))
+          gait_lib.commanded_lengths(0.0, gait, robot, physical, phase_reference=phase_reference,
+                                     template=table))
 
 
 def _pose(m: mujoco.MjModel, gait: GaitParams, robot: RobotParams, sim: SimConfig,
@@ -104,7 +105,7 @@ def lateral_force(m: mujoco.MjModel, d: mujoco.MjData, module: int, magnitude: f
   return magnitude * side / np.linalg.norm(side)
 
 
-def hold(G: float, force: float, module: int = 6, phase: float = 0.0,
+def hold(G: float, force: float, module: int = 6, phase: float = 0.0, *,
          physical: PhysicalParams | None = None, robot: RobotParams = RobotParams(),
          sim: SimConfig = SimConfig(), gait: GaitParams | None = None) -> Hold:
   """The template pose at `phase` (rad) of the reference gait (or `gait`) with compliance

@@ -126,7 +126,7 @@ MAX_BATCH_SIZE = 10**7
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_mesh
 
 
-def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool,
+def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool, *,
              travel_steps: int = 0, compiles: int = 1) -> str:
   """The job's size and an estimate of its whole wall time (one line): start-up, the
   travel-direction calibration (`travel_steps` on CPU MuJoCo, with its own compile),
@@ -230,15 +230,15 @@ def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> S
           "writing the manifest again")
     chosen = default_backend() if backend == "auto" else backend
     stop = plan.experiment.stops_decided and (True if stop_decided is None else stop_decided)
-    say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force, travel_steps(plan),
-                 compiles_of(chosen, stop)))
+    say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force,
+                 travel_steps=travel_steps(plan), compiles=compiles_of(chosen, stop)))
     _warn_reach(plan, say)
-    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, here, quiet, say,
-                                 True if stop_decided is None else stop_decided)
+    manifest = _publish_manifest(plan, out_dir, options, chosen=chosen,
+                                 software_versions=here, say=say)
   else:
-    say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True, 0,
-                 compiles_of(manifest["backend"], plan.experiment.stops_decided
-                             and manifest["stop_decided"])))
+    say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True,
+                 compiles=compiles_of(manifest["backend"], plan.experiment.stops_decided
+                                      and manifest["stop_decided"])))
   if stop_decided not in (None, manifest["stop_decided"]):
     raise ValueError(f"{out_dir} was started {'without' if manifest['stop_decided'] else 'with'}"
                      " --run-decided; resume it the same way")
@@ -261,12 +261,13 @@ def _warn_reach(plan: SweepPlan, say) -> None:
       say(warning)
 
 
-def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chosen: str,
-                      batch_size: int | None, software_versions: dict, quiet: bool, say,
-                      stop_decided: bool) -> dict:
-  """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
-  asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
+def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, options: SweepOptions, *,
+                      chosen: str, software_versions: dict, say) -> dict:
+  """Calibrates and writes the manifest of a new sweep on backend `chosen` (`options.backend`
+  as asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
   disk."""
+  backend, batch_size, quiet = options.backend, options.batch_size, options.quiet
+  stop_decided = True if options.stop_decided is None else options.stop_decided
   n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
   size = default_batch_size(chosen, plan.n_episodes) if batch_size is None else batch_size
   if size % n_devices:
@@ -398,7 +399,7 @@ class SweepRun:
       try:
         return self.exp.run(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
                             self.backend, self.horizon, jax.tree.map(put, self.physical),
-                            stop, self._mesh)
+                            stop_decided=stop, mesh=self._mesh)
       except jax.errors.JaxRuntimeError as err:
         if "RESOURCE_EXHAUSTED" not in str(err):
           raise
@@ -411,7 +412,8 @@ class SweepRun:
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical), stop)
+                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical),
+                        stop_decided=stop)
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -476,8 +478,9 @@ class SweepRun:
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
     metrics, checksum = self._load_batches()
-    return build_dataset(self.sweep, self.manifest, metrics, self.draws, self.travel,
-                         self.omega, self.horizon, self.sim.robot.n_modules, checksum)
+    return build_dataset(self.sweep, self.manifest, metrics, draws=self.draws,
+                         travel=self.travel, omega=self.omega, horizon=self.horizon,
+                         n_modules=self.sim.robot.n_modules, batches_checksum=checksum)
 
   def results(self) -> xr.Dataset:
     """results.nc of a finished sweep, once every batch file verifies and the dataset holds

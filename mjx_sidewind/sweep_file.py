@@ -267,7 +267,7 @@ def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[st
   return out
 
 
-def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
+def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
                 physical: Mapping[str, float] | None = None, profile: str | None = None,
                 dt: float | None = None) -> Sweep:
   """Parses and validates sweep-file text. Command-line replacements (recorded in
@@ -355,8 +355,9 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
 def parse_recorded(text: str, source: str, overrides: Mapping) -> Sweep:
   """The sweep of a manifest: its file text with its `Sweep.overrides` applied again."""
   physical = {k.removeprefix("fixed."): v for k, v in overrides.items() if k.startswith("fixed.")}
-  return parse_sweep(text, source, overrides.get("initial_conditions.n"), physical,
-                     overrides.get("profile"), overrides.get("dt"))
+  return parse_sweep(text, source, n_ic=overrides.get("initial_conditions.n"),
+                     physical=physical, profile=overrides.get("profile"),
+                     dt=overrides.get("dt"))
 
 
 def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | None = None,
@@ -365,4 +366,5 @@ def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | No
   `dt` (s) replace its initial_conditions.n, fixed physical values, profile and time step
   (`parse_sweep`)."""
   path = pathlib.Path(path)
-  return parse_sweep(read_text(path, "sweep file"), path.name, n_ic, physical, profile, dt)
+  return parse_sweep(read_text(path, "sweep file"), path.name, n_ic=n_ic, physical=physical,
+                     profile=profile, dt=dt)

@@ -139,7 +139,7 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
   for c, cell in enumerate(plan.cells):
     ic, phase0, draw = ex.sample_initial_conditions(
         cell_seed(sweep.seed, c), n, cell.get("spacing", 1.0), plan.simulator.n_posts,
-        travel[c], sweep.ranges)
+        travel[c], ranges=sweep.ranges)
     ics.append(ic), phases.append(phase0), draws.append(draw)
   ic = InitialCondition(*(None if getattr(ics[0], f) is None  # heights: terrain only
                           else np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])

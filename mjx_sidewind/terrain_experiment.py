@@ -118,7 +118,7 @@ class TerrainMetrics(NamedTuple):
 
 
 def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
-                            sim: Simulator, cfg: TerrainExperimentConfig,
+                            sim: Simulator, cfg: TerrainExperimentConfig, *,
                             physical: PhysicalParams) -> TerrainMetrics:
   """Metrics of one episode (pure jax; vmap for batches)."""
   spc, robot, layout = SAMPLES_PER_CYCLE, sim.robot, sim.terrain_layout
@@ -178,14 +178,14 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
 
 
 def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
-                              travel_offset: float = 0.0,
+                              travel_offset: float = 0.0, *,
                               layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout(),
                               ranges: ex.InitialConditionRanges = START_RANGES
                               ) -> tuple[InitialCondition, jax.Array]:
   """Reproducible episodes: start poses from `seed` (`experiments.sample_initial_conditions`)
   and each episode's terrain from (seed, episode) (`terrain.episode_seeds`); `params` host
   terrain values, scalars or (n,). Returns (InitialCondition, phase0 (n,))."""
-  ic, phase0, _ = ex.sample_initial_conditions(seed, n, 1.0, 0, travel_offset, ranges)
+  ic, phase0, _ = ex.sample_initial_conditions(seed, n, 1.0, 0, travel_offset, ranges=ranges)
   land = terrain_lib.generate_batch(family, terrain_lib.episode_seeds(seed, n), params, layout)
   dtype = real_dtype()
   if family in terrain_lib.POST_FAMILIES:
@@ -204,11 +204,11 @@ class TerrainExperiment(ex.Experiment):
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                      physical: PhysicalParams, template: jax.Array | None = None):
     """One episode's terrain metrics (the template is not needed)."""
-    return terrain_episode_metrics(traj, ic, gait, self.sim, self.cfg, physical)
+    return terrain_episode_metrics(traj, ic, gait, self.sim, self.cfg, physical=physical)
 
 
-def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainParams, n_ic: int,
-                  seed: int, n_cycles: int, physical: PhysicalParams, sim_cfg
+def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainParams, *,
+                  n_ic: int, seed: int, n_cycles: int, physical: PhysicalParams, sim_cfg
                   ) -> ex.EpisodeBatch:
   """`n_ic` episodes of `gait` on terrains of `family` with host terrain `values`, drawn
   from `seed` (`sample_initial_conditions`), as `mjx-sidewind run --terrain FAMILY` runs

@@ -174,7 +174,8 @@ class Tuner:
         ex.InitialConditionRanges())
     offset = self.experiment.travel_offset(self.start) if cfg.terrain == "posts" else 0.0
     self.ic, self.phase0, _ = ex.sample_initial_conditions(cfg.seed, cfg.n_ic, 0.7,
-                                                           self.sim.n_posts, offset, ranges)
+                                                           self.sim.n_posts, offset,
+                                                           ranges=ranges)
 
   @property
   def steps_per_evaluation(self) -> int:

@@ -32,7 +32,7 @@ def near_row():
   exp = ex.Experiment(sim, ex.ExperimentConfig(terrain="posts", n_cycles=6))
   gait = ms.reference_gait(sim.physical, G=0.0)
   ic, phase0, _ = ex.sample_initial_conditions(5, 6, 0.7, sim.n_posts,
-                                               exp.travel_offset(gait), NEAR)
+                                               exp.travel_offset(gait), ranges=NEAR)
   return exp, ex.gait_batch(gait, phase0), ic, exp.horizon(gait)
 
 
@@ -98,7 +98,7 @@ def test_success_survives_instability_after_the_decision():
   gait = ms.reference_gait(sim.physical)._replace(omega=1 / 15.0)
   first_cross = int(np.argmax(np.all(markers[..., 1] > 0, axis=1)))
   assert int(ex.decided_sample(traj, ic, sim, cfg)) == first_cross + SPC - 1 < 4 * SPC
-  m = ex.episode_metrics(traj, ic, gait, sim, cfg, sim.physical)
+  m = ex.episode_metrics(traj, ic, gait, sim, cfg, physical=sim.physical)
   assert bool(m.success) and not bool(m.unstable) and bool(m.crossed)
   cycles = np.asarray(m.per_cycle_displacement_m)
   ends = np.arange(2 * SPC - 1, n, SPC)

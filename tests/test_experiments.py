@@ -58,7 +58,7 @@ FAR_POSTS = np.array([[10.0, 0.0], [11.0, 0.0]])
 def episode_metrics(traj, ic, gait, sim, cfg, physical=None):
   """ex.episode_metrics with the simulator's physical values unless others are given."""
   return ex.episode_metrics(traj, ic, gait, sim, cfg,
-                            sim.physical if physical is None else physical)
+                            physical=sim.physical if physical is None else physical)
 
 
 def test_translated_body_speed_and_cost_of_transport(flat_sim):
@@ -75,7 +75,7 @@ def test_translated_body_speed_and_cost_of_transport(flat_sim):
   # The episode's own physical values give the mass: twice the module mass, half the c_mt.
   heavy = flat_sim.physical._replace(module_mass=2 * flat_sim.physical.module_mass)
   m2 = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg,
-                       heavy)
+                       physical=heavy)
   assert float(m2.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-5)
   signed = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim,
                            ex.ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))

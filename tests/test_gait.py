@@ -79,7 +79,8 @@ def test_lengths_differentiable_in_amplitude_and_G():
 
   def total(amp, G):
     gait = ms.reference_gait(PHYS)._replace(amp_h=amp, G=G)
-    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, PHYS, "body_position", template))
+    return jnp.sum(gl.commanded_lengths(2.3, gait, ROBOT, PHYS, phase_reference="body_position",
+                                        template=template))
 
   amp, G, eps = math.radians(60), 0.8, 1e-3
   grad = jax.grad(total, argnums=(0, 1))(amp, G)

@@ -186,7 +186,7 @@ def flat_runs(flat):
   for G in (0.0, 1.0):
     gait = reference_gait(G=G)
     ic, phase, _ = ex.sample_initial_conditions(0, 4, 1.0, 0, flat.travel_offset(gait),
-                                                te.START_RANGES)
+                                                ranges=te.START_RANGES)
     gaits = ex.gait_batch(gait, phase)
     start = sim.run(gaits, ic, 1, 1, backend="mujoco")
     out[G] = (sim, gaits, start, sim.run(gaits, ic, *flat.horizon(gait), backend="mujoco"))

@@ -196,7 +196,7 @@ def test_contact_pattern_error_of_handmade_trajectories(flat_sim):
                       cable_work_abs=jnp.asarray(time, jnp.float32),
                       cable_work_signed=jnp.asarray(time, jnp.float32),
                       max_speed=jnp.full(n, 0.01, jnp.float32), unstable=jnp.zeros(n, bool))
-    m = ex.episode_metrics(traj, ic, gait, flat_sim, cfg, flat_sim.physical)
+    m = ex.episode_metrics(traj, ic, gait, flat_sim, cfg, physical=flat_sim.physical)
     np.testing.assert_allclose(m.template_contact_fraction, 1.0, atol=1e-6)  # float32 sums
     np.testing.assert_allclose(m.ground_contact_fraction, share, atol=1e-6)
     np.testing.assert_allclose(m.contact_pattern_error, error, atol=1e-6)

@@ -37,9 +37,10 @@ def execute(args) -> int:
 
   from mjx_sidewind import crosscheck, physics
 
-  result = crosscheck.crosscheck(args.dir, args.samples, args.seed,
-                                 physics.parse_assignments(args.override or (), "--override"),
-                                 args.batch_size, quiet=args.quiet, cell=args.cell)
+  result = crosscheck.crosscheck(
+      args.dir, samples=args.samples, seed=args.seed,
+      overrides=physics.parse_assignments(args.override or (), "--override"),
+      batch_size=args.batch_size, quiet=args.quiet, cell=args.cell)
   if args.json:
     print(json.dumps(crosscheck.summary(result), indent=2, allow_nan=False, default=str))
   else:

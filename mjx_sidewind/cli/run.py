@@ -197,14 +197,16 @@ def episode_batch(args):
   # The post row's travel direction is calibrated here (CPU MuJoCo, its steps counted).
   with step_progress("travel direction (CPU MuJoCo)", disable=args.terrain != "posts"):
     if family:
-      batch = te.terrain_batch(gait, args.terrain, land, args.n_ic, args.seed, cycles,
-                               physical, SimConfig(**sim_kwargs))
+      batch = te.terrain_batch(gait, args.terrain, land, n_ic=args.n_ic, seed=args.seed,
+                               n_cycles=cycles, physical=physical,
+                               sim_cfg=SimConfig(**sim_kwargs))
     else:
-      batch = ex.episode_batch(gait, args.terrain, args.n_ic, args.seed, cycles, args.spacing,
-                               physical, SimConfig(**sim_kwargs), args.work)
+      batch = ex.episode_batch(gait, args.terrain, n_ic=args.n_ic, seed=args.seed,
+                               n_cycles=cycles, spacing=args.spacing, physical=physical,
+                               sim_cfg=SimConfig(**sim_kwargs), work=args.work)
   steps = batch.horizon[0] * batch.horizon[1]
-  print(job_size(args.n_ic, steps, backend, args.force, 0,
-                 compiles_of(backend, batch.experiment.stops_decided)), file=sys.stderr)
+  print(job_size(args.n_ic, steps, backend, args.force,
+                 compiles=compiles_of(backend, batch.experiment.stops_decided)), file=sys.stderr)
   if args.terrain == "posts":
     warning = ex.reach_warning(cycles, ex.InitialConditionRanges().distance[0], "--cycles")
     if warning:

@@ -117,7 +117,8 @@ def execute(args) -> int:
     posts = show.post_positions(ep)
     camera = args.camera if args.camera != "auto" else ("row" if len(posts) else "follow")
     frames = show.render_frames(show.episode_model(ep), traj.qpos, posts, traj.markers,
-                                traj.time, platform, size, args.every, camera=camera)
+                                traj.time, platform=platform, size=size, every=args.every,
+                                camera=camera)
     show.write_gif(frames, args.out, args.fps)
     result.update(out=args.out, frames=int(len(frames)), gl_platform=platform, camera=camera)
   if args.json:
