@@ -233,8 +233,10 @@ def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> S
     say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force,
                  travel_steps=travel_steps(plan), compiles=compiles_of(chosen, stop)))
     _warn_reach(plan, say)
-    manifest = _publish_manifest(plan, out_dir, options, chosen=chosen,
-                                 software_versions=here, say=say)
+    # The backend and batch size asked, or those the orphan batch files were written with.
+    asked = dataclasses.replace(options, backend=backend, batch_size=batch_size)
+    manifest = _publish_manifest(plan, out_dir, asked, chosen=chosen, software_versions=here,
+                                 say=say)
   else:
     say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True,
                  compiles=compiles_of(manifest["backend"], plan.experiment.stops_decided
