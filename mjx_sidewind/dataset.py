@@ -17,6 +17,9 @@ from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
 
+__all__ = ["IC_DIM", "CYCLE_DIM", "MODULE_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
+           "dataset_attrs", "build_dataset", "cell_table", "load_results"]
+
 IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
 # The dimension of each per-episode metric with one (the others are scalars per episode).
 METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,
@@ -93,7 +96,7 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
   return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
 
-def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics,
+def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics, *,
                   draws: dict[str, np.ndarray], travel: list[float], omega: float,
                   horizon: tuple[int, int], n_modules: int, batches_checksum: str
                   ) -> xr.Dataset:

@@ -11,6 +11,11 @@ import jax.numpy as jnp
 
 from mjx_sidewind.geometry import body_axis, centre_of_geometry
 
+__all__ = ["window_displacement", "distance", "window_speed", "steady_speed",
+           "per_cycle_displacement", "cycle_ends", "jam_cycles", "jammed", "cost_of_transport",
+           "wavelength_per_sample", "window_mean", "wavelength", "projected_length",
+           "wavelength_per_wave", "ground_clearance", "contact_patches", "slip_speed"]
+
 
 def window_displacement(time, markers, start, stop=-1):
   """Centre-of-geometry displacement (..., 2) and elapsed time (...) from sample `start` to
@@ -26,7 +31,7 @@ def distance(displacement, smoothing: float = 0.0):
   return jnp.sqrt(squared + smoothing if smoothing else squared)
 
 
-def window_speed(time, markers, start, stop, cycle_period, smoothing: float = 0.0):
+def window_speed(time, markers, start, stop, cycle_period, *, smoothing: float = 0.0):
   """Speed over samples `start`..`stop` (`window_displacement`): distance per gait cycle
   (m/cycle, `cycle_period` s) and the distance (m) and displacement (..., 2) it comes from.
   The one definition of speed: sweeps, `run`, tuning and calibration all use it."""

@@ -46,6 +46,12 @@ from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.validate import check_choice, check_int_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
+__all__ = ["GL_PLATFORMS", "GL_INSTALL", "PATH_RGBA", "ROW_RGBA", "GRID_RGBA", "GRID_STEP",
+           "GRID_HALF_SIZE", "CAMERAS", "MAX_PIXELS", "Episode", "from_batch", "from_sweep",
+           "simulate", "episode_model", "post_positions", "cable_lengths", "trajectory_dataset",
+           "model_xml", "gl_platform", "grid_lines", "row_view", "render_frames", "write_gif",
+           "metrics_equal", "json_float"]
+
 GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
 GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "
               "apt-get install libegl1 libgl1-mesa-dri) or OSMesa (apt-get install "
@@ -72,7 +78,7 @@ class Episode:
   """
 
   def __init__(self, sim: Simulator, exp: ex.Experiment, gait, ic: InitialCondition,
-               physical: PhysicalParams, horizon: tuple[int, int], source: dict,
+               physical: PhysicalParams, *, horizon: tuple[int, int], source: dict,
                stored: ex.EpisodeMetrics | None = None, sweep_backend: str | None = None):
     self.sim, self.exp, self.gait, self.ic, self.physical = sim, exp, gait, ic, physical
     self.horizon, self.source, self.stored, self.sweep_backend = (horizon, source, stored,
@@ -86,8 +92,8 @@ def from_batch(batch: ex.EpisodeBatch, episode: int, source: dict) -> Episode:
   pick = lambda a: jnp.asarray(a)[episode:episode + 1]  # noqa: E731
   sim = batch.simulator
   return Episode(sim, batch.experiment, jax.tree.map(pick, batch.gaits()),
-                 jax.tree.map(pick, batch.ic), sim.episode_physical(None, 1), batch.horizon,
-                 dict(source, episode=episode))
+                 jax.tree.map(pick, batch.ic), sim.episode_physical(None, 1),
+                 horizon=batch.horizon, source=dict(source, episode=episode))
 
 
 def from_sweep(out_dir, cell: str, ic: int) -> Episode:
@@ -109,8 +115,8 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
             "cell": c, "cell_values": values[c], "ic": ic, "episode": int(e[0]),
             "sweep_backend": run.backend}
   return Episode(run.sim, run.exp, jax.tree.map(take, run.gait), jax.tree.map(take, run.ic),
-                 jax.tree.map(lambda a: a[e], run.physical), run.horizon, source,
-                 crosscheck.saved_metrics(run, ds, e), run.backend)
+                 jax.tree.map(lambda a: a[e], run.physical), horizon=run.horizon, source=source,
+                 stored=crosscheck.saved_metrics(run, ds, e), sweep_backend=run.backend)
 
 
 def simulate(ep: Episode) -> tuple[Trajectory, ex.EpisodeMetrics]:
@@ -269,7 +275,7 @@ def row_view(path_xy: np.ndarray, aspect: float, fovy_deg: float) -> tuple[np.nd
 
 
 def render_frames(m: mujoco.MjModel, qpos: np.ndarray, post_xyz: np.ndarray,
-                  markers: np.ndarray, time: np.ndarray, platform: str,
+                  markers: np.ndarray, time: np.ndarray, *, platform: str,
                   size: tuple[int, int] = (240, 320), every: int = 1,
                   distance: float = 2.5, elevation_deg: float = -55.0,
                   camera: str = "follow") -> np.ndarray:

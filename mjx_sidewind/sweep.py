@@ -59,6 +59,7 @@ depend on the thread count.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -85,7 +86,13 @@ from mjx_sidewind.store import BATCHES, MANIFEST, MANIFEST_FORMAT, RESULTS, Batc
 from mjx_sidewind.sweep_file import Sweep, load_sweep
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
                                        travel_steps)
-from mjx_sidewind.validate import check_choice, check_int_range
+from mjx_sidewind.validate import check_bool, check_choice, check_int_range
+
+__all__ = ["BATCH_AXIS", "MAX_STEPS", "ESTIMATED_STEPS_PER_S", "STARTUP_CPU_S",
+           "ESTIMATED_STARTUP_S", "ESTIMATED_COMPILE_S", "MJX_CPU_PER_DEVICE",
+           "MJX_ACCELERATOR_PER_DEVICE", "MUJOCO_PER_THREAD", "WARP_PER_DEVICE", "MAX_SHARDS",
+           "MAX_BATCH_SIZE", "CPU_POOL_PER_DEVICE", "job_size", "compiles_of", "default_batch_size",
+           "SweepOptions", "open_run", "SweepRun", "run_sweep"]
 
 BATCH_AXIS = "batch"
 # Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
@@ -119,7 +126,7 @@ MAX_BATCH_SIZE = 10**7
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_mesh
 
 
-def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool,
+def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool, *,
              travel_steps: int = 0, compiles: int = 1) -> str:
   """The job's size and an estimate of its whole wall time (one line): start-up, the
   travel-direction calibration (`travel_steps` on CPU MuJoCo, with its own compile),
@@ -171,23 +178,46 @@ def default_batch_size(backend: str, n_episodes: int) -> int:
   return n_dev * min(per, -(-n_episodes // n_dev))
 
 
-def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | None = None,
-             quiet: bool = False, force: bool = False, stop_decided: bool | None = None
-             ) -> SweepRun:
+@dataclasses.dataclass(frozen=True)
+class SweepOptions:
+  """How a sweep runs (`open_run`, `run_sweep`, `cluster.run_ray`), each field checked here.
+
+  backend: "auto" (`rollout.default_backend`), "mjx", "warp" or "mujoco"; a started
+    results directory takes only its recorded one (or "auto").
+  batch_size: episodes per compiled batch, [1, MAX_BATCH_SIZE]; None: `default_batch_size`
+    (a multiple of the device count on MJX and Warp), or the recorded one.
+  quiet: no progress bar or messages.
+  force: start a job of more than MAX_STEPS physics steps.
+  stop_decided: decided episodes stop stepping (`Experiment.run`); None: True for a new
+    directory, else the recorded choice, and a started directory refuses the other one.
+  """
+  backend: str = "auto"
+  batch_size: int | None = None
+  quiet: bool = False
+  force: bool = False
+  stop_decided: bool | None = None
+
+  def __post_init__(self):
+    check_choice("backend (--backend)", self.backend, ("auto", *BACKENDS))
+    if self.batch_size is not None:
+      check_int_range("batch_size (--batch-size)", self.batch_size, 1, MAX_BATCH_SIZE)
+    check_bool("quiet (--quiet)", self.quiet)
+    check_bool("force (--force)", self.force)
+    if self.stop_decided is not None:
+      check_bool("stop_decided", self.stop_decided)
+
+
+def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> SweepRun:
   """The sweep bound to its results directory, ready to `run()`.
 
   A new directory is checked writable, then the sweep's travel direction is calibrated
   and its manifest written (the first writer wins: a shard started at the same time may
   have written it, and its manifest is then checked as on resume). An existing one must
-  hold this sweep; `backend` ("auto", "mjx", "warp" or "mujoco") and `batch_size`
-  (default: `default_batch_size`, a multiple of the device count for MJX and Warp) must
-  be the recorded ones or left out. `force` starts a job of more than MAX_STEPS steps.
-  `stop_decided` (default True for a new directory, else the recorded): decided episodes
-  stop stepping (`Experiment.run`); an existing directory refuses the other choice.
+  hold this sweep and the recorded `options` (`SweepOptions`: backend, batch size and
+  stop_decided as recorded or left out).
   """
-  check_choice("--backend", backend, ("auto", *BACKENDS))
-  if batch_size is not None:
-    check_int_range("--batch-size", batch_size, 1, MAX_BATCH_SIZE)
+  backend, batch_size, quiet = options.backend, options.batch_size, options.quiet
+  force, stop_decided = options.force, options.stop_decided
   out_dir = store.results_dir(out_dir)
   say = (lambda message: None) if quiet else (  # noqa: E731
       lambda message: print(message, file=sys.stderr))
@@ -200,15 +230,17 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
           "writing the manifest again")
     chosen = default_backend() if backend == "auto" else backend
     stop = plan.experiment.stops_decided and (True if stop_decided is None else stop_decided)
-    say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force, travel_steps(plan),
-                 compiles_of(chosen, stop)))
+    say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force,
+                 travel_steps=travel_steps(plan), compiles=compiles_of(chosen, stop)))
     _warn_reach(plan, say)
-    manifest = _publish_manifest(plan, out_dir, backend, chosen, batch_size, here, quiet, say,
-                                 True if stop_decided is None else stop_decided)
+    # The backend and batch size asked, or those the orphan batch files were written with.
+    asked = dataclasses.replace(options, backend=backend, batch_size=batch_size)
+    manifest = _publish_manifest(plan, out_dir, asked, chosen=chosen, software_versions=here,
+                                 say=say)
   else:
-    say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True, 0,
-                 compiles_of(manifest["backend"], plan.experiment.stops_decided
-                             and manifest["stop_decided"])))
+    say(job_size(plan.n_episodes, plan.steps_per_episode, manifest["backend"], True,
+                 compiles=compiles_of(manifest["backend"], plan.experiment.stops_decided
+                                      and manifest["stop_decided"])))
   if stop_decided not in (None, manifest["stop_decided"]):
     raise ValueError(f"{out_dir} was started {'without' if manifest['stop_decided'] else 'with'}"
                      " --run-decided; resume it the same way")
@@ -231,12 +263,13 @@ def _warn_reach(plan: SweepPlan, say) -> None:
       say(warning)
 
 
-def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chosen: str,
-                      batch_size: int | None, software_versions: dict, quiet: bool, say,
-                      stop_decided: bool) -> dict:
-  """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
-  asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
+def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, options: SweepOptions, *,
+                      chosen: str, software_versions: dict, say) -> dict:
+  """Calibrates and writes the manifest of a new sweep on backend `chosen` (`options.backend`
+  as asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
   disk."""
+  backend, batch_size, quiet = options.backend, options.batch_size, options.quiet
+  stop_decided = True if options.stop_decided is None else options.stop_decided
   n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
   size = default_batch_size(chosen, plan.n_episodes) if batch_size is None else batch_size
   if size % n_devices:
@@ -368,7 +401,7 @@ class SweepRun:
       try:
         return self.exp.run(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
                             self.backend, self.horizon, jax.tree.map(put, self.physical),
-                            stop, self._mesh)
+                            stop_decided=stop, mesh=self._mesh)
       except jax.errors.JaxRuntimeError as err:
         if "RESOURCE_EXHAUSTED" not in str(err):
           raise
@@ -381,7 +414,8 @@ class SweepRun:
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
     return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical), stop)
+                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical),
+                        stop_decided=stop)
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -446,8 +480,9 @@ class SweepRun:
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
     metrics, checksum = self._load_batches()
-    return build_dataset(self.sweep, self.manifest, metrics, self.draws, self.travel,
-                         self.omega, self.horizon, self.sim.robot.n_modules, checksum)
+    return build_dataset(self.sweep, self.manifest, metrics, draws=self.draws,
+                         travel=self.travel, omega=self.omega, horizon=self.horizon,
+                         n_modules=self.sim.robot.n_modules, batches_checksum=checksum)
 
   def results(self) -> xr.Dataset:
     """results.nc of a finished sweep, once every batch file verifies and the dataset holds
@@ -470,19 +505,16 @@ class SweepRun:
     return ds
 
 
-def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = None,
-              n_ic: int | None = None, quiet: bool = False,
-              shard: tuple[int, int] | None = None, physical: dict[str, float] | None = None,
-              profile: str | None = None, force: bool = False,
-              stop_decided: bool | None = None, dt: float | None = None
-              ) -> xr.Dataset | None:
-  """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`.
+def run_sweep(path, out_dir, options: SweepOptions = SweepOptions(), *,
+              shard: tuple[int, int] | None = None, n_ic: int | None = None,
+              physical: dict[str, float] | None = None, profile: str | None = None,
+              dt: float | None = None) -> xr.Dataset | None:
+  """Runs (or resumes) the sweep file at `path`, or one shard (I, N) of it, into `out_dir`
+  with `options` (`SweepOptions`, as `open_run`).
 
   `n_ic`, `physical` ({name: value}), `profile` and `dt` (s) replace the file's
   initial_conditions.n, fixed physical values, profile and time step
-  (`sweep_file.parse_sweep`); `force` starts a sweep of
-  more than MAX_STEPS steps; `stop_decided` as `open_run`'s. Returns the dataset, or None
-  while other shards' batches are missing.
+  (`sweep_file.parse_sweep`). Returns the dataset, or None while other shards' batches are
+  missing.
   """
-  return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, backend, batch_size,
-                  quiet, force, stop_decided).run(shard)
+  return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, options).run(shard)

@@ -57,6 +57,9 @@ from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, MAX_DT, SCEN
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
+__all__ = ["PARAMS", "PHYSICAL", "OMEGA_KEY", "RESERVED_DIMS", "MAX_CELLS", "MAX_IC", "Dim",
+           "Sweep", "parameter_value", "grid_values", "parse_sweep", "parse_recorded", "load_sweep"]
+
 # Every parameter a sweep file may name (`params.Parameter` rows): the gait's but omega
 # (OMEGA_KEY), the scene's and the physical ones; a physical parameter's default (None) is
 # the sweep's profile's value.
@@ -264,7 +267,7 @@ def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[st
   return out
 
 
-def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
+def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
                 physical: Mapping[str, float] | None = None, profile: str | None = None,
                 dt: float | None = None) -> Sweep:
   """Parses and validates sweep-file text. Command-line replacements (recorded in
@@ -352,8 +355,9 @@ def parse_sweep(text: str, source: str = "<sweep>", n_ic: int | None = None,
 def parse_recorded(text: str, source: str, overrides: Mapping) -> Sweep:
   """The sweep of a manifest: its file text with its `Sweep.overrides` applied again."""
   physical = {k.removeprefix("fixed."): v for k, v in overrides.items() if k.startswith("fixed.")}
-  return parse_sweep(text, source, overrides.get("initial_conditions.n"), physical,
-                     overrides.get("profile"), overrides.get("dt"))
+  return parse_sweep(text, source, n_ic=overrides.get("initial_conditions.n"),
+                     physical=physical, profile=overrides.get("profile"),
+                     dt=overrides.get("dt"))
 
 
 def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | None = None,
@@ -362,4 +366,5 @@ def load_sweep(path, n_ic: int | None = None, physical: Mapping[str, float] | No
   `dt` (s) replace its initial_conditions.n, fixed physical values, profile and time step
   (`parse_sweep`)."""
   path = pathlib.Path(path)
-  return parse_sweep(read_text(path, "sweep file"), path.name, n_ic, physical, profile, dt)
+  return parse_sweep(read_text(path, "sweep file"), path.name, n_ic=n_ic, physical=physical,
+                     profile=profile, dt=dt)

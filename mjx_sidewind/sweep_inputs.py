@@ -26,6 +26,9 @@ from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
 from mjx_sidewind.validate import check_range
 from mjx_sidewind.types import InitialCondition
 
+__all__ = ["DRAWS", "TRAVEL_EPISODES", "TRAVEL_CYCLES", "SweepPlan", "plan_sweep", "derived_omega",
+           "travel_steps", "travel_offsets", "cell_seed", "EpisodeInputs", "episode_inputs"]
+
 DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).
 TRAVEL_EPISODES, TRAVEL_CYCLES = 4, 3
@@ -136,7 +139,7 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
   for c, cell in enumerate(plan.cells):
     ic, phase0, draw = ex.sample_initial_conditions(
         cell_seed(sweep.seed, c), n, cell.get("spacing", 1.0), plan.simulator.n_posts,
-        travel[c], sweep.ranges)
+        travel[c], ranges=sweep.ranges)
     ics.append(ic), phases.append(phase0), draws.append(draw)
   ic = InitialCondition(*(None if getattr(ics[0], f) is None  # heights: terrain only
                           else np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])

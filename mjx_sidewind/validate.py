@@ -7,6 +7,8 @@ import pathlib
 import tempfile
 from collections.abc import Sequence
 
+__all__ = ["check_range", "check_int_range", "check_output_file", "check_bool", "check_choice"]
+
 
 def check_range(name: str, value: float, low: float, high: float, *,
                 low_inclusive: bool = True, high_inclusive: bool = True) -> float:
@@ -58,6 +60,13 @@ def check_output_file(flag: str, path, suffixes: Sequence[str] = ()) -> None:
   except OSError as err:
     raise OSError(err.errno, f"{flag} {path}: folder {parent} is not writable "
                   f"({err.strerror})") from None
+
+
+def check_bool(name: str, value: bool) -> bool:
+  """Returns `value` if it is True or False, else raises ValueError."""
+  if not isinstance(value, bool):
+    raise ValueError(f"{name} must be True or False, got {value!r}")
+  return value
 
 
 def check_choice(name: str, value: str, choices: Sequence[str]) -> str:

@@ -26,6 +26,7 @@ import xarray as xr
 from mjx_sidewind import (cli, crosscheck, experiments, plots, resources, show, sweep,
                           sweep_file, terrain_sweep, tune)
 from mjx_sidewind import calibrate as calibrate_lib
+from mjx_sidewind.cli import plot as plot_command
 from mjx_sidewind import store as store_lib
 from mjx_sidewind import terrain_experiment as te
 
@@ -257,7 +258,7 @@ def test_each_failure_has_its_exit_status_and_one_line(error, status, message, m
                                                        capsys, tmp_path):
   def fail(args):
     raise error
-  monkeypatch.setattr(cli, "_plot", fail)
+  monkeypatch.setattr(plot_command, "execute", fail)
   assert cli.main(["plot", str(tmp_path)]) == status
   err = capsys.readouterr().err
   assert message in err and "Traceback" not in err and err.count("\n") == 1
@@ -418,13 +419,14 @@ def test_batch_size_zero_is_refused(copy, capsys):
   file, out = copy
   assert cli.main(["sweep", str(file), "--out", str(out.with_name("new")), "--batch-size",
                    "0"]) == 2
-  assert "--batch-size = 0 is outside the allowed range [1, 10000000]" in (
+  assert "batch_size (--batch-size) = 0 is outside the allowed range [1, 10000000]" in (
       capsys.readouterr().err)
 
 
 def test_oversized_batch_is_said(copy, capsys):
   file, out = copy
-  sweep.open_run(sweep_file.load_sweep(file), out.with_name("new"), "mujoco", 10)
+  sweep.open_run(sweep_file.load_sweep(file), out.with_name("new"),
+                 sweep.SweepOptions(backend="mujoco", batch_size=10))
   assert ("--batch-size 10 is larger than the sweep's 4 episodes: its one batch repeats the "
           "last episode 6 times") in capsys.readouterr().err
 
@@ -483,7 +485,8 @@ def test_run_errors_name_the_flag(args, message, capsys):
 def test_forgotten_n_ic_is_named(copy, capsys):
   file, out = copy
   new = out.with_name("new")
-  sweep.open_run(sweep_file.load_sweep(file, n_ic=1), new, "mujoco", quiet=True)
+  sweep.open_run(sweep_file.load_sweep(file, n_ic=1), new,
+                 sweep.SweepOptions(backend="mujoco", quiet=True))
   assert cli.main(["sweep", str(file), "--out", str(new), "--quiet"]) == 2
   err = capsys.readouterr().err
   assert f"{new} was started with --n-ic 1, this command gives none" in err
@@ -531,8 +534,8 @@ WRITING_METHODS = ("write_text", "write_bytes", "savefig", "to_netcdf", "savez",
 
 
 def test_every_file_is_written_through_the_atomic_writer():
-  package = Path(cli.__file__).parent
-  assert [w for p in sorted(package.glob("*.py")) if p.name != "files.py"
+  package = Path(sweep.__file__).parent
+  assert [w for p in sorted(package.rglob("*.py")) if p.name != "files.py"
           for w in _direct_writes(p)] == []
 
 
