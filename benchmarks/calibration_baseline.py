@@ -17,6 +17,7 @@ import pathlib
 
 from mjx_sidewind import calibrate as cal
 from mjx_sidewind import physics
+from mjx_sidewind.files import to_json
 
 
 def main():
@@ -39,7 +40,7 @@ def main():
          "targets": [{"name": t.name, "source": t.source, "model": float(m[j]),
                       "residual": float(r[j])} for j, t in enumerate(cal.TARGETS)],
          "conditions": {k: v[0].tolist() for k, v in summary.items()}}
-  pathlib.Path(args.out).write_text(cal.to_json(out))
+  pathlib.Path(args.out).write_text(to_json(out))
   for t in out["targets"]:
     print(f"{t['name']:34s} source {t['source']:.3f} model {t['model']:.3f} "
           f"residual {t['residual']:.2f}")

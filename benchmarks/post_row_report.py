@@ -16,8 +16,8 @@ import pathlib
 import numpy as np
 import xarray as xr
 
-from mjx_sidewind import experiments as ex
-from mjx_sidewind.calibrate import to_json
+from mjx_sidewind.files import to_json
+from mjx_sidewind.stats import circular_mean_sd, wilson_interval
 
 
 def _cells(ds: xr.Dataset) -> list[dict]:
@@ -35,7 +35,7 @@ def _outcomes(part: xr.Dataset) -> dict:
   """Counts and statistics of a set of episodes (any shape)."""
   success = part["success"].values.ravel().astype(bool)
   n, k = success.size, int(success.sum())
-  low, high = ex.wilson_interval(k, n)
+  low, high = wilson_interval(k, n)
   cycles = part["cycles_to_traverse"].values.ravel()[success]
   reorient = part["reorientation_deg"].values.ravel()[success]
 
@@ -46,9 +46,9 @@ def _outcomes(part: xr.Dataset) -> dict:
           "jammed": int(part["jammed"].values.sum()),
           "unstable": int(part["unstable"].values.sum()),
           "cycles_mean": stat(cycles, np.mean), "cycles_std": stat(cycles, np.std),
-          # circular statistics: wrapped angles (experiments.circular_mean_sd)
+          # circular statistics: wrapped angles (stats.circular_mean_sd)
           **dict(zip(("reorientation_deg_mean", "reorientation_deg_std"),
-                     ex.circular_mean_sd(reorient)))}
+                     circular_mean_sd(reorient)))}
 
 
 def report(path) -> dict:

@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from mjx_sidewind import vertical
-from mjx_sidewind.calibrate import to_json
+from mjx_sidewind.files import to_json
 
 
 def _interval(x, digits=3):

@@ -66,7 +66,8 @@ from scipy.stats import qmc
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.files import differences, json_checksum, no_data, save_figure, write_text
+from mjx_sidewind.files import (differences, json_checksum, no_data, save_figure, to_json,
+                                write_text)
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   gait_from_values)
@@ -660,16 +661,3 @@ def print_summary(result: dict) -> None:
   for u in result["unknowns"]:
     lo, hi = u["plausible_interval"]
     print(f"  {u['name']:18s} {u['value']:10.4g}  [{lo:9.4g}, {hi:9.4g}]  {u['pinned_down']}")
-
-
-def to_json(result: dict, indent: int = 1) -> str:
-  """The result as strict JSON: NaN and infinities become null."""
-  def clean(x):
-    if isinstance(x, float) and not math.isfinite(x):
-      return None
-    if isinstance(x, dict):
-      return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-      return [clean(v) for v in x]
-    return x
-  return json.dumps(clean(result), indent=indent, allow_nan=False)

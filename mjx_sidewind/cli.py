@@ -113,10 +113,10 @@ def _physical(args):
 
 
 def _json(result: dict) -> str:
-  """`result` as strict JSON (`calibrate.to_json`: NaN and infinities become null); a spread
-  (`*_std`) of fewer than experiments.MIN_SPREAD_N episodes whose mean exists says "n < 3"."""
-  from mjx_sidewind.calibrate import to_json  # noqa: PLC0415 (jax is loaded by then)
-  from mjx_sidewind.experiments import MIN_SPREAD_N  # noqa: PLC0415
+  """`result` as strict JSON (`files.to_json`: NaN and infinities become null); a spread
+  (`*_std`) of fewer than stats.MIN_SPREAD_N episodes whose mean exists says "n < 3"."""
+  from mjx_sidewind.files import to_json  # noqa: PLC0415
+  from mjx_sidewind.stats import MIN_SPREAD_N  # noqa: PLC0415
 
   def mean_of(key):
     base = key.removesuffix("_std")
@@ -133,7 +133,7 @@ def _scene(terrain: str) -> str:
 
 
 def _print_table(result: dict, per_cycle) -> None:
-  from mjx_sidewind.experiments import spread_text  # noqa: PLC0415
+  from mjx_sidewind.stats import spread_text  # noqa: PLC0415
   print(f"{_scene(result['terrain'])}, backend {result['backend']} ({result['device']}), "
         f"dt {result['dt_s'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, "
         f"G {result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
@@ -445,7 +445,7 @@ def _calibrate(args) -> int:
   import dataclasses
 
   from mjx_sidewind import calibrate
-  from mjx_sidewind.files import write_text
+  from mjx_sidewind.files import to_json, write_text
   from mjx_sidewind.validate import check_output_file, check_range
 
   sizes = dict(calibrate.QUICK) if args.quick else {}
@@ -466,7 +466,7 @@ def _calibrate(args) -> int:
   from mjx_sidewind.rollout import step_progress
   with step_progress("calibrate: simulated steps (CPU MuJoCo)", disable=args.quiet):
     result = calibrate.calibrate(cfg, quiet=args.quiet, checkpoint=args.checkpoint)
-  text = calibrate.to_json(result)
+  text = to_json(result)
   if args.json:
     print(text, flush=True)
   else:

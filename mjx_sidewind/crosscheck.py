@@ -42,6 +42,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind.files import write_text
 from mjx_sidewind.rollout import device_description
 from mjx_sidewind.provenance import software
+from mjx_sidewind.stats import fisher_exact, mcnemar_exact
 from mjx_sidewind.store import MANIFEST, RESULTS, check_writable, read_manifest
 from mjx_sidewind.sweep import SweepRun, default_batch_size
 from mjx_sidewind.sweep_file import parse_recorded
@@ -80,22 +81,6 @@ N_TESTS = 5
 # window that chaotic divergence moves by whole samples, so |differences| of tens of
 # per cent are the metric's own spread, not a disagreement of the backends.
 PAIRED = ("speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")
-
-
-# --- statistics ---------------------------------------------------------------
-def fisher_exact(a: int, b: int, c: int, d: int) -> float:
-  """Two-sided Fisher exact p of the 2x2 table [[a, b], [c, d]] (scipy.stats.fisher_exact)."""
-  from scipy import stats  # noqa: PLC0415 (keeps the command line's start fast)
-
-  return float(stats.fisher_exact([[a, b], [c, d]])[1])
-
-
-def mcnemar_exact(b: int, c: int) -> float:
-  """Two-sided exact McNemar p for b and c discordant pairs: the binomial test of b of b + c
-  at 1/2 (scipy.stats.binomtest), also the sign test; 1 without pairs."""
-  from scipy import stats  # noqa: PLC0415
-
-  return 1.0 if b + c == 0 else float(stats.binomtest(b, b + c, 0.5).pvalue)
 
 
 def _distribution(x: np.ndarray) -> dict:

@@ -15,6 +15,7 @@ import xarray as xr
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
+from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
 
 IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
@@ -146,7 +147,7 @@ def cell_table(ds: xr.Dataset) -> str:
   """A sweep dataset's per-cell summary as a text table, one row per cell: its swept values
   and, at a post row, successes/trials, the traverse probability and its 95 % Wilson
   interval; elsewhere the mean speed and cost of transport with their spread
-  (`experiments.spread_text`)."""
+  (`stats.spread_text`)."""
   dims = list(ds["cell_n_episodes"].dims)
   params = [c for c in ds.coords if c in PARAMS and ds[c].ndim == 1 and ds[c].dims[0] in dims]
   posts = ds.attrs["terrain"] == "posts"
@@ -164,9 +165,9 @@ def cell_table(ds: xr.Dataset) -> str:
               f"{float(cell['cell_traverse_probability_ci_low']):.3f}-"
               f"{float(cell['cell_traverse_probability_ci_high']):.3f}"]
     else:
-      row += [ex.spread_text(float(cell["cell_speed_bl_per_cycle"]),
+      row += [spread_text(float(cell["cell_speed_bl_per_cycle"]),
                              float(cell["cell_speed_bl_per_cycle_std"]), 3),
-              ex.spread_text(float(cell["cell_cost_of_transport"]),
+              spread_text(float(cell["cell_cost_of_transport"]),
                              float(cell["cell_cost_of_transport_std"]), 2)]
     rows.append(row)
   widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]

@@ -1,5 +1,6 @@
 """Every file the package writes goes through `atomic_write`, and the JSON records those files
-carry (manifests, checkpoints, cell identities) are compared and checksummed here.
+carry (manifests, checkpoints, cell identities) are compared, checksummed and written as
+strict JSON (`to_json`) here.
 
 A write goes to a temporary file in the destination's folder, is fsynced and renamed onto
 the destination: readers see no file or a whole one. Any failure (a full disk, a read-only
@@ -14,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import pathlib
 import socket
@@ -88,6 +90,19 @@ def save_figure(figure, path, **savefig) -> None:
 def json_checksum(record) -> str:
   """sha256 (hex) of a JSON-ready record, its keys sorted."""
   return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
+
+
+def to_json(record, indent: int = 1) -> str:
+  """A JSON-ready record as strict JSON text: NaN and infinities become null."""
+  def clean(x):
+    if isinstance(x, float) and not math.isfinite(x):
+      return None
+    if isinstance(x, dict):
+      return {k: clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+      return [clean(v) for v in x]
+    return x
+  return json.dumps(clean(record), indent=indent, allow_nan=False)
 
 
 def differences(old: dict, new: dict) -> list[str]:

@@ -13,7 +13,7 @@ Figures, each as PNG and SVG (in DIR/figures unless --out says otherwise):
                           first post contact); the s.d. from 3 episodes on
   traverse_distributions  posts: cycles to traverse (box plots) and reorientation
                           (histograms of the wrapped angle, circular means and s.d.,
-                          `experiments.circular_mean_sd`) per G, successful episodes pooled over
+                          `stats.circular_mean_sd`) per G, successful episodes pooled over
                           the other grid dimensions
 A grid without a G dimension is drawn at its fixed G; the other grid dimensions
 (spacing, a zipped wave, ...) are flattened into columns. A panel with nothing to draw
@@ -46,11 +46,11 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind.files import no_data, save_figure
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.rollout import Simulator
+from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
 from mjx_sidewind.sweep_file import PARAMS
 from mjx_sidewind.types import Trajectory
 
@@ -125,13 +125,13 @@ def _outside_legend(fig: Figure, ax) -> None:
 
 
 def _mean_sd(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-  """Mean, sample s.d. (NaN below `experiments.MIN_SPREAD_N` values) and count of the
+  """Mean, sample s.d. (NaN below `stats.MIN_SPREAD_N` values) and count of the
   finite values along the last axis."""
   count = np.sum(np.isfinite(values), axis=-1)
   total = np.nansum(values, axis=-1)
   mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
   sq = np.nansum((values - mean[..., None]) ** 2, axis=-1)
-  sd = np.where(count >= ex.MIN_SPREAD_N, np.sqrt(sq / np.maximum(count - 1, 1)), np.nan)
+  sd = np.where(count >= MIN_SPREAD_N, np.sqrt(sq / np.maximum(count - 1, 1)), np.nan)
   return mean, sd, count
 
 
@@ -249,7 +249,7 @@ def speed_cot_vs_G(grid: _Grid, fig: Figure) -> None:
   if live and any(label for label, _ in groups):
     _outside_legend(fig, live[0])
   fig.suptitle(f"mean ± 1 s.d. over stable episodes ({window}from the end of cycle 1; "
-               f"s.d. where n ≥ {ex.MIN_SPREAD_N})")
+               f"s.d. where n ≥ {MIN_SPREAD_N})")
 
 
 def traverse_distributions(grid: _Grid, fig: Figure) -> None:
@@ -292,8 +292,8 @@ def traverse_distributions(grid: _Grid, fig: Figure) -> None:
         continue
       colour = f"C{i}"
       wrapped = (v + 180.0) % 360.0 - 180.0
-      mean, sd = ex.circular_mean_sd(v)
-      spread = f"circ. s.d. {sd:.0f}°" if np.isfinite(sd) else f"n < {ex.MIN_SPREAD_N}"
+      mean, sd = circular_mean_sd(v)
+      spread = f"circ. s.d. {sd:.0f}°" if np.isfinite(sd) else f"n < {MIN_SPREAD_N}"
       turn_ax.hist(wrapped, bins=bins, histtype="step", lw=1.5, color=colour,
                    label=f"G = {g:g}: mean {mean:.0f}°, {spread} (n={v.size})")
       turn_ax.axvline(mean, color=colour, ls="--", lw=1)
@@ -365,7 +365,7 @@ def convergence_vs_n_ic(ds: xr.Dataset, ax) -> None:
     if posts:
       k = np.array([values[i, :, :n].sum() for n in ns])
       trials = ns * values.shape[1]
-      low, high = ex.wilson_interval(k, trials)
+      low, high = wilson_interval(k, trials)
       mean = k / trials
       err = [mean - low, high - mean]
     else:

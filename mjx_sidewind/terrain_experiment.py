@@ -48,6 +48,7 @@ from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.stats import MIN_SPREAD_N, spread_text, wilson_interval
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
@@ -223,13 +224,13 @@ def summarize(m: TerrainMetrics) -> dict:
   n = int(m.success.size)
   valid = ~m.unstable & ~m.slot_miss
   k = int(m.success.sum())
-  low, high = ex.wilson_interval(k, n)
+  low, high = wilson_interval(k, n)
 
   def mean_sd(x, mask):
     x = np.asarray(x, float)[mask]
     x = x[np.isfinite(x)]
     return (float(x.mean()) if x.size else math.nan,
-            float(x.std(ddof=1)) if x.size >= ex.MIN_SPREAD_N else math.nan)
+            float(x.std(ddof=1)) if x.size >= MIN_SPREAD_N else math.nan)
 
   out = {"n_episodes": n, "n_unstable": int(m.unstable.sum()),
          "n_slot_miss": int(m.slot_miss.sum()), "n_left_terrain": int(m.left_terrain.sum()),
@@ -261,11 +262,11 @@ def format_summary(result: dict) -> str:
       f"{lo:.3f}-{hi:.3f}), {result['n_success']}/{result['n_episodes']}, "
       f"{result['n_crossed']} crossed, {result['n_jammed']} jammed",
       f"  {'progress per cycle':26s} "
-      + ex.spread_text(result["mean_progress_m_per_cycle"],
+      + spread_text(result["mean_progress_m_per_cycle"],
                        result["mean_progress_m_per_cycle_std"], 3, "m along +y"),
       f"  {'cycles to cross':26s} {result['cycles_to_cross']:.2f}",
       f"  {'heading deviation':26s} "
-      + ex.spread_text(result["heading_deviation_deg"], result["heading_deviation_deg_std"], 1,
+      + spread_text(result["heading_deviation_deg"], result["heading_deviation_deg_std"], 1,
                        "deg"),
       f"  {'cable work':26s} {result['cable_work_j']:.1f} J (cost of transport "
       f"{result['cost_of_transport']:.2f})",

@@ -246,13 +246,13 @@ def plot(ds, out_dir) -> list[pathlib.Path]:
   Wilson intervals) and terrains.png (four sampled terrains with the body's path)."""
   from matplotlib.figure import Figure
 
-  from mjx_sidewind import experiments as ex
+  from mjx_sidewind.stats import wilson_interval
 
   out = pathlib.Path(out_dir)
   dims = [d for d in ds["success"].dims if d != IC_DIM]
   k = ds["success"].sum(IC_DIM).transpose(*dims).values.astype(float)
   n = ds.sizes[IC_DIM]
-  low, high = ex.wilson_interval(k, np.full_like(k, n))
+  low, high = wilson_interval(k, np.full_like(k, n))
   p = k / n
   if p.ndim == 1:
     p, low, high, dims = p[:, None], low[:, None], high[:, None], dims + ["(one cell)"]

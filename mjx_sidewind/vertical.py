@@ -18,8 +18,8 @@ import xarray as xr
 from matplotlib.figure import Figure
 from scipy import stats
 
-from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import VERTICAL_STRATEGIES
+from mjx_sidewind.stats import wilson_interval
 
 FLAT_METRICS = ("speed_bl_per_cycle", "cost_of_transport", "contact_pattern_error",
                 "contact_patches", "slip_speed_m_per_s")
@@ -111,7 +111,7 @@ def posts_table(ds: xr.Dataset) -> list[dict]:
         part = ds.isel(strategy=s).sel(G=G, G_v=G_v)
         success = part["success"].values.astype(bool)
         k, n = int(success.sum()), success.size
-        low, high = ex.wilson_interval(k, n)
+        low, high = wilson_interval(k, n)
         rows.append({"strategy": name, "G": float(G), "G_v": float(G_v), "n": n,
                      "successes": k, "traverse_probability": [k / n, float(low), float(high)],
                      "jammed": int(part["jammed"].values.sum()),

@@ -10,7 +10,7 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "mjx_sidewind"
 # The pipeline's stages, in order; a module may import from its own stage and earlier ones.
 STAGES = (
-    ("_startup", "validate", "resources", "provenance", "files", "types"),
+    ("_startup", "validate", "resources", "provenance", "files", "types", "stats"),
     ("params", "terrain_params"),
     ("physics",),
     ("geometry", "terrain", "gait", "model", "statics"),

@@ -17,6 +17,7 @@ from scipy import stats
 
 from mjx_sidewind import cli, crosscheck, store, sweep
 from mjx_sidewind.experiments import EpisodeMetrics
+from mjx_sidewind.stats import fisher_exact, mcnemar_exact
 from mjx_sidewind.sweep_file import parse_sweep
 
 TINY = """
@@ -78,24 +79,24 @@ def _metrics(success, speed, unstable=None, cycles=None):
     ((0, 0, 0, 0), 1.0),
 ])
 def test_fisher_exact_known_values(table, p):
-  assert crosscheck.fisher_exact(*table) == pytest.approx(p, rel=1e-12)
-  assert crosscheck.fisher_exact(*table) == stats.fisher_exact(np.reshape(table, (2, 2)))[1]
+  assert fisher_exact(*table) == pytest.approx(p, rel=1e-12)
+  assert fisher_exact(*table) == stats.fisher_exact(np.reshape(table, (2, 2)))[1]
 
 
 @pytest.mark.parametrize("b, c, p", [(1, 8, 20 / 512), (0, 10, 2 / 1024), (5, 5, 1.0),
                                      (2, 7, 92 / 512), (0, 0, 1.0)])
 def test_mcnemar_exact_known_values(b, c, p):
   """Exact binomial probabilities, and scipy.stats.binomtest's p where there are pairs."""
-  assert crosscheck.mcnemar_exact(b, c) == pytest.approx(p, rel=1e-12)
+  assert mcnemar_exact(b, c) == pytest.approx(p, rel=1e-12)
   if b + c:
-    assert crosscheck.mcnemar_exact(b, c) == stats.binomtest(b, b + c).pvalue
+    assert mcnemar_exact(b, c) == stats.binomtest(b, b + c).pvalue
 
 
 def test_sign_test_is_fast_at_large_n():
   """n = 6,100 pairs: the binomial test in scipy takes milliseconds (a sum of binomial
   coefficients in exact integers took 1.6 s)."""
   start = time.perf_counter()
-  p = crosscheck.mcnemar_exact(3000, 3100)
+  p = mcnemar_exact(3000, 3100)
   assert time.perf_counter() - start < 0.5
   assert p == pytest.approx(stats.binomtest(3000, 6100).pvalue, rel=1e-12)
   assert p == pytest.approx(0.20495, abs=1e-5)

@@ -13,6 +13,7 @@ from scipy import stats
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import geometry, metrics
+from mjx_sidewind.stats import wilson_interval
 from mjx_sidewind.types import InitialCondition, Trajectory
 
 SPC = ex.SAMPLES_PER_CYCLE
@@ -198,21 +199,21 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
 def test_wilson_interval_equals_scipy(k, n, confidence):
   """Against scipy.stats.binomtest(...).proportion_ci(method="wilson")."""
   ci = stats.binomtest(k, n).proportion_ci(confidence, method="wilson")
-  low, high = ex.wilson_interval(k, n, confidence)
+  low, high = wilson_interval(k, n, confidence)
   assert (float(low), float(high)) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
 def test_wilson_interval_known_values():
-  low, high = ex.wilson_interval(0, 10)
+  low, high = wilson_interval(0, 10)
   assert (float(low), float(high)) == pytest.approx((0.0, 0.2775), abs=1e-4)
-  assert tuple(map(float, ex.wilson_interval(0, 0))) == (0.0, 1.0)
+  assert tuple(map(float, wilson_interval(0, 0))) == (0.0, 1.0)
   # The interval holds the proportion exactly at its ends (a figure's error bars are
   # p - low and high - p): 0 of 3 gave a low end of 5.6e-17 before.
   for k, n in ((0, 3), (3, 3), (0, 1), (7, 7), (0, 64)):
-    low, high = map(float, ex.wilson_interval(k, n))
+    low, high = map(float, wilson_interval(k, n))
     assert low <= k / n <= high, (k, n)
   with pytest.raises(ValueError, match="confidence"):
-    ex.wilson_interval(1, 2, confidence=1.0)
+    wilson_interval(1, 2, confidence=1.0)
 
 
 def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):

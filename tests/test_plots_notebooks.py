@@ -11,9 +11,9 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from mjx_sidewind import plots
-from mjx_sidewind import experiments as ex
-from mjx_sidewind.experiments import gait_batch, wilson_interval
+from mjx_sidewind.experiments import gait_batch
 from mjx_sidewind.rollout import flat_initial_conditions
+from mjx_sidewind.stats import circular_mean_sd, wilson_interval
 
 
 @pytest.fixture(scope="module")
@@ -200,7 +200,7 @@ def test_panels_without_data_and_circular_reorientation():
   turn = _panels(fig)[1]
   assert turn.get_xlim() == (-180.0, 180.0)
   labels = [t.get_text() for t in fig.legends[0].get_texts()]
-  mean, sd = ex.circular_mean_sd([170.0, -170.0, -175.0] * 2)
+  mean, sd = circular_mean_sd([170.0, -170.0, -175.0] * 2)
   assert mean == pytest.approx(-178.3, abs=0.1) and sd < 10
   assert labels[0] == f"G = 0: mean {mean:.0f}°, circ. s.d. {sd:.0f}° (n=6)"
-  assert math.isnan(ex.circular_mean_sd([10.0, 20.0])[1])  # n < 3: no spread
+  assert math.isnan(circular_mean_sd([10.0, 20.0])[1])  # n < 3: no spread
