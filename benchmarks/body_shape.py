@@ -34,6 +34,7 @@ from mjx_sidewind import metrics, physics
 from mjx_sidewind.params import (HORIZONTAL, REEL_SPEED_MARGIN, GaitParams, RobotParams,
                                  SimConfig, gait_from_values)
 from mjx_sidewind.rollout import Simulator, flat_initial_conditions
+from mjx_sidewind.types import ExperimentConfig
 
 SOURCE = ((82.5, 1.1, 0.79), (75.0, 1.0, 0.91), (67.5, 0.9, 1.04))  # A_H deg, xi_H, m
 SIGMA = 0.05  # m, as calibrate.WAVELENGTH_SIGMA
@@ -139,7 +140,7 @@ def dynamic_rows(n_ic: int) -> list[dict]:
       ("free play (cable slack)", "15 mm", 1.0): base._replace(cable_slack=0.015),
   }
   sim = Simulator(ROBOT, SIM, "flat", base)
-  exp = ex.Experiment(sim, ex.ExperimentConfig(terrain="flat", n_cycles=3))
+  exp = ex.Experiment(sim, ExperimentConfig(terrain="flat", n_cycles=3))
   conditions = [(a, xi, 0.0) for a, xi, _ in SOURCE] + [(75.0, 1.0, 1.5)]
   omega0 = min(gait_lib.trackable_frequency(base, gait_from_values(
       {"amp_h_deg": a, "xi_h": xi}, 1.0), REEL_SPEED_MARGIN) for a, xi, _ in SOURCE)

@@ -21,7 +21,7 @@ import numpy as np
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.types import Trajectory
+from mjx_sidewind.types import ExperimentConfig, Trajectory
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from startup import append_row  # noqa: E402
@@ -35,7 +35,7 @@ def main():
   parser.add_argument("--out", required=True, help="JSON file the row is appended to")
   args = parser.parse_args()
   sim = ms.Simulator(terrain="posts")
-  cfg = ex.ExperimentConfig(terrain="posts", n_cycles=args.n_cycles)
+  cfg = ExperimentConfig(terrain="posts", n_cycles=args.n_cycles)
   exp = ex.Experiment(sim, cfg)
   n_samples, _ = exp.horizon(ms.reference_gait())
   ic, phase0, _ = ex.sample_initial_conditions(0, args.batch, 0.7, sim.n_posts, -1.0)

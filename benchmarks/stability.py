@@ -54,6 +54,7 @@ import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics, physics
 from mjx_sidewind.rollout import CHUNK_STEPS, batch_gait, flat_initial_conditions, real_dtype
+from mjx_sidewind.types import EpisodeMetrics, ExperimentConfig
 
 SPC = ex.SAMPLES_PER_CYCLE
 MJ_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -89,7 +90,7 @@ def horizon_fields(sim, gait, sample_every, wall, cpu, n_episodes, n_samples):
 def flat_case(case, physical, Gs, cycles):
   sim = simulator(*case, "flat", physical)
   refs = [ms.reference_gait(physical, G=G) for G in Gs]
-  se = ex.Experiment(sim, ex.ExperimentConfig(n_cycles=cycles)).horizon(refs[0])[1]
+  se = ex.Experiment(sim, ExperimentConfig(n_cycles=cycles)).horizon(refs[0])[1]
   phases = np.tile([0.0, 2.0], len(Gs))
   gaits = batch_gait(refs[0], len(phases))._replace(
       G=jnp.repeat(jnp.asarray(Gs, real_dtype()), 2), phase0=jnp.asarray(phases, real_dtype()))
@@ -114,13 +115,13 @@ def flat_case(case, physical, Gs, cycles):
 def posts_case(case, physical, G, n_ic, n_cycles, spacing, seed, offset):
   sim = simulator(*case, "posts", physical)
   gait = ms.reference_gait(physical, G=G)
-  experiment = ex.Experiment(sim, ex.ExperimentConfig(terrain="posts", n_cycles=n_cycles))
+  experiment = ex.Experiment(sim, ExperimentConfig(terrain="posts", n_cycles=n_cycles))
   ic, phase0, _ = ex.sample_initial_conditions(seed, n_ic, spacing, sim.n_posts, offset)
   gaits = ex.gait_batch(gait, phase0)
   n_samples, se = experiment.horizon(gait)
   traj, wall, cpu = timed_run(sim, gaits, ic, n_samples, se)
   m = experiment.trajectory_metrics(traj, gaits, ic, sim.episode_physical(None, n_ic))
-  m = ex.EpisodeMetrics(*(np.asarray(x) for x in m))
+  m = EpisodeMetrics(*(np.asarray(x) for x in m))
   return {"kind": "posts", "G": G, "stable": bool(not m.unstable.any()),
           "n_episodes": n_ic, "n_success": int(m.success.sum()),
           "n_crossed": int(m.crossed.sum()), "n_jammed": int(m.jammed.sum()),
@@ -225,7 +226,7 @@ def main():
           for G in args.posts_G:
             if G not in offsets:  # the reference case's travel offset, for every case
               sim = simulator(*case, "posts", physical)
-              offsets[G] = ex.Experiment(sim, ex.ExperimentConfig(terrain="posts")
+              offsets[G] = ex.Experiment(sim, ExperimentConfig(terrain="posts")
                                          ).travel_offset(ms.reference_gait(physical, G=G))
             case_rows.append(posts_case(case, physical, G, args.n_ic, args.n_cycles,
                                         args.spacing, args.seed, offsets[G]))

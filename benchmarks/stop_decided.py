@@ -27,6 +27,7 @@ import numpy as np
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import sweep as sweep_lib
 from mjx_sidewind.sweep_file import load_sweep
+from mjx_sidewind.types import EpisodeMetrics
 
 OUTCOMES = ("success", "crossed", "jammed", "unstable")
 
@@ -54,7 +55,7 @@ def stepped_share(ds, run) -> float:
 def compare(a, b) -> dict:
   """Per-episode agreement of two datasets of one sweep."""
   same = all(np.array_equal(a[name].values, b[name].values, equal_nan=True)
-             for name in ex.EpisodeMetrics._fields if name in a)
+             for name in EpisodeMetrics._fields if name in a)
   differ = {name: int(np.sum(a[name].values != b[name].values)) for name in OUTCOMES}
   return {"identical": bool(same), "episodes_whose_outcome_differs": differ}
 

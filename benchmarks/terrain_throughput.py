@@ -27,6 +27,7 @@ from mjx_sidewind import terrain as terrain_lib  # noqa: E402
 from mjx_sidewind import terrain_experiment as te  # noqa: E402
 from mjx_sidewind.gait import reference_gait  # noqa: E402
 from mjx_sidewind.rollout import Simulator, device_description  # noqa: E402
+from mjx_sidewind.types import ExperimentConfig
 
 
 def episodes(scene: str, batch: int, gait, offset: float):
@@ -53,7 +54,7 @@ def main():
   args = parser.parse_args()
 
   gait = reference_gait(G=1.0)
-  flat = ex.Experiment(Simulator(terrain="flat"), ex.ExperimentConfig(terrain="flat"))
+  flat = ex.Experiment(Simulator(terrain="flat"), ExperimentConfig(terrain="flat"))
   offset = flat.travel_offset(gait)
   n_samples = args.cycles * ex.SAMPLES_PER_CYCLE
   sample_every = flat.horizon(gait)[1]

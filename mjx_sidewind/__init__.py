@@ -12,7 +12,7 @@ _EXPORTS = {"GaitParams": "params", "RobotParams": "params", "SimConfig": "param
             "reference_gait": "gait", "InitialCondition": "types", "Simulator": "rollout",
             "Trajectory": "types",
             # An experiment's episodes and their metrics (docs/library.md).
-            "Experiment": "experiments", "ExperimentConfig": "experiments",
+            "Experiment": "experiments", "ExperimentConfig": "types",
             "sample_initial_conditions": "experiments", "gait_batch": "experiments",
             "summarize": "experiments",
             # A sweep from Python: parsed, run (resumable) into a directory, its dataset.

@@ -75,6 +75,7 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_description,
                                   flat_initial_conditions)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import ExperimentConfig
 
 
 class Unknown(NamedTuple):
@@ -232,7 +233,7 @@ class Calibration:
     self.backend = default_backend() if cfg.backend == "auto" else cfg.backend
     self.base = physics.profile(cfg.profile)
     self.sim = Simulator(RobotParams(), SimConfig(), "flat", self.base)
-    self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(terrain="flat",
+    self.exp = ex.Experiment(self.sim, ExperimentConfig(terrain="flat",
                                                            n_cycles=cfg.n_cycles))
     gaits = [self._gait(c, 1.0) for c in CONDITIONS]
     # One frequency for every condition (one horizon, one compile): the smallest the servo

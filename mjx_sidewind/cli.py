@@ -215,6 +215,7 @@ def _episode_batch(args):
   from mjx_sidewind.rollout import default_backend, step_progress
   from mjx_sidewind.sweep import compiles_of, job_size
   from mjx_sidewind import terrain_experiment as te
+  from mjx_sidewind.types import InitialConditionRanges
   from mjx_sidewind.validate import check_range
 
   family = args.terrain not in DEFAULT_CYCLES
@@ -245,7 +246,7 @@ def _episode_batch(args):
   print(job_size(args.n_ic, steps, backend, args.force, 0,
                  compiles_of(backend, batch.experiment.stops_decided)), file=sys.stderr)
   if args.terrain == "posts":
-    warning = ex.reach_warning(cycles, ex.InitialConditionRanges().distance[0], "--cycles")
+    warning = ex.reach_warning(cycles, InitialConditionRanges().distance[0], "--cycles")
     if warning:
       print(warning, file=sys.stderr)
   return batch, backend

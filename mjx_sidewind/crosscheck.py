@@ -29,25 +29,22 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import pathlib
 import sys
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import xarray as xr
 
-from mjx_sidewind import experiments as ex
 from mjx_sidewind.files import write_text
 from mjx_sidewind.rollout import device_description
 from mjx_sidewind.provenance import software
 from mjx_sidewind.stats import fisher_exact, mcnemar_exact
-from mjx_sidewind.store import MANIFEST, RESULTS, check_writable, read_manifest
-from mjx_sidewind.sweep import SweepRun, default_batch_size
-from mjx_sidewind.sweep_file import parse_recorded
-from mjx_sidewind.sweep_inputs import plan_sweep
+from mjx_sidewind.store import MANIFEST, RESULTS, check_writable
+from mjx_sidewind.sweep import (SweepRun, cell_label, default_batch_size, find_cell, open_sweep,
+                                saved_metrics, swept_values)
 from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.types import EpisodeMetrics
 
 OUTCOMES = ("success", "jammed", "unstable")
 OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
@@ -96,7 +93,7 @@ def _distribution(x: np.ndarray) -> dict:
           "sign_test_p": mcnemar_exact(int(np.sum(x > 0)), int(np.sum(x < 0)))}
 
 
-def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
+def compare(ref: EpisodeMetrics, check: EpisodeMetrics, cells: np.ndarray,
             cell_labels: list[str], thresholds: Thresholds = Thresholds()) -> dict:
   """Agreement of paired per-episode metrics (numpy, leading sample axis) and the verdict.
 
@@ -150,65 +147,9 @@ def compare(ref: ex.EpisodeMetrics, check: ex.EpisodeMetrics, cells: np.ndarray,
                              per_cell_alpha=a / len(per_cell))}
 
 
-# --- the sweep and the re-run ---------------------------------------------------
-def swept_values(run: SweepRun) -> list[dict]:
-  """Each grid cell's swept parameters, {name: value}, in cell order."""
-  return [{p: cell[p] for d in run.sweep.dims for p in d.values} for cell in run.sweep.cells()]
-
-
-def cell_label(values: dict) -> str:
-  return ", ".join(f"{p}={v:g}" for p, v in values.items())
-
-
-def find_cell(text: str, cells: list[dict]) -> int:
-  """Index of the grid cell named by `NAME=VALUE,...` (every swept parameter, any order)."""
-  labels = "; ".join(map(cell_label, cells))
-  want = {}
-  for item in text.split(","):
-    name, sep, value = item.partition("=")
-    try:
-      if not sep:
-        raise ValueError(item)
-      want[name.strip()] = float(value)
-    except ValueError:
-      raise ValueError(f"--cell {text!r}: expected NAME=VALUE,... naming one of: "
-                       f"{labels}") from None
-  for c, swept in enumerate(cells):
-    if set(swept) == set(want) and all(math.isclose(swept[p], want[p], abs_tol=1e-9)
-                                       for p in want):
-      return c
-  raise ValueError(f"--cell {text!r} is not a cell of this sweep; its cells: {labels}")
-
-
-def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
-  """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset,
-  every batch file and the dataset verified (`SweepRun.results`)."""
-  out_dir = pathlib.Path(out_dir)
-  if not (out_dir / MANIFEST).is_file():
-    raise ValueError(f"{out_dir}: no {MANIFEST}: not a sweep directory (made by "
-                     "`mjx-sidewind sweep FILE --out DIR`)")
-  if not (out_dir / RESULTS).is_file():
-    raise ValueError(f"{out_dir}: no {RESULTS}: the sweep has not finished; rerun its "
-                     "`mjx-sidewind sweep` command to complete it")
-  manifest = read_manifest(out_dir)
-  sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
-  run = SweepRun(plan_sweep(sweep), out_dir, manifest, quiet=True)
-  run.check_physics()
-  return run, run.results()
-
-
-def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> ex.EpisodeMetrics:
-  """The dataset's per-episode metrics of the given episode indices (cell-major, then IC)."""
-  order = (*run.sweep.dim_names, "ic")
-  out = []
-  for name in ex.EpisodeMetrics._fields:
-    x = ds[name].transpose(*order, ...).values
-    out.append(x.reshape(run.n_episodes, *x.shape[len(order):])[episodes])
-  return ex.EpisodeMetrics(*out)
-
-
+# --- the re-run -----------------------------------------------------------------
 def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
-          batch_size: int, quiet: bool = False) -> ex.EpisodeMetrics:
+          batch_size: int, quiet: bool = False) -> EpisodeMetrics:
   """The given episodes of `run` on `backend`, with the physical values `overrides`
   replaced (name -> value), in batches (the last one padded)."""
   exp = run.exp
@@ -225,7 +166,7 @@ def rerun(run: SweepRun, episodes: np.ndarray, backend: str, overrides: dict,
     parts.append([x[:len(chunk)] for x in m])
     if not quiet:
       print(f"  {first + len(chunk)}/{len(episodes)} episodes on {backend}", file=sys.stderr)
-  return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
+  return EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
 
 
 def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: dict | None = None,

@@ -17,6 +17,7 @@ from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
 from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
+from mjx_sidewind.types import EpisodeMetrics
 
 IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
 # The dimension of each per-episode metric with one (the others are scalars per episode).
@@ -94,7 +95,7 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
   return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
 
-def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics,
+def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics,
                   draws: dict[str, np.ndarray], travel: list[float], omega: float,
                   horizon: tuple[int, int], n_modules: int, batches_checksum: str
                   ) -> xr.Dataset:
@@ -117,7 +118,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics,
         "flag_meanings": " ".join(ex.FAILURES.values())})
   data["travel_offset_deg"] = (grid, np.degrees(np.reshape(travel, shape)))
   n = s.n_ic
-  cells = [ex.summarize(ex.EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
+  cells = [ex.summarize(EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
            for c in range(math.prod(shape))]
   for key in cells[0]:
     values = np.array([cell[key] for cell in cells]).reshape(*shape, -1)

@@ -50,7 +50,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -64,28 +63,11 @@ from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_ga
                                   compacting_rollout, host_float, on_host, per_episode,
                                   real_dtype, row_of_posts)
 from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
-from mjx_sidewind.validate import check_choice, check_int_range, check_range
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.types import (EpisodeMetrics, ExperimentConfig, InitialCondition,
+                                InitialConditionRanges, Trajectory)
 
 SAMPLES_PER_CYCLE = 20
-WORK_KINDS = ("absolute", "signed")
-
-
-@dataclasses.dataclass(frozen=True)
-class InitialConditionRanges:
-  """Uniform ranges the initial-condition sampler draws from (SI units, angles in deg)."""
-
-  distance: tuple[float, float] = (0.6, 0.9)  # centre of geometry to row line, m
-  attack_angle_deg: tuple[float, float] = (-30.0, 30.0)  # heading minus pi
-  lattice_offset: tuple[float, float] = (0.0, 1.0)  # fraction of a spacing
-  phase: tuple[float, float] = (0.0, 2 * math.pi)  # gait starting phase, rad
-
-  def __post_init__(self):
-    for name, low, high in (("distance", 0.3, 10.0), ("attack_angle_deg", -90.0, 90.0),
-                            ("lattice_offset", 0.0, 1.0), ("phase", -10.0, 10.0)):
-      lo, hi = getattr(self, name)
-      check_range(f"{name}[0]", lo, low, high)
-      check_range(f"{name}[1]", hi, lo, high)
 
 
 # Flat-ground speed of the reference gait at G = 0, m/cycle: 0.269 body lengths per cycle x
@@ -106,59 +88,6 @@ def reach_warning(n_cycles: int, distance_m: float, flag: str) -> str | None:
           f"the reference gait's flat-ground speed ({REFERENCE_SPEED_M_PER_CYCLE:g} m/cycle, "
           f"after a settling cycle) the body needs at least {needed}; set {flag} {needed} or "
           "more")
-
-
-@dataclasses.dataclass(frozen=True)
-class ExperimentConfig:
-  """Static settings of an experiment (changing any recompiles)."""
-
-  terrain: str = "flat"  # "flat" (model §5.1) or "posts" (§5.2, §5.3)
-  n_cycles: int = 10  # gait cycles per episode; model §5.2's limit for posts
-  work: str = "absolute"  # cable work for the cost of transport
-  jam_progress: float = 0.02  # m per cycle: under 10 % of a normal cycle's 0.21 m
-  contact_margin: float = 0.005  # m
-  # m: a module this close to the ground touches it; the resting penetration of the
-  # default contact softness is about 1 mm (test_experiments), a lifted module is
-  # tens of mm up (the template's side view, gait.side_view)
-  ground_margin: float = 0.005
-  unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
-
-  def __post_init__(self):
-    check_choice("terrain", self.terrain, ("flat", "posts"))
-    check_int_range("n_cycles", self.n_cycles, 2, 1000)
-    check_choice("work", self.work, WORK_KINDS)
-    check_range("jam_progress", self.jam_progress, 0.0, 1.0)
-    check_range("contact_margin", self.contact_margin, 0.0, 0.1)
-    check_range("ground_margin", self.ground_margin, 0.0, 0.1)
-    check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
-
-
-class EpisodeMetrics(NamedTuple):
-  """Per-episode outcome (add a leading batch axis for batches)."""
-
-  speed_m_per_cycle: jax.Array
-  speed_bl_per_cycle: jax.Array
-  cost_of_transport: jax.Array
-  wavelength_m: jax.Array  # per fitted wave (metrics.wavelength)
-  crossed: jax.Array  # bool
-  jammed: jax.Array  # bool
-  success: jax.Array  # bool
-  cycles_to_traverse: jax.Array  # nan where not crossed
-  reorientation_deg: jax.Array  # nan where not crossed
-  unstable: jax.Array  # bool
-  # (n_cycles - 1,) net displacement over cycles 2..n; NaN after the outcome was decided
-  per_cycle_displacement_m: jax.Array
-  ground_contact_fraction: jax.Array  # (n_modules,) share of the steady window in contact
-  template_contact_fraction: jax.Array  # (n_modules,) the same for the template's pattern
-  contact_pattern_error: jax.Array  # share of module-samples where the two differ
-  contact_patches: jax.Array  # mean number of separate contact patches
-  slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
-  # cycles the outcome took to be decided (`decided_sample`; n_cycles if it was not): what
-  # an episode is stepped for when decided episodes stop (to the end of that cycle)
-  decided_cycles: jax.Array
-  # the body's projected length over the commanded waves xi_H (metrics.wavelength_per_wave),
-  # the definition the calibration targets (docs/body_shape.md)
-  wavelength_per_wave_m: jax.Array
 
 
 # Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):

@@ -32,7 +32,7 @@ from mjx_sidewind.physics import PhysicalParams
 # float32 rounding of positions of order 1 m: coplanar points within this of a face's
 # plane are on it (m), and triangles of smaller doubled area are degenerate (m^2).
 _HEIGHT_TOLERANCE, _AREA_TOLERANCE = 1e-6, 1e-8
-TEMPLATE_CONTACT_MARGIN = 0.005  # m, as experiments.ExperimentConfig.ground_margin
+TEMPLATE_CONTACT_MARGIN = 0.005  # m, as types.ExperimentConfig.ground_margin
 # Phases per gait cycle at which the template's contact is tabulated: a 0.23 s step of
 # the 15 s reference cycle, fine beside the seconds a spool takes to take up slack.
 TEMPLATE_PHASES = 64

@@ -44,7 +44,7 @@ from mjx_sidewind import physics
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.validate import check_choice, check_int_range
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import EpisodeMetrics, InitialCondition, Trajectory
 
 GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
 GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "
@@ -73,7 +73,7 @@ class Episode:
 
   def __init__(self, sim: Simulator, exp: ex.Experiment, gait, ic: InitialCondition,
                physical: PhysicalParams, horizon: tuple[int, int], source: dict,
-               stored: ex.EpisodeMetrics | None = None, sweep_backend: str | None = None):
+               stored: EpisodeMetrics | None = None, sweep_backend: str | None = None):
     self.sim, self.exp, self.gait, self.ic, self.physical = sim, exp, gait, ic, physical
     self.horizon, self.source, self.stored, self.sweep_backend = (horizon, source, stored,
                                                                   sweep_backend)
@@ -93,15 +93,15 @@ def from_batch(batch: ex.EpisodeBatch, episode: int, source: dict) -> Episode:
 def from_sweep(out_dir, cell: str, ic: int) -> Episode:
   """Episode (cell, ic) of the finished sweep in `out_dir`; `cell` is a cell index or
   `NAME=VALUE,...` naming every swept parameter (as `crosscheck --cell`)."""
-  from mjx_sidewind import crosscheck  # noqa: PLC0415
+  from mjx_sidewind import sweep  # noqa: PLC0415
 
-  run, ds = crosscheck.open_sweep(out_dir)
-  values = crosscheck.swept_values(run)
+  run, ds = sweep.open_sweep(out_dir)
+  values = sweep.swept_values(run)
   if cell.strip().isdigit():
     c = int(cell)
     check_int_range("--cell", c, 0, len(values) - 1)
   else:
-    c = crosscheck.find_cell(cell, values)
+    c = sweep.find_cell(cell, values)
   check_int_range("--ic", ic, 0, run.sweep.n_ic - 1)
   e = np.array([c * run.sweep.n_ic + ic])
   take = lambda a: jnp.asarray(a[e])  # noqa: E731  (as SweepRun.metrics does)
@@ -110,16 +110,16 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
             "sweep_backend": run.backend}
   return Episode(run.sim, run.exp, jax.tree.map(take, run.gait), jax.tree.map(take, run.ic),
                  jax.tree.map(lambda a: a[e], run.physical), run.horizon, source,
-                 crosscheck.saved_metrics(run, ds, e), run.backend)
+                 sweep.saved_metrics(run, ds, e), run.backend)
 
 
-def simulate(ep: Episode) -> tuple[Trajectory, ex.EpisodeMetrics]:
+def simulate(ep: Episode) -> tuple[Trajectory, EpisodeMetrics]:
   """The episode on CPU MuJoCo: its trajectory (numpy, no batch axis, qpos recorded) and
   metrics (numpy scalars), computed as a sweep's CPU MuJoCo batch computes them."""
   traj = ep.sim.run(ep.gait, ep.ic, *ep.horizon, backend="mujoco", physical=ep.physical)
   m = ep.exp.trajectory_metrics(traj, ep.gait, ep.ic, ep.physical)
   return (Trajectory(*(np.asarray(x)[0] for x in traj)),
-          ex.EpisodeMetrics(*(np.asarray(x)[0] for x in m)))
+          EpisodeMetrics(*(np.asarray(x)[0] for x in m)))
 
 
 def episode_model(ep: Episode) -> mujoco.MjModel:
@@ -144,7 +144,7 @@ def cable_lengths(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
   return out
 
 
-def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: ex.EpisodeMetrics
+def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: EpisodeMetrics
                        ) -> xr.Dataset:
   """The episode's full trajectory at the sample rate, labeled (netCDF-ready)."""
   m = episode_model(ep)
@@ -347,7 +347,7 @@ def write_gif(frames: np.ndarray, path, fps: float) -> None:
                                               loop=0, optimize=False, disposal=1))
 
 
-def metrics_equal(stored: ex.EpisodeMetrics, replayed: ex.EpisodeMetrics) -> bool:
+def metrics_equal(stored: EpisodeMetrics, replayed: EpisodeMetrics) -> bool:
   """Whether a sweep's stored metrics of one episode (leading axis of 1) equal a replay's,
   bit for bit (NaN equal to NaN)."""
   def same(a, b):

@@ -22,11 +22,11 @@ import zlib
 
 import numpy as np
 
-from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.files import atomic_write, differences, json_checksum
 from mjx_sidewind.params import RobotParams
 from mjx_sidewind.sweep_file import Sweep, parse_recorded
+from mjx_sidewind.types import EpisodeMetrics
 
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 # 2: records the device count; 3: the model and solver settings; 4: the sweep identity
@@ -130,9 +130,9 @@ def sweep_identity(sweep: Sweep) -> str:
                         "physics": physics_record(sweep)})
 
 
-def checksum(arrays: dict[str, np.ndarray], fields=ex.EpisodeMetrics._fields) -> str:
+def checksum(arrays: dict[str, np.ndarray], fields=EpisodeMetrics._fields) -> str:
   """sha256 (hex) of the metrics of a batch (of a terrain cell: `fields` those of
-  `terrain_experiment.TerrainMetrics`): each field's name, dtype, shape and bytes."""
+  `types.TerrainMetrics`): each field's name, dtype, shape and bytes."""
   digest = hashlib.sha256()
   for name in fields:
     x = np.ascontiguousarray(arrays[name])
@@ -148,9 +148,9 @@ class BatchFileError(ValueError):
   (another cell), a missing metric, or metrics that do not match their checksum."""
 
 
-def read_batch(path: pathlib.Path, metrics_type=ex.EpisodeMetrics):
+def read_batch(path: pathlib.Path, metrics_type=EpisodeMetrics):
   """A batch file's identity record and metrics (a `metrics_type`: the terrain sweep's cell
-  files hold `terrain_experiment.TerrainMetrics`), checked against each other (episode
+  files hold `types.TerrainMetrics`), checked against each other (episode
   count, checksum); raises BatchFileError naming the file."""
   try:
     with np.load(path, allow_pickle=False) as z:

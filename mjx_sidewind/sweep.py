@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import pathlib
 import sys
@@ -82,10 +83,11 @@ from mjx_sidewind.provenance import invocation, software
 from mjx_sidewind.rollout import (BACKENDS, DEVICE_BACKENDS, default_backend, device_description,
                                   step_progress)
 from mjx_sidewind.store import BATCHES, MANIFEST, MANIFEST_FORMAT, RESULTS, BatchFileError
-from mjx_sidewind.sweep_file import Sweep, load_sweep
+from mjx_sidewind.sweep_file import Sweep, load_sweep, parse_recorded
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
                                        travel_steps)
 from mjx_sidewind.validate import check_choice, check_int_range
+from mjx_sidewind.types import EpisodeMetrics
 
 BATCH_AXIS = "batch"
 # Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
@@ -334,7 +336,7 @@ class SweepRun:
     self._verified.add(k)
     return True
 
-  def _read_verified(self, k: int) -> tuple[str, ex.EpisodeMetrics]:
+  def _read_verified(self, k: int) -> tuple[str, EpisodeMetrics]:
     """Batch k's checksum and metrics, its identity checked against this sweep's."""
     path = store.batch_path(self.dir, k)
     identity, metrics = store.read_batch(path)
@@ -356,7 +358,7 @@ class SweepRun:
     first = k * self.batch_size
     return np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
 
-  def metrics(self, episodes: np.ndarray) -> ex.EpisodeMetrics:
+  def metrics(self, episodes: np.ndarray) -> EpisodeMetrics:
     """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function
     (decided episodes stopped where the manifest says so, `Experiment.run`)."""
     stop = self.manifest["stop_decided"]
@@ -434,14 +436,14 @@ class SweepRun:
     return ds
 
   # --- results ----------------------------------------------------------------
-  def _load_batches(self) -> tuple[ex.EpisodeMetrics, str]:
+  def _load_batches(self) -> tuple[EpisodeMetrics, str]:
     """Every batch's metrics, concatenated, and a checksum of the batch files' checksums."""
     parts, digest = [], hashlib.sha256()
     for k in range(self.n_batches):
       checksum, metrics = self._read_verified(k)
       digest.update(checksum.encode())
       parts.append(metrics)
-    return ex.EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts))), digest.hexdigest()
+    return EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts))), digest.hexdigest()
 
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
@@ -486,3 +488,61 @@ def run_sweep(path, out_dir, backend: str = "auto", batch_size: int | None = Non
   """
   return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, backend, batch_size,
                   quiet, force, stop_decided).run(shard)
+
+
+# --- a finished sweep, read back (`crosscheck`, `show`) ---------------------------------
+def swept_values(run: SweepRun) -> list[dict]:
+  """Each grid cell's swept parameters, {name: value}, in cell order."""
+  return [{p: cell[p] for d in run.sweep.dims for p in d.values} for cell in run.sweep.cells()]
+
+
+def cell_label(values: dict) -> str:
+  """A cell's swept values as text, e.g. "G=0, spacing=0.6"."""
+  return ", ".join(f"{p}={v:g}" for p, v in values.items())
+
+
+def find_cell(text: str, cells: list[dict]) -> int:
+  """Index of the grid cell named by `NAME=VALUE,...` (every swept parameter, any order)."""
+  labels = "; ".join(map(cell_label, cells))
+  want = {}
+  for item in text.split(","):
+    name, sep, value = item.partition("=")
+    try:
+      if not sep:
+        raise ValueError(item)
+      want[name.strip()] = float(value)
+    except ValueError:
+      raise ValueError(f"--cell {text!r}: expected NAME=VALUE,... naming one of: "
+                       f"{labels}") from None
+  for c, swept in enumerate(cells):
+    if set(swept) == set(want) and all(math.isclose(swept[p], want[p], abs_tol=1e-9)
+                                       for p in want):
+      return c
+  raise ValueError(f"--cell {text!r} is not a cell of this sweep; its cells: {labels}")
+
+
+def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
+  """The finished sweep in `out_dir` (inputs rebuilt from its manifest) and its dataset,
+  every batch file and the dataset verified (`SweepRun.results`)."""
+  out_dir = pathlib.Path(out_dir)
+  if not (out_dir / MANIFEST).is_file():
+    raise ValueError(f"{out_dir}: no {MANIFEST}: not a sweep directory (made by "
+                     "`mjx-sidewind sweep FILE --out DIR`)")
+  if not (out_dir / RESULTS).is_file():
+    raise ValueError(f"{out_dir}: no {RESULTS}: the sweep has not finished; rerun its "
+                     "`mjx-sidewind sweep` command to complete it")
+  manifest = store.read_manifest(out_dir)
+  sweep = parse_recorded(manifest["text"], manifest["source"], manifest["overrides"])
+  run = SweepRun(plan_sweep(sweep), out_dir, manifest, quiet=True)
+  run.check_physics()
+  return run, run.results()
+
+
+def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> EpisodeMetrics:
+  """The dataset's per-episode metrics of the given episode indices (cell-major, then IC)."""
+  order = (*run.sweep.dim_names, "ic")
+  out = []
+  for name in EpisodeMetrics._fields:
+    x = ds[name].transpose(*order, ...).values
+    out.append(x.reshape(run.n_episodes, *x.shape[len(order):])[episodes])
+  return EpisodeMetrics(*out)

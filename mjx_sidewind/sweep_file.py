@@ -50,12 +50,12 @@ from typing import NamedTuple
 import numpy as np
 
 from mjx_sidewind import physics
-from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
 from mjx_sidewind.files import read_text
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, MAX_DT, SCENE_PARAMETERS,
                                   SWEPT_GAIT, RobotParams, SimConfig)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import ExperimentConfig, InitialConditionRanges
 
 # Every parameter a sweep file may name (`params.Parameter` rows): the gait's but omega
 # (OMEGA_KEY), the scene's and the physical ones; a physical parameter's default (None) is

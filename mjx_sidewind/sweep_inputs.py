@@ -24,7 +24,7 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype, step_progress
 from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
 from mjx_sidewind.validate import check_range
-from mjx_sidewind.types import InitialCondition
+from mjx_sidewind.types import ExperimentConfig, InitialCondition
 
 DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).
@@ -61,7 +61,7 @@ def plan_sweep(sweep: Sweep) -> SweepPlan:
   frequency (the file's `omega`, else `derived_omega`) and horizon."""
   simulator = Simulator(RobotParams(), sweep.sim_config(), sweep.terrain,
                         physics.profile(sweep.profile))
-  experiment = ex.Experiment(simulator, ex.ExperimentConfig(
+  experiment = ex.Experiment(simulator, ExperimentConfig(
       terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
   cells = tuple(sweep.cells())
   every_cell = gait_from_values({k: sweep.values(k) for k in SWEPT_GAIT}, 1.0)

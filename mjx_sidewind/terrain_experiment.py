@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -50,7 +49,8 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype
 from mjx_sidewind.stats import MIN_SPREAD_N, spread_text, wilson_interval
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
+                                TerrainMetrics, Trajectory)
 
 SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
 
@@ -61,9 +61,9 @@ class TerrainExperimentConfig:
 
   family: str = "field"  # terrain.FAMILIES
   n_cycles: int = 10  # model §5.2's cycle limit, kept for the band
-  jam_progress: float = ex.ExperimentConfig.jam_progress  # m per cycle, the post row's
-  contact_margin: float = ex.ExperimentConfig.contact_margin  # m, the post row's
-  unstable_speed: float = ex.ExperimentConfig.unstable_speed  # m/s
+  jam_progress: float = ExperimentConfig.jam_progress  # m per cycle, the post row's
+  contact_margin: float = ExperimentConfig.contact_margin  # m, the post row's
+  unstable_speed: float = ExperimentConfig.unstable_speed  # m/s
   # deg: a joint this far from its command has been pushed by contact or gravity. On flat
   # ground at G = 0 the servo's reel-speed limit and the stops already keep joints off
   # their template: the 95th percentile of |actual - commanded| over all joints and samples
@@ -90,28 +90,7 @@ class TerrainExperimentConfig:
 # centre of geometry along +y (64 starts each at G = 0 and 1, attack angles +-30 deg),
 # and a module's skin 0.0375 m beyond it, so every start is off the band
 # (tests/test_terrain.py::test_start_is_clear_of_the_band).
-START_RANGES = ex.InitialConditionRanges(distance=(0.45, 0.6))
-
-
-class TerrainMetrics(NamedTuple):
-  """Per-episode outcome on a terrain (add a leading batch axis for batches)."""
-
-  progress_m_per_cycle: jax.Array  # (n_cycles - 1,) along +y, cycles 2..n
-  mean_progress_m_per_cycle: jax.Array  # end of cycle 1 to crossing (or end), per cycle
-  crossed: jax.Array  # bool
-  jammed: jax.Array  # bool
-  success: jax.Array  # bool
-  cycles_to_cross: jax.Array  # nan where not crossed
-  heading_deviation_deg: jax.Array
-  cable_work_j: jax.Array
-  cost_of_transport: jax.Array
-  compliance_share: jax.Array  # (n_joints,)
-  obstacle_contact_share: jax.Array  # share of samples in contact with an obstacle
-  unstable: jax.Array  # bool
-  left_terrain: jax.Array  # bool: beyond the height field's edge (ground terrains)
-  slot_miss: jax.Array  # bool (always False on ground terrains)
-  slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
-  path_xy: jax.Array  # (S, 2) the centre of geometry at each sample, m (for figures)
+START_RANGES = InitialConditionRanges(distance=(0.45, 0.6))
 
 
 def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
@@ -177,7 +156,7 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
 def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
                               travel_offset: float = 0.0,
                               layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout(),
-                              ranges: ex.InitialConditionRanges = START_RANGES
+                              ranges: InitialConditionRanges = START_RANGES
                               ) -> tuple[InitialCondition, jax.Array]:
   """Reproducible episodes: start poses from `seed` (`experiments.sample_initial_conditions`)
   and each episode's terrain from (seed, episode) (`terrain.episode_seeds`); `params` host

@@ -49,6 +49,7 @@ from mjx_sidewind.files import (differences, json_checksum, read_text, save_figu
                                  write_text)
 from mjx_sidewind.sweep_inputs import cell_seed
 from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.types import TerrainMetrics
 
 GRID_KEYS = ("G",)  # besides the terrain values
 CELLS, RESULTS, SUMMARY = "cells", "results.nc", "summary.json"
@@ -152,7 +153,7 @@ def _verified_cell(out: pathlib.Path, c: int, record: dict):
   if not path.exists():
     return None
   try:
-    identity, metrics = store.read_batch(path, te.TerrainMetrics)
+    identity, metrics = store.read_batch(path, TerrainMetrics)
     if identity.get("sweep_id") == json_checksum(record) and identity.get("cell") == c:
       return metrics
     if identity.get("sweep_id") == json_checksum(record):
@@ -205,7 +206,7 @@ def run(sweep: dict, out_dir, backend: str, quiet: bool = False, force: bool = F
     store.write_batch(cell_path(out, c), arrays, {
         "sweep_id": json_checksum(record), "settings": record, "cell": c,
         "n_episodes": sweep["n_ic"]})
-    per_cell[c] = te.TerrainMetrics(**arrays)
+    per_cell[c] = TerrainMetrics(**arrays)
   ds = dataset(sweep, per_cell, sim, backend)
   ds.attrs["sweep_id"] = json_checksum(record)
   write_netcdf(out / RESULTS, ds)

@@ -52,6 +52,7 @@ from mjx_sidewind.gait import reference_gait
 from mjx_sidewind.params import GAIT_PARAMETERS, GaitParams
 from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import ExperimentConfig, InitialConditionRanges
 
 # The tunable parameters (GaitParams fields) and their boxes, in the fields' units (rad,
 # waves per body, Hz, 1): params.GAIT_PARAMETERS's `tune` column.
@@ -165,9 +166,9 @@ class Tuner:
     self.n_samples = max(2, int(round(cfg.horizon_cycles * steps_per_cycle / cfg.sample_every)))
     self.first = min(int(round(cfg.settle_cycles * steps_per_cycle / cfg.sample_every)),
                      self.n_samples - 2)
-    self.experiment = ex.Experiment(self.sim, ex.ExperimentConfig(terrain=cfg.terrain))
-    ranges = ex.InitialConditionRanges(distance=(0.45, 0.55)) if cfg.terrain == "posts" else (
-        ex.InitialConditionRanges())
+    self.experiment = ex.Experiment(self.sim, ExperimentConfig(terrain=cfg.terrain))
+    ranges = InitialConditionRanges(distance=(0.45, 0.55)) if cfg.terrain == "posts" else (
+        InitialConditionRanges())
     offset = self.experiment.travel_offset(self.start) if cfg.terrain == "posts" else 0.0
     self.ic, self.phase0, _ = ex.sample_initial_conditions(cfg.seed, cfg.n_ic, 0.7,
                                                            self.sim.n_posts, offset, ranges)
@@ -301,7 +302,7 @@ class Tuner:
     cfg = self.cfg
     gait = self.gait({k: float(v) for k, v in params.items()})  # omega: start's unless tuned
     n_cycles = 10 if cfg.terrain == "posts" else cfg.heldout_cycles
-    experiment = ex.Experiment(self.sim, ex.ExperimentConfig(terrain=cfg.terrain,
+    experiment = ex.Experiment(self.sim, ExperimentConfig(terrain=cfg.terrain,
                                                              n_cycles=n_cycles))
     offset = experiment.travel_offset(gait) if cfg.terrain == "posts" else 0.0
     ic, phase0, _ = ex.sample_initial_conditions(cfg.heldout_seed, cfg.heldout_n, 0.7,

@@ -1,19 +1,30 @@
 """The records that flow between the simulator, the metrics and the stores: what an
-episode starts from and what it leaves. Plain named tuples of arrays with no simulator
-imports (no MuJoCo, no MJX), so that readers of results load without either.
+episode starts from, what it leaves, and what is measured of it (per-episode metrics at
+the post row and on flat ground, and on a terrain band), with the settings that shape
+them (the experiment's, the ranges initial conditions are drawn from). No simulator
+imports (no MuJoCo, no MJX, no jax at run time), so that readers of results load without
+them.
 
-Traced: every field is an array (batch along a leading axis), so a record crosses `jit`,
-`vmap` and `lax.scan` as a pytree.
+Traced: every field of a named tuple is an array (batch along a leading axis), so a record
+crosses `jit`, `vmap` and `lax.scan` as a pytree. Each metric's long name, units and
+dimensions are its row in `schema`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from typing import TYPE_CHECKING, NamedTuple
+
+from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 if TYPE_CHECKING:
   import jax
 
-__all__ = ["InitialCondition", "Trajectory"]
+__all__ = ["WORK_KINDS", "EpisodeMetrics", "ExperimentConfig", "InitialCondition",
+           "InitialConditionRanges", "TerrainMetrics", "Trajectory"]
+
+WORK_KINDS = ("absolute", "signed")
 
 
 class InitialCondition(NamedTuple):
@@ -50,3 +61,97 @@ class Trajectory(NamedTuple):
   # positions it is the whole state a replay or a rendering needs. None in trajectories
   # made by hand (e.g. from markers only).
   qpos: jax.Array | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class InitialConditionRanges:
+  """Uniform ranges the initial-condition sampler (`experiments.sample_initial_conditions`)
+  draws from (SI units, angles in deg)."""
+
+  distance: tuple[float, float] = (0.6, 0.9)  # centre of geometry to row line, m
+  attack_angle_deg: tuple[float, float] = (-30.0, 30.0)  # heading minus pi
+  lattice_offset: tuple[float, float] = (0.0, 1.0)  # fraction of a spacing
+  phase: tuple[float, float] = (0.0, 2 * math.pi)  # gait starting phase, rad
+
+  def __post_init__(self):
+    for name, low, high in (("distance", 0.3, 10.0), ("attack_angle_deg", -90.0, 90.0),
+                            ("lattice_offset", 0.0, 1.0), ("phase", -10.0, 10.0)):
+      lo, hi = getattr(self, name)
+      check_range(f"{name}[0]", lo, low, high)
+      check_range(f"{name}[1]", hi, lo, high)
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+  """Static settings of an experiment (`experiments.Experiment`; changing any recompiles)."""
+
+  terrain: str = "flat"  # "flat" (model §5.1) or "posts" (§5.2, §5.3)
+  n_cycles: int = 10  # gait cycles per episode; model §5.2's limit for posts
+  work: str = "absolute"  # cable work for the cost of transport
+  jam_progress: float = 0.02  # m per cycle: under 10 % of a normal cycle's 0.21 m
+  contact_margin: float = 0.005  # m
+  # m: a module this close to the ground touches it; the resting penetration of the
+  # default contact softness is about 1 mm (test_experiments), a lifted module is
+  # tens of mm up (the template's side view, gait.side_view)
+  ground_margin: float = 0.005
+  unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
+
+  def __post_init__(self):
+    check_choice("terrain", self.terrain, ("flat", "posts"))
+    check_int_range("n_cycles", self.n_cycles, 2, 1000)
+    check_choice("work", self.work, WORK_KINDS)
+    check_range("jam_progress", self.jam_progress, 0.0, 1.0)
+    check_range("contact_margin", self.contact_margin, 0.0, 0.1)
+    check_range("ground_margin", self.ground_margin, 0.0, 0.1)
+    check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
+
+
+class EpisodeMetrics(NamedTuple):
+  """Per-episode outcome at the post row or on flat ground (`experiments.episode_metrics`;
+  add a leading batch axis for batches)."""
+
+  speed_m_per_cycle: jax.Array
+  speed_bl_per_cycle: jax.Array
+  cost_of_transport: jax.Array
+  wavelength_m: jax.Array  # per fitted wave (metrics.wavelength)
+  crossed: jax.Array  # bool
+  jammed: jax.Array  # bool
+  success: jax.Array  # bool
+  cycles_to_traverse: jax.Array  # nan where not crossed
+  reorientation_deg: jax.Array  # nan where not crossed
+  unstable: jax.Array  # bool
+  # (n_cycles - 1,) net displacement over cycles 2..n; NaN after the outcome was decided
+  per_cycle_displacement_m: jax.Array
+  ground_contact_fraction: jax.Array  # (n_modules,) share of the steady window in contact
+  template_contact_fraction: jax.Array  # (n_modules,) the same for the template's pattern
+  contact_pattern_error: jax.Array  # share of module-samples where the two differ
+  contact_patches: jax.Array  # mean number of separate contact patches
+  slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
+  # cycles the outcome took to be decided (`experiments.decided_sample`; n_cycles if it was
+  # not): what an episode is stepped for when decided episodes stop (to the end of that cycle)
+  decided_cycles: jax.Array
+  # the body's projected length over the commanded waves xi_H (metrics.wavelength_per_wave),
+  # the definition the calibration targets (docs/body_shape.md)
+  wavelength_per_wave_m: jax.Array
+
+
+class TerrainMetrics(NamedTuple):
+  """Per-episode outcome on a terrain band (`terrain_experiment.terrain_episode_metrics`; add
+  a leading batch axis for batches)."""
+
+  progress_m_per_cycle: jax.Array  # (n_cycles - 1,) along +y, cycles 2..n
+  mean_progress_m_per_cycle: jax.Array  # end of cycle 1 to crossing (or end), per cycle
+  crossed: jax.Array  # bool
+  jammed: jax.Array  # bool
+  success: jax.Array  # bool
+  cycles_to_cross: jax.Array  # nan where not crossed
+  heading_deviation_deg: jax.Array
+  cable_work_j: jax.Array
+  cost_of_transport: jax.Array
+  compliance_share: jax.Array  # (n_joints,)
+  obstacle_contact_share: jax.Array  # share of samples in contact with an obstacle
+  unstable: jax.Array  # bool
+  left_terrain: jax.Array  # bool: beyond the height field's edge (ground terrains)
+  slot_miss: jax.Array  # bool (always False on ground terrains)
+  slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
+  path_xy: jax.Array  # (S, 2) the centre of geometry at each sample, m (for figures)

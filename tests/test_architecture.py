@@ -4,6 +4,8 @@ and no two modules import each other, directly or around a loop."""
 
 import ast
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -68,3 +70,28 @@ def test_no_import_loops():
 def test_argparse_only_in_the_command_line():
   users = sorted(p.stem for p in PACKAGE.glob("*.py") if "argparse" in p.read_text())
   assert users == ["cli"]
+
+
+def _loaded_after(imports: str, modules: tuple[str, ...]) -> list[str]:
+  """Which of `modules` a fresh interpreter holds after `import` of the comma-separated
+  `imports`."""
+  code = f"import sys, {imports}; print(' '.join(m for m in {modules!r} if m in sys.modules))"
+  return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                        check=True).stdout.split()
+
+
+def test_records_schema_and_statistics_import_no_simulator():
+  """The record types and the statistics load without jax or MuJoCo."""
+  assert _loaded_after("mjx_sidewind.types, mjx_sidewind.stats",
+                       ("jax", "mujoco", "mjx_sidewind.physics")) == []
+
+
+def test_readers_of_sweep_files_and_results_directories_load_no_mjx():
+  """Reading a sweep file or a results directory's manifest and batch files loads no MJX
+  (physics' parameter table still brings jax and MuJoCo's C bindings)."""
+  assert _loaded_after("mjx_sidewind.store, mjx_sidewind.sweep_file",
+                       ("mujoco.mjx", "mjx_sidewind.rollout", "mjx_sidewind.experiments")) == []
+
+
+def test_replays_open_sweeps_without_the_crosscheck():
+  assert "crosscheck" not in GRAPH["show"]

@@ -16,9 +16,9 @@ import pytest
 from scipy import stats
 
 from mjx_sidewind import cli, crosscheck, store, sweep
-from mjx_sidewind.experiments import EpisodeMetrics
 from mjx_sidewind.stats import fisher_exact, mcnemar_exact
 from mjx_sidewind.sweep_file import parse_sweep
+from mjx_sidewind.types import EpisodeMetrics
 
 TINY = """
 description = "post row, 4 cells x 1 IC, 3 cycles: a cross-check test"

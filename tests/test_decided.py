@@ -17,10 +17,11 @@ from mjx_sidewind import physics
 from mjx_sidewind.rollout import (Simulator, compaction_sizes, compacting_rollout,
                                   flat_initial_conditions, host_float, row_of_posts,
                                   warp_available)
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
+                                Trajectory)
 
 SPC = ex.SAMPLES_PER_CYCLE
-NEAR = ex.InitialConditionRanges(distance=(0.3, 0.4))
+NEAR = InitialConditionRanges(distance=(0.3, 0.4))
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def near_row():
   the `calibrated_v1` profile, whose episodes here mostly decide a cycle or more before the
   end (on the default 2 of 6 did, measured: it traverses less, docs/calibration.md)."""
   sim = Simulator(terrain="posts", physical=physics.profile("calibrated_v1"))
-  exp = ex.Experiment(sim, ex.ExperimentConfig(terrain="posts", n_cycles=6))
+  exp = ex.Experiment(sim, ExperimentConfig(terrain="posts", n_cycles=6))
   gait = ms.reference_gait(sim.physical, G=0.0)
   ic, phase0, _ = ex.sample_initial_conditions(5, 6, 0.7, sim.n_posts,
                                                exp.travel_offset(gait), NEAR)
@@ -82,7 +83,7 @@ def test_decision_is_causal(near_row, near_row_runs):
 def test_success_survives_instability_after_the_decision():
   """An episode that crossed and blew up two cycles after its decided sample traversed."""
   sim = Simulator(terrain="posts")
-  cfg = ex.ExperimentConfig(terrain="posts", n_cycles=6)
+  cfg = ExperimentConfig(terrain="posts", n_cycles=6)
   n = 6 * SPC
   y = np.linspace(-0.5, 1.0, n)  # straight ahead across the row at x = 0.35 (between posts)
   markers = np.stack([np.full((n, 13), 0.35), y[:, None] + (np.arange(13) - 6) * 0.02,
@@ -165,7 +166,7 @@ def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
   """Decided episodes that stop but stay in their batch (one size) leave the others' floats
   alone: the experiment's metrics equal those of episodes that ran on, bit for bit."""
   sim, gaits, ic, (n_samples, every) = fast_flat
-  exp = ex.Experiment(sim, ex.ExperimentConfig(n_cycles=3))
+  exp = ex.Experiment(sim, ExperimentConfig(n_cycles=3))
   physical = physics.batch(sim.physical, 4)
   half = _DecidesHalf(2.0, n_samples)
   traj = compacting_rollout(sim, "mjx", n_samples, every, gaits, ic, physical, half, SPC,

@@ -14,7 +14,8 @@ import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import geometry, metrics
 from mjx_sidewind.stats import wilson_interval
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
+                                Trajectory)
 
 SPC = ex.SAMPLES_PER_CYCLE
 PERIOD = 15.0  # s, for the hand-made trajectories
@@ -67,7 +68,7 @@ def test_translated_body_speed_and_cost_of_transport(flat_sim):
   n = 4 * SPC
   t = (np.arange(n) + 1) * PERIOD / SPC
   markers = np.stack([straight_body((0.0, v * ti), 0.0) for ti in t])
-  cfg = ex.ExperimentConfig(terrain="flat", n_cycles=4)
+  cfg = ExperimentConfig(terrain="flat", n_cycles=4)
   m = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim, cfg)
   assert float(m.speed_m_per_cycle) == pytest.approx(v * PERIOD, rel=1e-4)
   assert float(m.speed_bl_per_cycle) == pytest.approx(v * PERIOD / 1.31, rel=1e-4)
@@ -79,7 +80,7 @@ def test_translated_body_speed_and_cost_of_transport(flat_sim):
                        heavy)
   assert float(m2.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-5)
   signed = episode_metrics(trajectory(markers), posts_ic(np.zeros((0, 2))), gait(), flat_sim,
-                           ex.ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))
+                           ExperimentConfig(terrain="flat", n_cycles=4, work="signed"))
   assert float(signed.cost_of_transport) == pytest.approx(0.5 * float(m.cost_of_transport), rel=1e-3)
   np.testing.assert_allclose(m.per_cycle_displacement_m, v * PERIOD, rtol=1e-3)
 
@@ -90,7 +91,7 @@ def test_body_beyond_line_crosses_at_the_right_cycle(posts_sim):
   t = (np.arange(n) + 1) * PERIOD / SPC
   y0 = -0.6
   markers = np.stack([straight_body((0.0, y0 + v * ti), 0.0) for ti in t])
-  cfg = ex.ExperimentConfig(terrain="posts")
+  cfg = ExperimentConfig(terrain="posts")
   m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
   first = t[np.argmax(y0 + v * t > 0)]
   assert bool(m.crossed) and bool(m.success) and not bool(m.jammed)
@@ -101,7 +102,7 @@ def test_body_beyond_line_crosses_at_the_right_cycle(posts_sim):
 def test_body_that_never_reaches_the_line_fails(posts_sim):
   markers = np.stack([straight_body((0.0, -0.6), 0.0)] * (10 * SPC))
   m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
-                      ex.ExperimentConfig(terrain="posts"))
+                      ExperimentConfig(terrain="posts"))
   assert not bool(m.crossed) and not bool(m.success) and math.isnan(float(m.cycles_to_traverse))
   assert not bool(m.jammed)  # stalled, but touching nothing
   assert math.isnan(float(m.reorientation_deg))
@@ -115,7 +116,7 @@ def test_body_stalled_against_a_post_is_jammed(posts_sim):
   y = np.minimum(-0.5 + 0.01 * t, touch_y)  # moves in, then stalls against the post at x = 0
   markers = np.stack([straight_body((0.0, yi), 0.0) for yi in y])
   m = episode_metrics(trajectory(markers), posts_ic([[0.0, 0.0], [0.7, 0.0]]), gait(),
-                      posts_sim, ex.ExperimentConfig(terrain="posts"))
+                      posts_sim, ExperimentConfig(terrain="posts"))
   assert bool(m.jammed) and not bool(m.crossed) and not bool(m.success)
 
 
@@ -127,7 +128,7 @@ def test_speed_window_shorter_than_a_cycle_is_nan(posts_sim):
   markers = np.stack([straight_body((0.0, -0.6 + v * ti), 0.0) for ti in t])
   y_touch = -0.6 + v * t[SPC + SPC // 2]  # centre line at 1.5 cycles
   near = posts_ic([[0.0, y_touch + posts_sim.robot.module_radius], [5.0, 0.0]])
-  cfg = ex.ExperimentConfig(terrain="posts")
+  cfg = ExperimentConfig(terrain="posts")
   m = episode_metrics(trajectory(markers), near, gait(), posts_sim, cfg)
   assert math.isnan(float(m.speed_m_per_cycle)) and math.isnan(float(m.cost_of_transport))
   far = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim, cfg)
@@ -142,7 +143,7 @@ def test_rotated_body_gives_its_reorientation(posts_sim):
   turn = math.radians(30)  # heading 0 until the body is beyond the line, 30 deg after
   markers = np.stack([straight_body((0.0, yi), 0.0 if yi <= 0 else turn) for yi in y])
   m = episode_metrics(trajectory(markers), posts_ic(FAR_POSTS), gait(), posts_sim,
-                      ex.ExperimentConfig(terrain="posts"))
+                      ExperimentConfig(terrain="posts"))
   assert bool(m.crossed)
   assert float(m.reorientation_deg) == pytest.approx(30.0, abs=0.1)
 
@@ -164,7 +165,7 @@ def test_episode_wavelength_and_its_working_memory(posts_sim):
   wavelength, n = 0.6, 10 * SPC
   body = sine_body(wavelength)
   markers = np.stack([body + [0.0, -3.0 + 1e-3 * k, 0.0] for k in range(n)])
-  ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
+  ic, cfg = posts_ic(FAR_POSTS), ExperimentConfig(terrain="posts")
   m = episode_metrics(trajectory(markers), ic, gait(), posts_sim, cfg)
   assert float(m.wavelength_m) == pytest.approx(wavelength, rel=0.04)
   batch = 8
@@ -189,7 +190,7 @@ def test_body_axis_is_the_principal_direction_without_an_eigensolver(posts_sim):
                   -1.0, 1.0)[:, None]
   np.testing.assert_allclose(axis, ref, atol=1e-5)
   traj = trajectory(np.broadcast_to(sine_body(0.6), (10 * SPC, 13, 3)))
-  ic, cfg = posts_ic(FAR_POSTS), ex.ExperimentConfig(terrain="posts")
+  ic, cfg = posts_ic(FAR_POSTS), ExperimentConfig(terrain="posts")
   jaxpr = jax.make_jaxpr(lambda t: episode_metrics(t, ic, gait(), posts_sim, cfg))(traj)
   assert "eigh" not in str(jaxpr)
 
@@ -224,7 +225,7 @@ def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
   np.testing.assert_array_equal(ph1, ph2)
   ic3, _, _ = ex.sample_initial_conditions(8, 64, 0.6, posts_sim.n_posts, -1.0)
   assert not np.allclose(ic1.heading, ic3.heading)
-  lo, hi = ex.InitialConditionRanges().distance
+  lo, hi = InitialConditionRanges().distance
   assert np.all((d1["distance"] >= lo) & (d1["distance"] <= hi))
   # Place the bodies (jitted: op by op, placement and MJX's kinematics took twice as long) and
   # measure the clearance to the posts with C MuJoCo's kinematics.
@@ -247,13 +248,13 @@ def test_sampler_is_reproducible_and_starts_clear_of_posts(posts_sim):
 
 def test_bad_experiment_config():
   with pytest.raises(ValueError, match="n_cycles"):
-    ex.ExperimentConfig(n_cycles=1)
+    ExperimentConfig(n_cycles=1)
   with pytest.raises(ValueError, match="work"):
-    ex.ExperimentConfig(work="net")
+    ExperimentConfig(work="net")
   with pytest.raises(ValueError, match="attack_angle_deg"):
-    ex.InitialConditionRanges(attack_angle_deg=(-120.0, 0.0))
+    InitialConditionRanges(attack_angle_deg=(-120.0, 0.0))
   with pytest.raises(ValueError, match="terrain"):
-    ex.Experiment(ms.Simulator(terrain="flat"), ex.ExperimentConfig(terrain="posts"))
+    ex.Experiment(ms.Simulator(terrain="flat"), ExperimentConfig(terrain="posts"))
 
 
 def _plausible(summary, terrain):
@@ -268,7 +269,7 @@ def _plausible(summary, terrain):
 
 
 def test_flat_experiment_small_batch(flat_sim):
-  exp = ex.Experiment(flat_sim, ex.ExperimentConfig(terrain="flat", n_cycles=3))
+  exp = ex.Experiment(flat_sim, ExperimentConfig(terrain="flat", n_cycles=3))
   for G in (0.0, 1.0):
     gait = ms.reference_gait(G=G)
     ic, phase0, _ = ex.sample_initial_conditions(0, 2, 1.0, 0)
@@ -287,7 +288,7 @@ def test_flat_experiment_small_batch(flat_sim):
 @pytest.mark.parametrize("amp_deg, xi", [(75.0, 1.0), (82.5, 1.1)])
 def test_post_row_experiment_small_batch(posts_sim, amp_deg, xi):
   """model §5.2 (reference gait) and one §5.3 wavelength variant, 4 ICs, 6 cycles."""
-  exp = ex.Experiment(posts_sim, ex.ExperimentConfig(terrain="posts", n_cycles=6))
+  exp = ex.Experiment(posts_sim, ExperimentConfig(terrain="posts", n_cycles=6))
   gait = ms.reference_gait()._replace(amp_h=math.radians(amp_deg), xi_h=xi)
   ic, phase0, _ = ex.sample_initial_conditions(1, 4, 0.7, posts_sim.n_posts,
                                                exp.travel_offset(gait))
@@ -299,7 +300,7 @@ def test_post_row_experiment_small_batch(posts_sim, amp_deg, xi):
 
 
 def test_travel_offset_is_to_the_right_of_the_heading(flat_sim):
-  exp = ex.Experiment(flat_sim, ex.ExperimentConfig(terrain="flat"))
+  exp = ex.Experiment(flat_sim, ExperimentConfig(terrain="flat"))
   # Measured on the calibrated profile: -80.7 deg at G = 0, -81.7 deg at G = 1 (the
   # uncalibrated one: about -55 and -120).
   for G, (lo, hi) in ((0.0, (-95, -65)), (1.0, (-95, -65))):

@@ -28,6 +28,7 @@ from mjx_sidewind import (cli, crosscheck, experiments, plots, resources, show, 
 from mjx_sidewind import calibrate as calibrate_lib
 from mjx_sidewind import store as store_lib
 from mjx_sidewind import terrain_experiment as te
+from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 FLAT = """
 description = "two flat cells"
@@ -77,7 +78,7 @@ def _batch(out: Path, k: int) -> Path:
 def _assert_same_data(out: Path, original: xr.Dataset) -> None:
   ds = xr.load_dataset(out / store_lib.RESULTS)
   np.testing.assert_array_equal(ds["G"].values, original["G"].values)
-  for name in experiments.EpisodeMetrics._fields:
+  for name in EpisodeMetrics._fields:
     np.testing.assert_array_equal(ds[name].values, original[name].values, err_msg=name)
 
 
@@ -541,7 +542,7 @@ def test_show_save_onto_a_full_disk_exits_3_and_leaves_no_file(tmp_path, monkeyp
   samples = np.random.default_rng(0).random((1000, 40))
   monkeypatch.setattr(show, "simulate", lambda ep: (
       SimpleNamespace(time=samples[:, 0]),
-      experiments.EpisodeMetrics(*(np.zeros(()) for _ in experiments.EpisodeMetrics._fields))))
+      EpisodeMetrics(*(np.zeros(()) for _ in EpisodeMetrics._fields))))
   monkeypatch.setattr(show, "trajectory_dataset", lambda ep, traj, metrics: xr.Dataset(
       {"qpos": (("sample", "qpos_index"), samples)}))
   disk = _mount(tmp_path / "small", 2 * PAGE)
@@ -625,7 +626,7 @@ def terrain_runs(monkeypatch, tmp_path):
     n, samples = len(G), horizon[0]
     x = G + np.arange(n) / 10
     ok = G > 0.5
-    return te.TerrainMetrics(
+    return TerrainMetrics(
         progress_m_per_cycle=np.repeat(x[:, None], samples // te.SAMPLES_PER_CYCLE - 1, 1),
         mean_progress_m_per_cycle=x, crossed=ok, jammed=~ok, success=ok,
         cycles_to_cross=np.where(ok, 1.5, np.nan), heading_deviation_deg=x,
@@ -653,7 +654,7 @@ def _cells(out: Path) -> dict[str, bytes]:
 
 def _assert_same_terrain_data(out: Path, original: xr.Dataset) -> None:
   ds = xr.load_dataset(out / "results.nc")
-  for name in te.TerrainMetrics._fields:
+  for name in TerrainMetrics._fields:
     np.testing.assert_array_equal(ds[name].values, original[name].values, err_msg=name)
 
 

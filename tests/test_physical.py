@@ -26,6 +26,7 @@ from mjx_sidewind import cli, physics, rollout
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
+from mjx_sidewind.types import ExperimentConfig
 
 SMALL = ms.RobotParams(n_modules=4, body_length=0.44, pitch_joints=(2,), self_contact=False)
 BASE = physics.profile()
@@ -301,7 +302,7 @@ def test_cpu_episodes_carry_their_own_values_bit_for_bit(flat_sim, reference):
 def fast_experiment(flat_sim):
   """2 cycles of a 0.5 Hz gait (1000 steps a cycle) at A_H = 30 deg, on flat ground."""
   gait = ms.reference_gait()._replace(omega=0.5, amp_h=math.radians(30))
-  return ex.Experiment(flat_sim, ex.ExperimentConfig(n_cycles=2)), gait
+  return ex.Experiment(flat_sim, ExperimentConfig(n_cycles=2)), gait
 
 
 def test_cpu_episode_does_not_depend_on_its_batch(fast_experiment):

@@ -17,6 +17,7 @@ import pytest
 
 from mjx_sidewind import cli, provenance, resources, sweep, tune
 from mjx_sidewind import experiments as ex
+from mjx_sidewind.types import EpisodeMetrics
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -49,12 +50,12 @@ def test_typed_marker_and_license_ship():
 
 def test_failure_codes_order():
   t, f = True, False
-  m = ex.EpisodeMetrics(*([np.zeros(5)] * 4), crossed=np.array([t, f, t, t, f]),
+  m = EpisodeMetrics(*([np.zeros(5)] * 4), crossed=np.array([t, f, t, t, f]),
                         jammed=np.array([f, f, t, t, t]), success=np.array([t, f, f, f, f]),
                         cycles_to_traverse=np.zeros(5), reorientation_deg=np.zeros(5),
                         unstable=np.array([f, f, f, t, f]),
                         per_cycle_displacement_m=np.zeros((5, 1)),
-                        **{f: np.zeros(5) for f in ex.EpisodeMetrics._fields[11:]})
+                        **{f: np.zeros(5) for f in EpisodeMetrics._fields[11:]})
   codes = ex.failure_codes(m)
   assert codes.tolist() == [0, 3, 2, 1, 2]
   assert [ex.FAILURES[c] for c in codes] == ["traversed", "not_crossed", "jammed",
@@ -200,7 +201,7 @@ def test_python_path_is_exported_at_the_top_level():
   for name, module in (("parse_sweep", "sweep_file"), ("load_sweep", "sweep_file"),
                        ("open_run", "sweep"), ("run_sweep", "sweep"),
                        ("load_results", "dataset"), ("cell_table", "dataset"),
-                       ("Experiment", "experiments"), ("ExperimentConfig", "experiments"),
+                       ("Experiment", "experiments"), ("ExperimentConfig", "types"),
                        ("sample_initial_conditions", "experiments"),
                        ("gait_batch", "experiments"), ("summarize", "experiments")):
     assert getattr(ms, name) is getattr(importlib.import_module(f"mjx_sidewind.{module}"),

@@ -13,7 +13,7 @@ import xarray as xr
 
 from conftest import PLAIN_RUN
 from mjx_sidewind import cli, show
-from mjx_sidewind import experiments as ex
+from mjx_sidewind.types import EpisodeMetrics
 
 N_SAMPLES = 2 * 20  # 2 cycles x 20 samples per cycle
 
@@ -57,8 +57,8 @@ def test_replay_reproduces_stored_metrics(tiny_posts_sweep, replay):
 def test_metrics_equal_is_bit_for_bit(tiny_posts_sweep):
   """NaN equals NaN, one ulp of one metric does not (the replay check can fail)."""
   _, ds = tiny_posts_sweep
-  stored = ex.EpisodeMetrics(*(ds[k].sel(G=1.0).values[:1] for k in ex.EpisodeMetrics._fields))
-  replay = ex.EpisodeMetrics(*(np.asarray(x)[0] for x in stored))
+  stored = EpisodeMetrics(*(ds[k].sel(G=1.0).values[:1] for k in EpisodeMetrics._fields))
+  replay = EpisodeMetrics(*(np.asarray(x)[0] for x in stored))
   assert show.metrics_equal(stored, replay)
   wavelength = np.nextafter(replay.wavelength_m, np.inf, dtype=replay.wavelength_m.dtype)
   assert not show.metrics_equal(stored, replay._replace(wavelength_m=wavelength))

@@ -23,8 +23,8 @@ import xarray as xr
 
 from conftest import EXECUTABLE_EVENTS
 from mjx_sidewind import cli, dataset, provenance, store, sweep
-from mjx_sidewind.experiments import EpisodeMetrics
 from mjx_sidewind.sweep_file import load_sweep, parse_sweep
+from mjx_sidewind.types import EpisodeMetrics
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 POSTS_CI = SWEEPS / "posts_G_spacing_ci.toml"

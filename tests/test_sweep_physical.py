@@ -20,6 +20,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import RobotParams, SimConfig
 from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.sweep_file import load_sweep, parse_recorded, parse_sweep
+from mjx_sidewind.types import EpisodeMetrics, ExperimentConfig
 from conftest import count_compiles
 
 YAW_SWEEP = """
@@ -62,7 +63,7 @@ def experiments():
   def get(values: physics.PhysicalParams) -> ex.Experiment:
     if values not in cache:
       sim = Simulator(RobotParams(), SimConfig(), "flat", values)
-      cache[values] = ex.Experiment(sim, ex.ExperimentConfig(terrain="flat", n_cycles=2))
+      cache[values] = ex.Experiment(sim, ExperimentConfig(terrain="flat", n_cycles=2))
     return cache[values]
   return get
 
@@ -77,7 +78,7 @@ def _episode(run: sweep.SweepRun, e: int):
 def _saved(ds: xr.Dataset, run: sweep.SweepRun, e: int) -> list[np.ndarray]:
   """Episode e's metrics as the dataset holds them."""
   out = []
-  for name in ex.EpisodeMetrics._fields:
+  for name in EpisodeMetrics._fields:
     x = ds[name].transpose(*run.sweep.dim_names, "ic", ...).values
     out.append(x.reshape(run.n_episodes, *x.shape[len(run.sweep.dim_names) + 1:])[e])
   return out
@@ -116,7 +117,7 @@ def test_each_episode_equals_it_run_alone(yaw_run, experiments):
   for e in range(run.n_episodes):
     gait, ic, values = _episode(run, e)
     m = alone.run(gait, ic, "mujoco", run.horizon, physics.batch(values, 1))
-    for name, a, b in zip(ex.EpisodeMetrics._fields, m, _saved(ds, run, e)):
+    for name, a, b in zip(EpisodeMetrics._fields, m, _saved(ds, run, e)):
       np.testing.assert_array_equal(a[0], b, err_msg=f"episode {e}: {name}")
 
 
@@ -128,7 +129,7 @@ def test_each_episode_equals_a_simulator_compiled_with_its_values(yaw_run, exper
   for e in np.flatnonzero(run.physical.yaw_limit_deg == yaw):
     gait, ic, values = _episode(run, e)
     m = experiments(values).run(gait, ic, "mujoco", run.horizon)
-    for name, a, b in zip(ex.EpisodeMetrics._fields, m, _saved(ds, run, e)):
+    for name, a, b in zip(EpisodeMetrics._fields, m, _saved(ds, run, e)):
       np.testing.assert_array_equal(a[0], b, err_msg=f"episode {e}: {name}")
 
 

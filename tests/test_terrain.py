@@ -21,6 +21,7 @@ from mjx_sidewind import terrain as T
 from mjx_sidewind import terrain_experiment as te
 from mjx_sidewind.gait import reference_gait
 from mjx_sidewind.rollout import Simulator, mjx
+from mjx_sidewind.types import ExperimentConfig
 
 LAYOUT = T.TerrainLayout()
 
@@ -173,7 +174,7 @@ def test_bad_layout_and_flags_are_refused():
 @pytest.fixture(scope="module")
 def flat():
   """The flat-ground experiment whose travel-direction calibration the terrain runs use."""
-  return ex.Experiment(Simulator(terrain="flat"), ex.ExperimentConfig(terrain="flat",
+  return ex.Experiment(Simulator(terrain="flat"), ExperimentConfig(terrain="flat",
                                                                       n_cycles=2))
 
 
@@ -284,7 +285,7 @@ def test_slots_never_miss_a_post_within_reach():
   slots would miss posts (on the default, slower, it touched one post in 2 cycles at seeds
   3 and 4, measured, and two slots missed none: nothing to check)."""
   flat_v1 = ex.Experiment(Simulator(terrain="flat", physical=physics.profile("calibrated_v1")),
-                          ex.ExperimentConfig(terrain="flat", n_cycles=2))
+                          ExperimentConfig(terrain="flat", n_cycles=2))
   missed, touched, markers, first, posts, sim = brute_force_slots(flat_v1)
   assert len(touched) >= 2  # the body did reach the field
   assert not missed[16]  # checked at every physics step, against every post of the field

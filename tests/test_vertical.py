@@ -13,7 +13,7 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gl
 from mjx_sidewind import metrics, physics, vertical
 from mjx_sidewind.params import VERTICAL_STRATEGIES, vertical_strategy
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import ExperimentConfig, InitialCondition, Trajectory
 
 ROBOT = ms.RobotParams()
 PHYS = physics.profile()
@@ -184,7 +184,7 @@ def test_contact_pattern_error_of_handmade_trajectories(flat_sim):
   n, pitch = 3 * 20, ROBOT.pitch
   x = (np.arange(ROBOT.n_modules + 1)[::-1] - 6) * pitch
   lying = np.stack([x, np.zeros_like(x), np.full_like(x, ROBOT.module_radius)], axis=1)
-  cfg = ex.ExperimentConfig(terrain="flat", n_cycles=3)
+  cfg = ExperimentConfig(terrain="flat", n_cycles=3)
   ic = InitialCondition(centre_xy=jnp.zeros(2), heading=jnp.zeros(()),
                         post_xy=jnp.zeros((0, 2)))
   for lift, error, share in ((0.0, 0.0, 1.0), (0.1, 1.0, 0.0)):
