@@ -133,7 +133,9 @@ def _scene(terrain: str) -> str:
 
 
 def _print_table(result: dict, per_cycle) -> None:
+  from mjx_sidewind.schema import EPISODE_METRICS  # noqa: PLC0415
   from mjx_sidewind.stats import spread_text  # noqa: PLC0415
+  units = {m.name: m.units for m in EPISODE_METRICS}
   print(f"{_scene(result['terrain'])}, backend {result['backend']} ({result['device']}), "
         f"dt {result['dt_s'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, "
         f"G {result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
@@ -145,8 +147,9 @@ def _print_table(result: dict, per_cycle) -> None:
       print(f"{e:7d} " + " ".join(f"{x:7.3f}" for x in row))
   speed_bl = result["speed_bl_per_cycle"]
   rows = [("speed", spread_text(result["speed_m_per_cycle"], result["speed_m_per_cycle_std"], 3,
-                                "m/cycle") + (f" = {speed_bl:.3f} body lengths/cycle"
-                                              if math.isfinite(speed_bl) else "")),
+                                units["speed_m_per_cycle"])
+            + (f" = {speed_bl:.3f} {units['speed_bl_per_cycle']}" if math.isfinite(speed_bl)
+               else "")),
           ("cost of transport", spread_text(result["cost_of_transport"],
                                             result["cost_of_transport_std"], 2)
            + f" ({result['work']} work)"),
@@ -154,7 +157,7 @@ def _print_table(result: dict, per_cycle) -> None:
            f"({result['wavelength_m']:.3f} m per fitted wave)"),
           ("contact-pattern error", f"{result['contact_pattern_error']:.3f} of module-samples "
            f"({result['contact_patches']:.2f} patches, slip {result['slip_speed_m_per_s']:.3f} "
-           "m/s)")]
+           f"{units['slip_speed_m_per_s']})")]
   if result["terrain"] == "posts":
     lo, hi = result["traverse_probability_ci"]
     rows += [("spacing", f"{result['spacing_m']:.3f} m (spacing/wavelength "
@@ -165,7 +168,8 @@ def _print_table(result: dict, per_cycle) -> None:
              ("cycles to traverse", spread_text(result["cycles_to_traverse_mean"],
                                                 result["cycles_to_traverse_std"], 2)),
              ("reorientation", spread_text(result["reorientation_deg_mean"],
-                                           result["reorientation_deg_std"], 1, "deg")
+                                           result["reorientation_deg_std"], 1,
+                                           units["reorientation_deg"])
               + " (circular mean and s.d.)")]
   rows.append(("unstable episodes", str(result["n_unstable"])))
   for name, value in rows:

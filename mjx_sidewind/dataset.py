@@ -15,37 +15,18 @@ import xarray as xr
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
+from mjx_sidewind.schema import CYCLE_DIM, EPISODE_METRICS, MODULE_DIM
 from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
 from mjx_sidewind.types import EpisodeMetrics
 
-IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
-# The dimension of each per-episode metric with one (the others are scalars per episode).
-METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,
-               "template_contact_fraction": MODULE_DIM}
-# variable: (long name, units); flags have units "1"
+IC_DIM = "ic"
+# Each per-episode metric's dimensions beyond (grid..., ic) (`schema`).
+METRIC_DIMS = {m.name: m.dims for m in EPISODE_METRICS}
+# variable: (long name, units); flags have units "1": the metrics' (`schema`), the sampled
+# initial conditions' and the travel offset's
 VARIABLES = {
-    "speed_m_per_cycle": ("speed", "m/cycle"),
-    "speed_bl_per_cycle": ("speed", "body lengths/cycle"),
-    "cost_of_transport": ("mechanical cost of transport c_mt", "1"),
-    "wavelength_m": ("measured body wavelength per fitted wave", "m"),
-    "wavelength_per_wave_m": ("measured body wavelength per commanded wave", "m"),
-    "crossed": ("whole body crossed the row", "1"),
-    "jammed": ("jammed between posts", "1"),
-    "success": ("traversed (crossed, not jammed, stable)", "1"),
-    "cycles_to_traverse": ("cycles to traverse", "cycles"),
-    "reorientation_deg": ("reorientation", "deg"),
-    "unstable": ("simulation unstable", "1"),
-    "per_cycle_displacement_m": ("centre-of-geometry displacement per cycle", "m"),
-    "ground_contact_fraction": ("share of the steady window in ground contact", "1"),
-    "template_contact_fraction": ("share of the steady window the template rests on the ground",
-                                  "1"),
-    "contact_pattern_error": ("share of module-samples whose contact differs from the template's",
-                              "1"),
-    "contact_patches": ("mean number of separate ground-contact patches", "1"),
-    "slip_speed_m_per_s": ("mean speed of modules in ground contact", "m/s"),
-    "decided_cycles": ("cycles until the outcome was decided (experiments.decided_sample)",
-                       "cycles"),
+    **{m.name: (m.long_name, m.units) for m in EPISODE_METRICS},
     "ic_distance": ("initial distance from the row line", "m"),
     "ic_attack_angle_deg": ("initial attack angle", "deg"),
     "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
@@ -107,8 +88,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics,
   ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
   data = {}
   for name, x in m._asdict().items():
-    extra = (METRIC_DIMS[name],) if name in METRIC_DIMS else ()
-    data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
+    data[name] = ((*ep_dims, *METRIC_DIMS[name]), x.reshape(*ep_shape, *x.shape[1:]))
   for name, x in draws.items():
     data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
   if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code

@@ -62,6 +62,7 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_gait,
                                   compacting_rollout, host_float, on_host, per_episode,
                                   real_dtype, row_of_posts)
+from mjx_sidewind.schema import EPISODE_METRICS
 from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
 from mjx_sidewind.validate import check_int_range
 from mjx_sidewind.types import (EpisodeMetrics, ExperimentConfig, InitialCondition,
@@ -421,8 +422,9 @@ def episode_batch(gait: GaitParams, terrain: str, n_ic: int, seed: int, n_cycles
 
 def summarize(m: EpisodeMetrics, terrain: str) -> dict:
   """Per-cell summary of a batch of episodes (plain floats, JSON-ready): means over the
-  episodes that count, standard deviations from MIN_SPREAD_N of them on (else NaN), the
-  reorientation's as circular statistics (`circular_mean_sd`)."""
+  episodes that count (the stable ones for the metrics `schema` marks `cell_mean`),
+  standard deviations from MIN_SPREAD_N of them on (else NaN), the reorientation's as
+  circular statistics (`circular_mean_sd`)."""
   stable = ~m.unstable
   n, n_unstable = int(m.unstable.size), int(m.unstable.sum())
 
@@ -431,16 +433,10 @@ def summarize(m: EpisodeMetrics, terrain: str) -> dict:
     return (float(x.mean()) if x.size else float("nan"),
             float(x.std(ddof=1)) if x.size >= MIN_SPREAD_N else float("nan"))
 
-  speed, speed_sd = stats(m.speed_bl_per_cycle, stable)
-  speed_m, speed_m_sd = stats(m.speed_m_per_cycle, stable)
-  cot, cot_sd = stats(m.cost_of_transport, stable)
-  out = {"n_episodes": n, "n_unstable": n_unstable,
-         "speed_m_per_cycle": speed_m, "speed_m_per_cycle_std": speed_m_sd,
-         "speed_bl_per_cycle": speed, "speed_bl_per_cycle_std": speed_sd,
-         "cost_of_transport": cot, "cost_of_transport_std": cot_sd}
-  for name in ("wavelength_m", "wavelength_per_wave_m", "contact_pattern_error",
-               "contact_patches", "slip_speed_m_per_s"):
-    out[name], out[f"{name}_std"] = stats(getattr(m, name), stable)
+  out = {"n_episodes": n, "n_unstable": n_unstable}
+  for row in EPISODE_METRICS:
+    if row.cell_mean:
+      out[row.name], out[f"{row.name}_std"] = stats(getattr(m, row.name), stable)
   if terrain == "posts":
     k = int(m.success.sum())
     low, high = wilson_interval(k, n)

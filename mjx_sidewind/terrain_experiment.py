@@ -47,6 +47,7 @@ from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.schema import TERRAIN_METRICS
 from mjx_sidewind.stats import MIN_SPREAD_N, spread_text, wilson_interval
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
@@ -199,7 +200,8 @@ def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainPara
 
 
 def summarize(m: TerrainMetrics) -> dict:
-  """Per-cell summary of a batch of episodes (plain floats, JSON-ready)."""
+  """Per-cell summary of a batch of episodes (plain floats, JSON-ready): the metrics `schema`
+  marks `cell_mean` as mean and spread over the stable episodes without a slot miss."""
   n = int(m.success.size)
   valid = ~m.unstable & ~m.slot_miss
   k = int(m.success.sum())
@@ -217,9 +219,9 @@ def summarize(m: TerrainMetrics) -> dict:
          "n_crossed": int(m.crossed.sum()), "success_probability": k / n,
          "success_probability_ci": [float(low), float(high)],
          "min_slot_clearance_m": float(np.min(m.slot_clearance_m))}
-  for name in ("mean_progress_m_per_cycle", "heading_deviation_deg", "cable_work_j",
-               "cost_of_transport", "obstacle_contact_share"):
-    out[name], out[f"{name}_std"] = mean_sd(getattr(m, name), valid)
+  for row in TERRAIN_METRICS:
+    if row.cell_mean:
+      out[row.name], out[f"{row.name}_std"] = mean_sd(getattr(m, row.name), valid)
   out["cycles_to_cross"], out["cycles_to_cross_std"] = mean_sd(m.cycles_to_cross, m.success)
   out["compliance_share_per_joint"] = [float(x) for x in
                                        np.mean(np.asarray(m.compliance_share)[valid], axis=0)]

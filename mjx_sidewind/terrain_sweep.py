@@ -47,6 +47,7 @@ import numpy as np
 from mjx_sidewind.dataset import IC_DIM
 from mjx_sidewind.files import (differences, json_checksum, read_text, save_figure, write_netcdf,
                                  write_text)
+from mjx_sidewind.schema import TERRAIN_METRICS
 from mjx_sidewind.sweep_inputs import cell_seed
 from mjx_sidewind.validate import check_int_range
 from mjx_sidewind.types import TerrainMetrics
@@ -224,15 +225,14 @@ def dataset(sweep: dict, per_cell: list, sim, backend: str):
 
   shape = tuple(len(sweep["values"][d]) for d in sweep["dims"])
   dims = tuple(sweep["dims"])
-  extra = {"progress_m_per_cycle": ("cycle",), "compliance_share": ("joint",),
-           "path_xy": ("sample", "xy")}
+  extra = {m.name: m.dims for m in TERRAIN_METRICS}
   data = {}
   for name in per_cell[0]._fields:
     stacked = np.stack([np.asarray(getattr(m, name)) for m in per_cell])
     stacked = stacked.reshape(shape + stacked.shape[1:])
     if stacked.dtype == bool:
       stacked = stacked.astype(np.int8)
-    data[name] = (dims + (IC_DIM,) + extra.get(name, ()), stacked)
+    data[name] = (dims + (IC_DIM,) + extra[name], stacked)
   ds = xr.Dataset(data, coords={d: sweep["values"][d] for d in dims})
   ds.attrs.update(title=sweep["description"], terrain=sweep["terrain"],
                   n_cycles=sweep["n_cycles"], n_ic=sweep["n_ic"], seed=sweep["seed"],

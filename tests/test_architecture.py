@@ -12,7 +12,7 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "mjx_sidewind"
 # The pipeline's stages, in order; a module may import from its own stage and earlier ones.
 STAGES = (
-    ("_startup", "validate", "resources", "provenance", "files", "types", "stats"),
+    ("_startup", "validate", "resources", "provenance", "files", "types", "schema", "stats"),
     ("params", "terrain_params"),
     ("physics",),
     ("geometry", "terrain", "gait", "model", "statics"),
@@ -81,8 +81,8 @@ def _loaded_after(imports: str, modules: tuple[str, ...]) -> list[str]:
 
 
 def test_records_schema_and_statistics_import_no_simulator():
-  """The record types and the statistics load without jax or MuJoCo."""
-  assert _loaded_after("mjx_sidewind.types, mjx_sidewind.stats",
+  """The record types, the metric schema and the statistics load without jax or MuJoCo."""
+  assert _loaded_after("mjx_sidewind.types, mjx_sidewind.schema, mjx_sidewind.stats",
                        ("jax", "mujoco", "mjx_sidewind.physics")) == []
 
 

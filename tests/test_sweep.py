@@ -189,8 +189,8 @@ def test_end_to_end_dataset_and_figures(posts_run, capsys):
   np.testing.assert_array_equal(ds["spacing"], [0.6, 0.8])
   np.testing.assert_array_equal(ds["cycle"], [2, 3])
   for name in EpisodeMetrics._fields:
-    extra = (dataset.METRIC_DIMS[name],) if name in dataset.METRIC_DIMS else ()
-    assert ds[name].dims == ("G", "spacing", "ic", *extra) and "units" in ds[name].attrs
+    assert ds[name].dims == ("G", "spacing", "ic", *dataset.METRIC_DIMS[name])
+    assert "units" in ds[name].attrs
   for name in ("ic_distance", "ic_attack_angle_deg", "ic_lattice_offset", "ic_phase"):
     assert ds[name].dims == ("G", "spacing", "ic")
   assert float(ds["ic_distance"].min()) >= 0.3 and float(ds["ic_distance"].max()) <= 0.35
