@@ -37,11 +37,11 @@ def targets_table(result: dict, against: dict | None) -> list[str]:
     cells += [_fmt(t["model"]), f"{t['residual']:.2f}"]
     lines.append("| " + " | ".join(cells) + " |")
   unstable = sum(c["unstable_fraction"] for c in result["conditions"])
-  misfit = f"| misfit (sum of squared residuals) | | "
+  misfit = "| misfit (sum of squared residuals) | | "
   if against:
     misfit += f"{against['objective']:.1f} | | "
   lines.append(misfit + f"{result['objective']:.1f} | |")
-  lines.append(f"| unstable fraction, summed over conditions | 0 | "
+  lines.append("| unstable fraction, summed over conditions | 0 | "
                + (f"{np.sum(against['conditions']['unstable']):.3f} | | " if against else "")
                + f"{unstable:.3f} | |")
   return lines

@@ -16,8 +16,8 @@ _EXPORTS = {
     "batch_gait": "rollout", "flat_initial_conditions": "rollout",
     "InitialCondition": "types", "Trajectory": "types",
     # An experiment's episodes and their metrics.
-    "Experiment": "experiments", "ExperimentConfig": "experiments",
-    "EpisodeMetrics": "experiments", "sample_initial_conditions": "experiments",
+    "Experiment": "experiments", "ExperimentConfig": "types",
+    "EpisodeMetrics": "types", "sample_initial_conditions": "experiments",
     "gait_batch": "experiments", "summarize": "experiments",
     # A sweep from Python: parsed, run (resumable) into a directory, its dataset.
     "parse_sweep": "sweep_file", "load_sweep": "sweep_file", "SweepOptions": "sweep",

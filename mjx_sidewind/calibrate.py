@@ -66,7 +66,8 @@ from scipy.stats import qmc
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.files import differences, json_checksum, no_data, save_figure, write_text
+from mjx_sidewind.files import (differences, json_checksum, no_data, save_figure, to_json,
+                                write_text)
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   gait_from_values)
@@ -74,6 +75,7 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_description,
                                   flat_initial_conditions)
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import ExperimentConfig
 
 __all__ = ["Unknown", "UNKNOWNS", "TIED", "Condition", "REFERENCE_G", "WAVES", "CONDITIONS",
            "Target", "SPEED_SIGMA", "WAVELENGTH_SIGMA", "COT_RATIO_SIGMA", "REFERENCE",
@@ -238,7 +240,7 @@ class Calibration:
     self.backend = default_backend() if cfg.backend == "auto" else cfg.backend
     self.base = physics.profile(cfg.profile)
     self.sim = Simulator(RobotParams(), SimConfig(), "flat", self.base)
-    self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(terrain="flat",
+    self.exp = ex.Experiment(self.sim, ExperimentConfig(terrain="flat",
                                                            n_cycles=cfg.n_cycles))
     gaits = [self._gait(c, 1.0) for c in CONDITIONS]
     # One frequency for every condition (one horizon, one compile): the smallest the servo
@@ -667,16 +669,3 @@ def print_summary(result: dict) -> None:
   for u in result["unknowns"]:
     lo, hi = u["plausible_interval"]
     print(f"  {u['name']:18s} {u['value']:10.4g}  [{lo:9.4g}, {hi:9.4g}]  {u['pinned_down']}")
-
-
-def to_json(result: dict, indent: int = 1) -> str:
-  """The result as strict JSON: NaN and infinities become null."""
-  def clean(x):
-    if isinstance(x, float) and not math.isfinite(x):
-      return None
-    if isinstance(x, dict):
-      return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-      return [clean(v) for v in x]
-    return x
-  return json.dumps(clean(result), indent=indent, allow_nan=False)

@@ -15,38 +15,21 @@ import xarray as xr
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
+from mjx_sidewind.schema import CYCLE_DIM, EPISODE_METRICS, MODULE_DIM
+from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
+from mjx_sidewind.types import EpisodeMetrics
 
-__all__ = ["IC_DIM", "CYCLE_DIM", "MODULE_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
+__all__ = ["IC_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
            "dataset_attrs", "build_dataset", "cell_table", "load_results"]
 
-IC_DIM, CYCLE_DIM, MODULE_DIM = "ic", "cycle", "module"
-# The dimension of each per-episode metric with one (the others are scalars per episode).
-METRIC_DIMS = {"per_cycle_displacement_m": CYCLE_DIM, "ground_contact_fraction": MODULE_DIM,
-               "template_contact_fraction": MODULE_DIM}
-# variable: (long name, units); flags have units "1"
+IC_DIM = "ic"
+# Each per-episode metric's dimensions beyond (grid..., ic) (`schema`).
+METRIC_DIMS = {m.name: m.dims for m in EPISODE_METRICS}
+# variable: (long name, units); flags have units "1": the metrics' (`schema`), the sampled
+# initial conditions' and the travel offset's
 VARIABLES = {
-    "speed_m_per_cycle": ("speed", "m/cycle"),
-    "speed_bl_per_cycle": ("speed", "body lengths/cycle"),
-    "cost_of_transport": ("mechanical cost of transport c_mt", "1"),
-    "wavelength_m": ("measured body wavelength per fitted wave", "m"),
-    "wavelength_per_wave_m": ("measured body wavelength per commanded wave", "m"),
-    "crossed": ("whole body crossed the row", "1"),
-    "jammed": ("jammed between posts", "1"),
-    "success": ("traversed (crossed, not jammed, stable)", "1"),
-    "cycles_to_traverse": ("cycles to traverse", "cycles"),
-    "reorientation_deg": ("reorientation", "deg"),
-    "unstable": ("simulation unstable", "1"),
-    "per_cycle_displacement_m": ("centre-of-geometry displacement per cycle", "m"),
-    "ground_contact_fraction": ("share of the steady window in ground contact", "1"),
-    "template_contact_fraction": ("share of the steady window the template rests on the ground",
-                                  "1"),
-    "contact_pattern_error": ("share of module-samples whose contact differs from the template's",
-                              "1"),
-    "contact_patches": ("mean number of separate ground-contact patches", "1"),
-    "slip_speed_m_per_s": ("mean speed of modules in ground contact", "m/s"),
-    "decided_cycles": ("cycles until the outcome was decided (experiments.decided_sample)",
-                       "cycles"),
+    **{m.name: (m.long_name, m.units) for m in EPISODE_METRICS},
     "ic_distance": ("initial distance from the row line", "m"),
     "ic_attack_angle_deg": ("initial attack angle", "deg"),
     "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
@@ -96,7 +79,7 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
   return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
 
-def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics, *,
+def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics, *,
                   draws: dict[str, np.ndarray], travel: list[float], omega: float,
                   horizon: tuple[int, int], n_modules: int, batches_checksum: str
                   ) -> xr.Dataset:
@@ -108,8 +91,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics, *,
   ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
   data = {}
   for name, x in m._asdict().items():
-    extra = (METRIC_DIMS[name],) if name in METRIC_DIMS else ()
-    data[name] = ((*ep_dims, *extra), x.reshape(*ep_shape, *x.shape[1:]))
+    data[name] = ((*ep_dims, *METRIC_DIMS[name]), x.reshape(*ep_shape, *x.shape[1:]))
   for name, x in draws.items():
     data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
   if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code
@@ -119,7 +101,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: ex.EpisodeMetrics, *,
         "flag_meanings": " ".join(ex.FAILURES.values())})
   data["travel_offset_deg"] = (grid, np.degrees(np.reshape(travel, shape)))
   n = s.n_ic
-  cells = [ex.summarize(ex.EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
+  cells = [ex.summarize(EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
            for c in range(math.prod(shape))]
   for key in cells[0]:
     values = np.array([cell[key] for cell in cells]).reshape(*shape, -1)
@@ -149,7 +131,7 @@ def cell_table(ds: xr.Dataset) -> str:
   """A sweep dataset's per-cell summary as a text table, one row per cell: its swept values
   and, at a post row, successes/trials, the traverse probability and its 95 % Wilson
   interval; elsewhere the mean speed and cost of transport with their spread
-  (`experiments.spread_text`)."""
+  (`stats.spread_text`)."""
   dims = list(ds["cell_n_episodes"].dims)
   params = [c for c in ds.coords if c in PARAMS and ds[c].ndim == 1 and ds[c].dims[0] in dims]
   posts = ds.attrs["terrain"] == "posts"
@@ -167,9 +149,9 @@ def cell_table(ds: xr.Dataset) -> str:
               f"{float(cell['cell_traverse_probability_ci_low']):.3f}-"
               f"{float(cell['cell_traverse_probability_ci_high']):.3f}"]
     else:
-      row += [ex.spread_text(float(cell["cell_speed_bl_per_cycle"]),
+      row += [spread_text(float(cell["cell_speed_bl_per_cycle"]),
                              float(cell["cell_speed_bl_per_cycle_std"]), 3),
-              ex.spread_text(float(cell["cell_cost_of_transport"]),
+              spread_text(float(cell["cell_cost_of_transport"]),
                              float(cell["cell_cost_of_transport_std"]), 2)]
     rows.append(row)
   widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]

@@ -50,7 +50,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -63,35 +62,18 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_gait,
                                   compacting_rollout, host_float, on_host, per_episode,
                                   real_dtype, row_of_posts)
-from mjx_sidewind.validate import check_choice, check_int_range, check_range
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.schema import EPISODE_METRICS
+from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
+from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.types import (EpisodeMetrics, ExperimentConfig, InitialCondition,
+                                InitialConditionRanges, Trajectory)
 
-__all__ = ["SAMPLES_PER_CYCLE", "WORK_KINDS", "InitialConditionRanges",
-           "REFERENCE_SPEED_M_PER_CYCLE", "reach_warning", "ExperimentConfig", "EpisodeMetrics",
-           "FAILURES", "failure_codes", "sample_initial_conditions", "decided_sample", "held_after",
+__all__ = ["SAMPLES_PER_CYCLE", "REFERENCE_SPEED_M_PER_CYCLE", "reach_warning", "FAILURES",
+           "failure_codes", "sample_initial_conditions", "decided_sample", "held_after",
            "episode_metrics", "Experiment", "flat_simulator", "EpisodeBatch", "episode_batch",
-           "wilson_interval", "MIN_SPREAD_N", "circular_mean_sd", "spread_text", "summarize",
-           "gait_batch"]
+           "summarize", "gait_batch"]
 
 SAMPLES_PER_CYCLE = 20
-WORK_KINDS = ("absolute", "signed")
-
-
-@dataclasses.dataclass(frozen=True)
-class InitialConditionRanges:
-  """Uniform ranges the initial-condition sampler draws from (SI units, angles in deg)."""
-
-  distance: tuple[float, float] = (0.6, 0.9)  # centre of geometry to row line, m
-  attack_angle_deg: tuple[float, float] = (-30.0, 30.0)  # heading minus pi
-  lattice_offset: tuple[float, float] = (0.0, 1.0)  # fraction of a spacing
-  phase: tuple[float, float] = (0.0, 2 * math.pi)  # gait starting phase, rad
-
-  def __post_init__(self):
-    for name, low, high in (("distance", 0.3, 10.0), ("attack_angle_deg", -90.0, 90.0),
-                            ("lattice_offset", 0.0, 1.0), ("phase", -10.0, 10.0)):
-      lo, hi = getattr(self, name)
-      check_range(f"{name}[0]", lo, low, high)
-      check_range(f"{name}[1]", hi, lo, high)
 
 
 # Flat-ground speed of the reference gait at G = 0, m/cycle: 0.269 body lengths per cycle x
@@ -112,59 +94,6 @@ def reach_warning(n_cycles: int, distance_m: float, flag: str) -> str | None:
           f"the reference gait's flat-ground speed ({REFERENCE_SPEED_M_PER_CYCLE:g} m/cycle, "
           f"after a settling cycle) the body needs at least {needed}; set {flag} {needed} or "
           "more")
-
-
-@dataclasses.dataclass(frozen=True)
-class ExperimentConfig:
-  """Static settings of an experiment (changing any recompiles)."""
-
-  terrain: str = "flat"  # "flat" (model §5.1) or "posts" (§5.2, §5.3)
-  n_cycles: int = 10  # gait cycles per episode; model §5.2's limit for posts
-  work: str = "absolute"  # cable work for the cost of transport
-  jam_progress: float = 0.02  # m per cycle: under 10 % of a normal cycle's 0.21 m
-  contact_margin: float = 0.005  # m
-  # m: a module this close to the ground touches it; the resting penetration of the
-  # default contact softness is about 1 mm (test_experiments), a lifted module is
-  # tens of mm up (the template's side view, gait.side_view)
-  ground_margin: float = 0.005
-  unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
-
-  def __post_init__(self):
-    check_choice("terrain", self.terrain, ("flat", "posts"))
-    check_int_range("n_cycles", self.n_cycles, 2, 1000)
-    check_choice("work", self.work, WORK_KINDS)
-    check_range("jam_progress", self.jam_progress, 0.0, 1.0)
-    check_range("contact_margin", self.contact_margin, 0.0, 0.1)
-    check_range("ground_margin", self.ground_margin, 0.0, 0.1)
-    check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
-
-
-class EpisodeMetrics(NamedTuple):
-  """Per-episode outcome (add a leading batch axis for batches)."""
-
-  speed_m_per_cycle: jax.Array
-  speed_bl_per_cycle: jax.Array
-  cost_of_transport: jax.Array
-  wavelength_m: jax.Array  # per fitted wave (metrics.wavelength)
-  crossed: jax.Array  # bool
-  jammed: jax.Array  # bool
-  success: jax.Array  # bool
-  cycles_to_traverse: jax.Array  # nan where not crossed
-  reorientation_deg: jax.Array  # nan where not crossed
-  unstable: jax.Array  # bool
-  # (n_cycles - 1,) net displacement over cycles 2..n; NaN after the outcome was decided
-  per_cycle_displacement_m: jax.Array
-  ground_contact_fraction: jax.Array  # (n_modules,) share of the steady window in contact
-  template_contact_fraction: jax.Array  # (n_modules,) the same for the template's pattern
-  contact_pattern_error: jax.Array  # share of module-samples where the two differ
-  contact_patches: jax.Array  # mean number of separate contact patches
-  slip_speed_m_per_s: jax.Array  # mean ground-plane speed of modules in contact
-  # cycles the outcome took to be decided (`decided_sample`; n_cycles if it was not): what
-  # an episode is stepped for when decided episodes stop (to the end of that cycle)
-  decided_cycles: jax.Array
-  # the body's projected length over the commanded waves xi_H (metrics.wavelength_per_wave),
-  # the definition the calibration targets (docs/body_shape.md)
-  wavelength_per_wave_m: jax.Array
 
 
 # Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):
@@ -499,59 +428,11 @@ def episode_batch(gait: GaitParams, terrain: str, *, n_ic: int, seed: int, n_cyc
   return EpisodeBatch(simulator, experiment, gait, ic, phase0, experiment.horizon(gait), offset)
 
 
-def wilson_interval(successes, trials, confidence: float = 0.95):
-  """Wilson score interval of a binomial proportion at `confidence` (z the exact normal
-  quantile, scipy.stats.norm.ppf), (low, high); (0, 1) for no trials. It always holds the
-  observed proportion (at 0 of 3 the formula's low end rounds to 5.6e-17, not 0)."""
-  from scipy import stats  # noqa: PLC0415
-
-  check_range("confidence", confidence, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
-  z = float(stats.norm.ppf(0.5 + confidence / 2))
-  successes, trials = np.asarray(successes, float), np.asarray(trials, float)
-  safe = np.maximum(trials, 1.0)
-  p = successes / safe
-  denom = 1 + z**2 / safe
-  centre = (p + z**2 / (2 * safe)) / denom
-  half = z * np.sqrt(p * (1 - p) / safe + z**2 / (4 * safe**2)) / denom
-  low = np.where(trials > 0, np.minimum(centre - half, p), 0.0)
-  high = np.where(trials > 0, np.maximum(centre + half, p), 1.0)
-  return np.clip(low, 0, 1), np.clip(high, 0, 1)
-
-
-MIN_SPREAD_N = 3  # a spread (standard deviation) is reported from this many episodes on
-
-
-def circular_mean_sd(angles_deg) -> tuple[float, float]:
-  """Circular mean, wrapped to [-180, 180), and circular standard deviation of the finite
-  angles, deg (`scipy.stats.circmean`, `circstd`): 170 and -170 deg average to -180, not 0.
-  NaN mean for none; NaN spread below MIN_SPREAD_N angles."""
-  from scipy import stats  # noqa: PLC0415
-
-  a = np.asarray(angles_deg, float)
-  a = a[np.isfinite(a)]
-  if not a.size:
-    return float("nan"), float("nan")
-  mean = float(stats.circmean(a, high=180.0, low=-180.0))
-  sd = float(stats.circstd(a, high=180.0, low=-180.0)) if a.size >= MIN_SPREAD_N else (
-      float("nan"))
-  return (mean + 180.0) % 360.0 - 180.0, sd
-
-
-def spread_text(mean: float, sd: float, digits: int, unit: str = "") -> str:
-  """A summary's mean and spread for a table: "m +- s unit", "m unit (n < 3)" where the
-  spread is NaN (fewer than MIN_SPREAD_N episodes), "none" where the mean is (none)."""
-  unit = f" {unit}" if unit else ""
-  if not math.isfinite(mean):
-    return "none"
-  if not math.isfinite(sd):
-    return f"{mean:.{digits}f}{unit} (n < {MIN_SPREAD_N})"
-  return f"{mean:.{digits}f} +- {sd:.{digits}f}{unit}"
-
-
 def summarize(m: EpisodeMetrics, terrain: str) -> dict:
   """Per-cell summary of a batch of episodes (plain floats, JSON-ready): means over the
-  episodes that count, standard deviations from MIN_SPREAD_N of them on (else NaN), the
-  reorientation's as circular statistics (`circular_mean_sd`)."""
+  episodes that count (the stable ones for the metrics `schema` marks `cell_mean`),
+  standard deviations from MIN_SPREAD_N of them on (else NaN), the reorientation's as
+  circular statistics (`circular_mean_sd`)."""
   stable = ~m.unstable
   n, n_unstable = int(m.unstable.size), int(m.unstable.sum())
 
@@ -560,16 +441,10 @@ def summarize(m: EpisodeMetrics, terrain: str) -> dict:
     return (float(x.mean()) if x.size else float("nan"),
             float(x.std(ddof=1)) if x.size >= MIN_SPREAD_N else float("nan"))
 
-  speed, speed_sd = stats(m.speed_bl_per_cycle, stable)
-  speed_m, speed_m_sd = stats(m.speed_m_per_cycle, stable)
-  cot, cot_sd = stats(m.cost_of_transport, stable)
-  out = {"n_episodes": n, "n_unstable": n_unstable,
-         "speed_m_per_cycle": speed_m, "speed_m_per_cycle_std": speed_m_sd,
-         "speed_bl_per_cycle": speed, "speed_bl_per_cycle_std": speed_sd,
-         "cost_of_transport": cot, "cost_of_transport_std": cot_sd}
-  for name in ("wavelength_m", "wavelength_per_wave_m", "contact_pattern_error",
-               "contact_patches", "slip_speed_m_per_s"):
-    out[name], out[f"{name}_std"] = stats(getattr(m, name), stable)
+  out = {"n_episodes": n, "n_unstable": n_unstable}
+  for row in EPISODE_METRICS:
+    if row.cell_mean:
+      out[row.name], out[f"{row.name}_std"] = stats(getattr(m, row.name), stable)
   if terrain == "posts":
     k = int(m.success.sum())
     low, high = wilson_interval(k, n)

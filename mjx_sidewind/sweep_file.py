@@ -50,12 +50,12 @@ from typing import NamedTuple
 import numpy as np
 
 from mjx_sidewind import physics
-from mjx_sidewind.experiments import ExperimentConfig, InitialConditionRanges
 from mjx_sidewind.files import read_text
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, MAX_DT, SCENE_PARAMETERS,
                                   SWEPT_GAIT, RobotParams, SimConfig)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
+from mjx_sidewind.types import ExperimentConfig, InitialConditionRanges
 
 __all__ = ["PARAMS", "PHYSICAL", "OMEGA_KEY", "RESERVED_DIMS", "MAX_CELLS", "MAX_IC", "Dim",
            "Sweep", "parameter_value", "grid_values", "parse_sweep", "parse_recorded", "load_sweep"]

@@ -24,7 +24,7 @@ from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype, step_progress
 from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
 from mjx_sidewind.validate import check_range
-from mjx_sidewind.types import InitialCondition
+from mjx_sidewind.types import ExperimentConfig, InitialCondition
 
 __all__ = ["DRAWS", "TRAVEL_EPISODES", "TRAVEL_CYCLES", "SweepPlan", "plan_sweep", "derived_omega",
            "travel_steps", "travel_offsets", "cell_seed", "EpisodeInputs", "episode_inputs"]
@@ -64,7 +64,7 @@ def plan_sweep(sweep: Sweep) -> SweepPlan:
   frequency (the file's `omega`, else `derived_omega`) and horizon."""
   simulator = Simulator(RobotParams(), sweep.sim_config(), sweep.terrain,
                         physics.profile(sweep.profile))
-  experiment = ex.Experiment(simulator, ex.ExperimentConfig(
+  experiment = ex.Experiment(simulator, ExperimentConfig(
       terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
   cells = tuple(sweep.cells())
   every_cell = gait_from_values({k: sweep.values(k) for k in SWEPT_GAIT}, 1.0)

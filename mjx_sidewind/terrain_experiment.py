@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -48,8 +47,11 @@ from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.schema import TERRAIN_METRICS
+from mjx_sidewind.stats import MIN_SPREAD_N, spread_text, wilson_interval
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
-from mjx_sidewind.types import InitialCondition, Trajectory
+from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
+                                TerrainMetrics, Trajectory)
 
 __all__ = ["SAMPLES_PER_CYCLE", "TerrainExperimentConfig", "START_RANGES", "TerrainMetrics",
            "terrain_episode_metrics", "sample_initial_conditions", "TerrainExperiment",
@@ -64,9 +66,9 @@ class TerrainExperimentConfig:
 
   family: str = "field"  # terrain.FAMILIES
   n_cycles: int = 10  # model §5.2's cycle limit, kept for the band
-  jam_progress: float = ex.ExperimentConfig.jam_progress  # m per cycle, the post row's
-  contact_margin: float = ex.ExperimentConfig.contact_margin  # m, the post row's
-  unstable_speed: float = ex.ExperimentConfig.unstable_speed  # m/s
+  jam_progress: float = ExperimentConfig.jam_progress  # m per cycle, the post row's
+  contact_margin: float = ExperimentConfig.contact_margin  # m, the post row's
+  unstable_speed: float = ExperimentConfig.unstable_speed  # m/s
   # deg: a joint this far from its command has been pushed by contact or gravity. On flat
   # ground at G = 0 the servo's reel-speed limit and the stops already keep joints off
   # their template: the 95th percentile of |actual - commanded| over all joints and samples
@@ -93,28 +95,7 @@ class TerrainExperimentConfig:
 # centre of geometry along +y (64 starts each at G = 0 and 1, attack angles +-30 deg),
 # and a module's skin 0.0375 m beyond it, so every start is off the band
 # (tests/test_terrain.py::test_start_is_clear_of_the_band).
-START_RANGES = ex.InitialConditionRanges(distance=(0.45, 0.6))
-
-
-class TerrainMetrics(NamedTuple):
-  """Per-episode outcome on a terrain (add a leading batch axis for batches)."""
-
-  progress_m_per_cycle: jax.Array  # (n_cycles - 1,) along +y, cycles 2..n
-  mean_progress_m_per_cycle: jax.Array  # end of cycle 1 to crossing (or end), per cycle
-  crossed: jax.Array  # bool
-  jammed: jax.Array  # bool
-  success: jax.Array  # bool
-  cycles_to_cross: jax.Array  # nan where not crossed
-  heading_deviation_deg: jax.Array
-  cable_work_j: jax.Array
-  cost_of_transport: jax.Array
-  compliance_share: jax.Array  # (n_joints,)
-  obstacle_contact_share: jax.Array  # share of samples in contact with an obstacle
-  unstable: jax.Array  # bool
-  left_terrain: jax.Array  # bool: beyond the height field's edge (ground terrains)
-  slot_miss: jax.Array  # bool (always False on ground terrains)
-  slot_clearance_m: jax.Array  # nearest left-out post beyond contact, m (inf: ground)
-  path_xy: jax.Array  # (S, 2) the centre of geometry at each sample, m (for figures)
+START_RANGES = InitialConditionRanges(distance=(0.45, 0.6))
 
 
 def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
@@ -180,7 +161,7 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
 def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
                               travel_offset: float = 0.0, *,
                               layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout(),
-                              ranges: ex.InitialConditionRanges = START_RANGES
+                              ranges: InitialConditionRanges = START_RANGES
                               ) -> tuple[InitialCondition, jax.Array]:
   """Reproducible episodes: start poses from `seed` (`experiments.sample_initial_conditions`)
   and each episode's terrain from (seed, episode) (`terrain.episode_seeds`); `params` host
@@ -223,17 +204,18 @@ def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainPara
 
 
 def summarize(m: TerrainMetrics) -> dict:
-  """Per-cell summary of a batch of episodes (plain floats, JSON-ready)."""
+  """Per-cell summary of a batch of episodes (plain floats, JSON-ready): the metrics `schema`
+  marks `cell_mean` as mean and spread over the stable episodes without a slot miss."""
   n = int(m.success.size)
   valid = ~m.unstable & ~m.slot_miss
   k = int(m.success.sum())
-  low, high = ex.wilson_interval(k, n)
+  low, high = wilson_interval(k, n)
 
   def mean_sd(x, mask):
     x = np.asarray(x, float)[mask]
     x = x[np.isfinite(x)]
     return (float(x.mean()) if x.size else math.nan,
-            float(x.std(ddof=1)) if x.size >= ex.MIN_SPREAD_N else math.nan)
+            float(x.std(ddof=1)) if x.size >= MIN_SPREAD_N else math.nan)
 
   out = {"n_episodes": n, "n_unstable": int(m.unstable.sum()),
          "n_slot_miss": int(m.slot_miss.sum()), "n_left_terrain": int(m.left_terrain.sum()),
@@ -241,9 +223,9 @@ def summarize(m: TerrainMetrics) -> dict:
          "n_crossed": int(m.crossed.sum()), "success_probability": k / n,
          "success_probability_ci": [float(low), float(high)],
          "min_slot_clearance_m": float(np.min(m.slot_clearance_m))}
-  for name in ("mean_progress_m_per_cycle", "heading_deviation_deg", "cable_work_j",
-               "cost_of_transport", "obstacle_contact_share"):
-    out[name], out[f"{name}_std"] = mean_sd(getattr(m, name), valid)
+  for row in TERRAIN_METRICS:
+    if row.cell_mean:
+      out[row.name], out[f"{row.name}_std"] = mean_sd(getattr(m, row.name), valid)
   out["cycles_to_cross"], out["cycles_to_cross_std"] = mean_sd(m.cycles_to_cross, m.success)
   out["compliance_share_per_joint"] = [float(x) for x in
                                        np.mean(np.asarray(m.compliance_share)[valid], axis=0)]
@@ -265,11 +247,11 @@ def format_summary(result: dict) -> str:
       f"{lo:.3f}-{hi:.3f}), {result['n_success']}/{result['n_episodes']}, "
       f"{result['n_crossed']} crossed, {result['n_jammed']} jammed",
       f"  {'progress per cycle':26s} "
-      + ex.spread_text(result["mean_progress_m_per_cycle"],
+      + spread_text(result["mean_progress_m_per_cycle"],
                        result["mean_progress_m_per_cycle_std"], 3, "m along +y"),
       f"  {'cycles to cross':26s} {result['cycles_to_cross']:.2f}",
       f"  {'heading deviation':26s} "
-      + ex.spread_text(result["heading_deviation_deg"], result["heading_deviation_deg_std"], 1,
+      + spread_text(result["heading_deviation_deg"], result["heading_deviation_deg_std"], 1,
                        "deg"),
       f"  {'cable work':26s} {result['cable_work_j']:.1f} J (cost of transport "
       f"{result['cost_of_transport']:.2f})",

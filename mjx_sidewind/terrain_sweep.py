@@ -47,8 +47,10 @@ import numpy as np
 from mjx_sidewind.dataset import IC_DIM
 from mjx_sidewind.files import (differences, json_checksum, read_text, save_figure, write_netcdf,
                                  write_text)
+from mjx_sidewind.schema import TERRAIN_METRICS
 from mjx_sidewind.sweep_inputs import cell_seed
 from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.types import TerrainMetrics
 
 __all__ = ["GRID_KEYS", "CELLS", "RESULTS", "SUMMARY", "load", "terrain_params", "settings",
            "cell_path", "run", "dataset", "plot", "terrain_figure"]
@@ -149,13 +151,12 @@ def _verified_cell(out: pathlib.Path, c: int, record: dict):
   else None (no file; or a damaged or swapped one, named in a warning and re-run); a
   file of another sweep is refused."""
   from mjx_sidewind import store
-  from mjx_sidewind import terrain_experiment as te
 
   path = cell_path(out, c)
   if not path.exists():
     return None
   try:
-    identity, metrics = store.read_batch(path, te.TerrainMetrics)
+    identity, metrics = store.read_batch(path, TerrainMetrics)
     if identity.get("sweep_id") == json_checksum(record) and identity.get("cell") == c:
       return metrics
     if identity.get("sweep_id") == json_checksum(record):
@@ -208,7 +209,7 @@ def run(sweep: dict, out_dir, backend: str, quiet: bool = False, force: bool = F
     store.write_batch(cell_path(out, c), arrays, {
         "sweep_id": json_checksum(record), "settings": record, "cell": c,
         "n_episodes": sweep["n_ic"]})
-    per_cell[c] = te.TerrainMetrics(**arrays)
+    per_cell[c] = TerrainMetrics(**arrays)
   ds = dataset(sweep, per_cell, sim, backend)
   ds.attrs["sweep_id"] = json_checksum(record)
   write_netcdf(out / RESULTS, ds)
@@ -226,15 +227,14 @@ def dataset(sweep: dict, per_cell: list, sim, backend: str):
 
   shape = tuple(len(sweep["values"][d]) for d in sweep["dims"])
   dims = tuple(sweep["dims"])
-  extra = {"progress_m_per_cycle": ("cycle",), "compliance_share": ("joint",),
-           "path_xy": ("sample", "xy")}
+  extra = {m.name: m.dims for m in TERRAIN_METRICS}
   data = {}
   for name in per_cell[0]._fields:
     stacked = np.stack([np.asarray(getattr(m, name)) for m in per_cell])
     stacked = stacked.reshape(shape + stacked.shape[1:])
     if stacked.dtype == bool:
       stacked = stacked.astype(np.int8)
-    data[name] = (dims + (IC_DIM,) + extra.get(name, ()), stacked)
+    data[name] = (dims + (IC_DIM,) + extra[name], stacked)
   ds = xr.Dataset(data, coords={d: sweep["values"][d] for d in dims})
   ds.attrs.update(title=sweep["description"], terrain=sweep["terrain"],
                   n_cycles=sweep["n_cycles"], n_ic=sweep["n_ic"], seed=sweep["seed"],
@@ -249,13 +249,13 @@ def plot(ds, out_dir) -> list[pathlib.Path]:
   Wilson intervals) and terrains.png (four sampled terrains with the body's path)."""
   from matplotlib.figure import Figure
 
-  from mjx_sidewind import experiments as ex
+  from mjx_sidewind.stats import wilson_interval
 
   out = pathlib.Path(out_dir)
   dims = [d for d in ds["success"].dims if d != IC_DIM]
   k = ds["success"].sum(IC_DIM).transpose(*dims).values.astype(float)
   n = ds.sizes[IC_DIM]
-  low, high = ex.wilson_interval(k, np.full_like(k, n))
+  low, high = wilson_interval(k, np.full_like(k, n))
   p = k / n
   if p.ndim == 1:
     p, low, high, dims = p[:, None], low[:, None], high[:, None], dims + ["(one cell)"]

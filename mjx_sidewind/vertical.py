@@ -18,8 +18,8 @@ import xarray as xr
 from matplotlib.figure import Figure
 from scipy import stats
 
-from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import VERTICAL_STRATEGIES
+from mjx_sidewind.stats import wilson_interval
 
 __all__ = ["FLAT_METRICS", "Z95", "strategy_name", "flat_table", "best_settings", "posts_table",
            "pareto_front", "pareto_figure"]
@@ -114,7 +114,7 @@ def posts_table(ds: xr.Dataset) -> list[dict]:
         part = ds.isel(strategy=s).sel(G=G, G_v=G_v)
         success = part["success"].values.astype(bool)
         k, n = int(success.sum()), success.size
-        low, high = ex.wilson_interval(k, n)
+        low, high = wilson_interval(k, n)
         rows.append({"strategy": name, "G": float(G), "G_v": float(G_v), "n": n,
                      "successes": k, "traverse_probability": [k / n, float(low), float(high)],
                      "jammed": int(part["jammed"].values.sum()),

@@ -52,7 +52,7 @@ def execute(args) -> int:
   import dataclasses
 
   from mjx_sidewind import calibrate
-  from mjx_sidewind.files import write_text
+  from mjx_sidewind.files import to_json, write_text
   from mjx_sidewind.validate import check_output_file, check_range
 
   sizes = dict(calibrate.QUICK) if args.quick else {}
@@ -73,7 +73,7 @@ def execute(args) -> int:
   from mjx_sidewind.rollout import step_progress
   with step_progress("calibrate: simulated steps (CPU MuJoCo)", disable=args.quiet):
     result = calibrate.calibrate(cfg, quiet=args.quiet, checkpoint=args.checkpoint)
-  text = calibrate.tojson_text(result)
+  text = to_json(result)
   if args.json:
     print(text, flush=True)
   else:

@@ -43,10 +43,10 @@ def physical_values(args):
 
 
 def json_text(result: dict) -> str:
-  """`result` as strict JSON (`calibrate.to_json`: NaN and infinities become null); a spread
-  (`*_std`) of fewer than experiments.MIN_SPREAD_N episodes whose mean exists says "n < 3"."""
-  from mjx_sidewind.calibrate import to_json  # noqa: PLC0415 (jax is loaded by then)
-  from mjx_sidewind.experiments import MIN_SPREAD_N  # noqa: PLC0415
+  """`result` as strict JSON (`files.to_json`: NaN and infinities become null); a spread
+  (`*_std`) of fewer than stats.MIN_SPREAD_N episodes whose mean exists says "n < 3"."""
+  from mjx_sidewind.files import to_json  # noqa: PLC0415
+  from mjx_sidewind.stats import MIN_SPREAD_N  # noqa: PLC0415
 
   def mean_of(key):
     base = key.removesuffix("_std")

@@ -94,7 +94,9 @@ def _scene(terrain: str) -> str:
 
 
 def _print_table(result: dict, per_cycle) -> None:
-  from mjx_sidewind.experiments import spread_text  # noqa: PLC0415
+  from mjx_sidewind.schema import EPISODE_METRICS  # noqa: PLC0415
+  from mjx_sidewind.stats import spread_text  # noqa: PLC0415
+  units = {m.name: m.units for m in EPISODE_METRICS}
   print(f"{_scene(result['terrain'])}, backend {result['backend']} ({result['device']}), "
         f"dt {result['dt_s'] * 1e3:g} ms, gait period {result['gait_period_s']:.2f} s, "
         f"G {result['gait']['G']:g}, {result['n_episodes']} episodes x {result['cycles']} cycles "
@@ -106,8 +108,9 @@ def _print_table(result: dict, per_cycle) -> None:
       print(f"{e:7d} " + " ".join(f"{x:7.3f}" for x in row))
   speed_bl = result["speed_bl_per_cycle"]
   rows = [("speed", spread_text(result["speed_m_per_cycle"], result["speed_m_per_cycle_std"], 3,
-                                "m/cycle") + (f" = {speed_bl:.3f} body lengths/cycle"
-                                              if math.isfinite(speed_bl) else "")),
+                                units["speed_m_per_cycle"])
+            + (f" = {speed_bl:.3f} {units['speed_bl_per_cycle']}" if math.isfinite(speed_bl)
+               else "")),
           ("cost of transport", spread_text(result["cost_of_transport"],
                                             result["cost_of_transport_std"], 2)
            + f" ({result['work']} work)"),
@@ -115,7 +118,7 @@ def _print_table(result: dict, per_cycle) -> None:
            f"({result['wavelength_m']:.3f} m per fitted wave)"),
           ("contact-pattern error", f"{result['contact_pattern_error']:.3f} of module-samples "
            f"({result['contact_patches']:.2f} patches, slip {result['slip_speed_m_per_s']:.3f} "
-           "m/s)")]
+           f"{units['slip_speed_m_per_s']})")]
   if result["terrain"] == "posts":
     lo, hi = result["traverse_probability_ci"]
     rows += [("spacing", f"{result['spacing_m']:.3f} m (spacing/wavelength "
@@ -126,7 +129,8 @@ def _print_table(result: dict, per_cycle) -> None:
              ("cycles to traverse", spread_text(result["cycles_to_traverse_mean"],
                                                 result["cycles_to_traverse_std"], 2)),
              ("reorientation", spread_text(result["reorientation_deg_mean"],
-                                           result["reorientation_deg_std"], 1, "deg")
+                                           result["reorientation_deg_std"], 1,
+                                           units["reorientation_deg"])
               + " (circular mean and s.d.)")]
   rows.append(("unstable episodes", str(result["n_unstable"])))
   for name, value in rows:
@@ -176,6 +180,7 @@ def episode_batch(args):
   from mjx_sidewind.rollout import default_backend, step_progress
   from mjx_sidewind.sweep import compiles_of, job_size
   from mjx_sidewind import terrain_experiment as te
+  from mjx_sidewind.types import InitialConditionRanges
   from mjx_sidewind.validate import check_range
 
   family = args.terrain not in DEFAULT_CYCLES
@@ -208,7 +213,7 @@ def episode_batch(args):
   print(job_size(args.n_ic, steps, backend, args.force,
                  compiles=compiles_of(backend, batch.experiment.stops_decided)), file=sys.stderr)
   if args.terrain == "posts":
-    warning = ex.reach_warning(cycles, ex.InitialConditionRanges().distance[0], "--cycles")
+    warning = ex.reach_warning(cycles, InitialConditionRanges().distance[0], "--cycles")
     if warning:
       print(warning, file=sys.stderr)
   return batch, backend
