@@ -61,7 +61,7 @@ def test_episode_metrics_have_the_rows_dimensions(posts_sim):
                         post_xy=jnp.zeros((posts_sim.n_posts, 2)))
   cfg = ExperimentConfig(terrain="posts", n_cycles=N_CYCLES)
   out = jax.eval_shape(lambda t: ex.episode_metrics(t, ic, ms.reference_gait(), posts_sim, cfg,
-                                                    posts_sim.physical), _trajectory(posts_sim))
+                                                    physical=posts_sim.physical), _trajectory(posts_sim))
   _check_dims(out, schema.EPISODE_METRICS, _lengths(posts_sim))
 
 
@@ -72,5 +72,5 @@ def test_terrain_metrics_have_the_rows_dimensions(family):
                         post_xy=jnp.zeros((2 * sim.n_posts, 2)))  # more posts than slots
   cfg = te.TerrainExperimentConfig(family=family, n_cycles=N_CYCLES)
   out = jax.eval_shape(lambda t: te.terrain_episode_metrics(t, ic, ms.reference_gait(), sim, cfg,
-                                                            sim.physical), _trajectory(sim))
+                                                            physical=sim.physical), _trajectory(sim))
   _check_dims(out, schema.TERRAIN_METRICS, _lengths(sim))
