@@ -25,6 +25,7 @@ COMPILE_SNIPPET = r"""
 import json, time, numpy as np, jax
 import mjx_sidewind as ms
 from mujoco import mjx
+from mjx_sidewind import backends
 from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 sim = ms.Simulator()
@@ -33,7 +34,8 @@ t0 = time.perf_counter(); jax.jit(mjx.step).lower(sim.mjx_model, d).compile(); s
 g = batch_gait(ms.reference_gait(), 8); ic = flat_initial_conditions(np.zeros(8))
 with jax.default_matmul_precision("highest"):
   p = physics.batch(sim.physical, 8)
-  t0 = time.perf_counter(); sim.batch_rollout(4, 50).lower(g, ic, p).compile(); roll_s = time.perf_counter() - t0
+  rollout = backends.get("mjx").batch_episodes(sim, 4, 50)
+  t0 = time.perf_counter(); rollout.lower(g, ic, p).compile(); roll_s = time.perf_counter() - t0
 print(json.dumps({"jit_mjx_step_s": step_s, "batch_rollout_s": roll_s}))
 """
 
@@ -58,7 +60,7 @@ def main() -> None:
   import numpy as np
 
   import mjx_sidewind as ms
-  from mjx_sidewind import metrics
+  from mjx_sidewind import backends, metrics
   from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
   result = {"machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
@@ -77,13 +79,13 @@ def main() -> None:
   for batch in args.batches:
     gaits = batch_gait(ref, batch)._replace(phase0=jax.numpy.linspace(0, 6, batch))
     ic = flat_initial_conditions(np.linspace(0, 6, batch))
-    sim.run(gaits, ic, n_samples, sample_every, backend="mjx")  # compile + warm-up
+    backends.run(sim, "mjx", gaits, ic, n_samples, sample_every)  # compile + warm-up
     t0 = time.perf_counter()
-    sim.run(gaits, ic, n_samples, sample_every, backend="mjx")
+    backends.run(sim, "mjx", gaits, ic, n_samples, sample_every)
     mjx_s = time.perf_counter() - t0
-    sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")  # jit the controller
+    backends.run(sim, "mujoco", gaits, ic, n_samples, sample_every)  # jit the controller
     t0 = time.perf_counter()
-    sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")
+    backends.run(sim, "mujoco", gaits, ic, n_samples, sample_every)
     mj_s = time.perf_counter() - t0
     steps = batch * n_samples * sample_every
     rows.append({"batch": batch, "steps": steps, "mjx_steps_per_s": steps / mjx_s,
@@ -96,7 +98,7 @@ def main() -> None:
   ic = flat_initial_conditions(np.array([0.0, 1.0]))
   speeds = {}
   for backend in ("mujoco", "mjx"):
-    traj = sim.run(gaits, ic, 3 * spc, se, backend=backend)
+    traj = backends.run(sim, backend, gaits, ic, 3 * spc, se)
     speed, across = metrics.steady_speed(traj.time, traj.markers, 1 / ref.omega, spc - 1)
     speeds[backend] = {"speed_bl_per_cycle": (np.asarray(speed) / 1.31).tolist(),
                        "across_fraction": np.asarray(across).tolist()}

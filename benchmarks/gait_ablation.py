@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import gait as gl
 from mjx_sidewind import metrics, physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
@@ -59,7 +60,7 @@ def measure(physical_values, phase_reference):
   gaits = batch_gait(ref, EPISODES)._replace(
       phase0=jnp.linspace(0, 2 * math.pi, EPISODES, endpoint=False))
   ic = flat_initial_conditions(np.linspace(0, 6, EPISODES))
-  traj = sim.run(gaits, ic, CYCLES * SPC, se, backend="mujoco")
+  traj = backends.run(sim, "mujoco", gaits, ic, CYCLES * SPC, se)
   speed, across = metrics.steady_speed(traj.time, traj.markers, 1 / ref.omega, SPC - 1)
   cmd = np.stack([
       np.stack([np.asarray(gl.commanded_angles(t, ref._replace(phase0=float(gaits.phase0[e])),

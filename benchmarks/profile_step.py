@@ -31,6 +31,7 @@ from mujoco.mjx._src import collision_driver, constraint, forward, sensor, smoot
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
+from mjx_sidewind.rollout import DeviceModel
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from throughput import compile_and_time, new_result, results_path  # noqa: E402
@@ -83,7 +84,7 @@ def settled_states(sim, batch, settle):
       d, spool = carry
       spool = sim.spool_update(spool, i, g, None, template)
       return mjx.step(m, d.replace(ctrl=spool)), spool
-    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c, m),
+    d, _ = jax.lax.fori_loop(0, settle, body, (sim.initial_data(g, c, DeviceModel(m)),
                                                sim.cable_targets(0., g, None, template)))
     return mjx.forward(m, d)
   return jax.jit(jax.vmap(settle_one))(gaits, ic)

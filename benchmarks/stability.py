@@ -51,9 +51,11 @@ import mujoco
 import numpy as np
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics, physics
-from mjx_sidewind.rollout import CHUNK_STEPS, batch_gait, flat_initial_conditions, real_dtype
+from mjx_sidewind.backends.cpu import CHUNK_STEPS
+from mjx_sidewind.rollout import batch_gait, flat_initial_conditions, real_dtype
 
 SPC = ex.SAMPLES_PER_CYCLE
 MJ_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -70,12 +72,12 @@ def simulator(dt, integrator, iterations, terrain, physical):
 
 
 def timed_run(sim, gaits, ic, n_samples, sample_every):
-  """(trajectory, wall s, CPU s of all threads) of `sim.run` on CPU MuJoCo, after a
+  """(trajectory, wall s, CPU s of all threads) of `backends.run` on CPU MuJoCo, after a
   warm-up that compiles the controller for the same chunk sizes."""
   chunk = 1 if sim.uses_slots else max(1, round(CHUNK_STEPS / sample_every))
-  sim.run(gaits, ic, chunk + n_samples % chunk, sample_every, backend="mujoco")
+  backends.run(sim, "mujoco", gaits, ic, chunk + n_samples % chunk, sample_every)
   t0, c0 = time.perf_counter(), time.process_time()
-  traj = sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")
+  traj = backends.run(sim, "mujoco", gaits, ic, n_samples, sample_every)
   return traj, time.perf_counter() - t0, time.process_time() - c0
 
 

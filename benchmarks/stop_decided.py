@@ -24,6 +24,7 @@ import time
 import jax
 import numpy as np
 
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import sweep as sweep_lib
 from mjx_sidewind.sweep_file import load_sweep
@@ -63,7 +64,7 @@ def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("sweep", help="sweep file (TOML)")
   parser.add_argument("--n-ic", type=int, default=None, help="initial conditions per cell")
-  parser.add_argument("--backend", default="mujoco", choices=sweep_lib.BACKENDS)
+  parser.add_argument("--backend", default="mujoco", choices=backends.NAMES)
   parser.add_argument("--batch-size", type=int, default=None)
   parser.add_argument("--repeats", type=int, default=2, help="pairs of runs (default 2)")
   parser.add_argument("--out", required=True, help="JSON file the rows are appended to")

@@ -22,11 +22,12 @@ import jax
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from throughput import add_row, new_result, results_path  # noqa: E402
 
+from mjx_sidewind import backends  # noqa: E402
 from mjx_sidewind import experiments as ex  # noqa: E402
 from mjx_sidewind import terrain as terrain_lib  # noqa: E402
 from mjx_sidewind import terrain_experiment as te  # noqa: E402
 from mjx_sidewind.gait import reference_gait  # noqa: E402
-from mjx_sidewind.rollout import Simulator, device_description  # noqa: E402
+from mjx_sidewind.rollout import Simulator  # noqa: E402
 
 
 def episodes(scene: str, batch: int, gait, offset: float):
@@ -70,16 +71,17 @@ def main():
         continue  # per-episode height fields do not reach MuJoCo Warp (docs/terrain.md)
       sim, gaits, ic = episodes(scene, args.batch, gait, offset)
       start = time.perf_counter()
-      sim.run(gaits, ic, n_samples, sample_every, backend=backend)
+      backends.run(sim, backend, gaits, ic, n_samples, sample_every)
       first = time.perf_counter() - start
       walls = []
       for _ in range(args.repeats):
         start = time.perf_counter()
-        sim.run(gaits, ic, n_samples, sample_every, backend=backend)
+        backends.run(sim, backend, gaits, ic, n_samples, sample_every)
         walls.append(time.perf_counter() - start)
       rate = steps / statistics.median(walls)
       post_row.setdefault(backend, rate)
-      add_row(result, {"backend": backend, "scene": scene, "device": device_description(backend),
+      add_row(result, {"backend": backend, "scene": scene,
+                       "device": backends.get(backend).device_description(),
                        "mocap_posts": sim.n_posts, "contact_pairs": int(sim.mj_model.npair),
                        "first_call_s": first, "wall_s": walls, "env_steps_per_s": rate,
                        "relative_to_post_row": rate / post_row[backend]}, out)

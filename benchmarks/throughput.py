@@ -26,9 +26,10 @@ import numpy as np
 from mujoco import mjx
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.rollout import mujoco_initial_states, mujoco_rollout_inputs
+from mjx_sidewind.backends.cpu import mujoco_initial_states, mujoco_rollout_inputs
 
 
 def git_revision():
@@ -83,7 +84,7 @@ def episodes(sim, batch):
 def time_device(sim, backend, batch, n_samples, sample_every, repeats):
   """(compile s, median run s, peak device bytes, unstable episodes) of one batch."""
   gaits, ic = episodes(sim, batch)
-  rollout = sim.batch_episodes(n_samples, sample_every, backend)
+  rollout = backends.get(backend).batch_episodes(sim, n_samples, sample_every)
   with jax.default_matmul_precision(sim.sim.matmul_precision):
     physical = physics.batch(sim.physical, batch, np.float32)
     _, compile_s, run_s, traj = compile_and_time(rollout, (gaits, ic, physical), repeats)
@@ -94,9 +95,9 @@ def time_device(sim, backend, batch, n_samples, sample_every, repeats):
 
 def time_mujoco(sim, batch, n_samples, sample_every):
   gaits, ic = episodes(sim, batch)
-  sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")  # jit the controller
+  backends.run(sim, "mujoco", gaits, ic, n_samples, sample_every)  # jit the controller
   t0 = time.perf_counter()
-  sim.run(gaits, ic, n_samples, sample_every, backend="mujoco")
+  backends.run(sim, "mujoco", gaits, ic, n_samples, sample_every)
   return time.perf_counter() - t0
 
 
@@ -125,7 +126,7 @@ def main():
                       help="explicit device batch sizes (default: 1, 2, 4, ... up to "
                       "--max-batch; none given: CPU MuJoCo only)")
   parser.add_argument("--device-backends", nargs="+", default=["mjx"],
-                      choices=list(ms.rollout.DEVICE_BACKENDS))
+                      choices=[n for n in backends.NAMES if backends.get(n).on_device])
   parser.add_argument("--steps", type=int, default=1000)
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--cpu-batches", type=int, nargs="*", default=[16, 64],

@@ -64,6 +64,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
 from mjx_sidewind.files import differences, json_checksum, no_data, save_figure, write_text
@@ -71,8 +72,7 @@ from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (REEL_SPEED_MARGIN, GaitParams, RobotParams, SimConfig,
                                   gait_from_values)
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import (BACKENDS, Simulator, default_backend, device_description,
-                                  flat_initial_conditions)
+from mjx_sidewind.rollout import Simulator, flat_initial_conditions
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 
@@ -216,7 +216,7 @@ class CalibrationConfig:
     check_range("fd_step", self.fd_step, 1e-4, 0.5)
     check_int_range("points_per_batch", self.points_per_batch, 1, 1 << 16)
     check_int_range("seed", self.seed, 0, 2**32 - 1)
-    check_choice("backend", self.backend, ("auto", *BACKENDS))
+    check_choice("backend", self.backend, ("auto", *backends.NAMES))
     check_choice("profile", self.profile, tuple(physics.PROFILES))
 
 
@@ -228,7 +228,7 @@ class Calibration:
 
   def __init__(self, cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False):
     self.cfg, self.quiet = cfg, quiet
-    self.backend = default_backend() if cfg.backend == "auto" else cfg.backend
+    self.backend = backends.auto() if cfg.backend == "auto" else cfg.backend
     self.base = physics.profile(cfg.profile)
     self.sim = Simulator(RobotParams(), SimConfig(), "flat", self.base)
     self.exp = ex.Experiment(self.sim, ex.ExperimentConfig(terrain="flat",
@@ -500,12 +500,13 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
   configuration, or damaged, is refused before any work: `read_checkpoint`).
   """
   started = time.perf_counter()
-  key = checkpoint_key(cfg, default_backend() if cfg.backend == "auto" else cfg.backend)
+  key = checkpoint_key(cfg, backends.auto() if cfg.backend == "auto" else cfg.backend)
   saved = None if checkpoint is None else read_checkpoint(checkpoint, key, cfg.n_design)
   problem = Calibration(cfg, quiet)
   d = len(UNKNOWNS)
   if not quiet:
-    print(f"calibrating {d} unknowns on {problem.backend} ({device_description(problem.backend)}):"
+    device = backends.get(problem.backend).device_description()
+    print(f"calibrating {d} unknowns on {problem.backend} ({device}):"
           f" {cfg.n_design} design points x {len(CONDITIONS)} conditions x {cfg.n_ic} ICs, "
           f"{cfg.n_cycles} cycles at {problem.omega:.4f} Hz", file=sys.stderr, flush=True)
   design = qmc.Sobol(d, scramble=True, seed=cfg.seed).random(cfg.n_design)
@@ -573,7 +574,7 @@ def calibrate(cfg: CalibrationConfig = CalibrationConfig(), quiet: bool = False,
                  "unstable_points": int(np.sum(summaries["unstable"].max(axis=1) > 0))},
       "refinement": refined,
       "config": dataclasses.asdict(cfg), "backend": problem.backend,
-      "device": device_description(problem.backend), "omega_hz": problem.omega,
+      "device": backends.get(problem.backend).device_description(), "omega_hz": problem.omega,
       "dt_s": problem.sim.sim.dt, "wall_s": time.perf_counter() - started,
       "design_points": {"unknowns": [u.name for u in UNKNOWNS],
                         "values": values_design.tolist(), "objective": chi2_design.tolist()},

@@ -54,7 +54,7 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
   defaults: params.GAIT_PARAMETERS, SCENE_PARAMETERS."""
   from mjx_sidewind.params import (ASYMMETRIC_DROOP_RATIO, GAIT_PARAMETERS, SCENE_PARAMETERS,
                                    VERTICAL_STRATEGIES)
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   from mjx_sidewind.params import MAX_DT
 
   def gait_flag(flag: str, name: str, text: str) -> None:
@@ -84,8 +84,8 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
                  help="gait cycles per episode [2, 1000] (default 3 flat, 10 posts)")
   p.add_argument("--n-ic", "--n-episodes", dest="n_ic", type=int, default=2,
                  help="initial conditions (episodes) [1, 100000]")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--seed", type=int, default=0, help="seed of the initial conditions")
   p.add_argument("--dt", type=float, default=None,
                  help=f"time step, s, in (0, {MAX_DT:g}] (default 0.002; docs/numerics.md "
@@ -212,7 +212,8 @@ def _episode_batch(args):
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (GAIT_PARAMETERS, REEL_SPEED_MARGIN, SimConfig,
                                    gait_from_values, vertical_strategy)
-  from mjx_sidewind.rollout import default_backend, step_progress
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import step_progress
   from mjx_sidewind.sweep import compiles_of, job_size
   from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.validate import check_range
@@ -232,7 +233,7 @@ def _episode_batch(args):
                 "--omega to choose one), Hz", omega, 0.0, GAIT_PARAMETERS["omega"].high,
                 low_inclusive=False)
     gait = gait._replace(omega=omega)
-  backend = default_backend() if args.backend == "auto" else args.backend
+  backend = backends.auto() if args.backend == "auto" else args.backend
   # The post row's travel direction is calibrated here (CPU MuJoCo, its steps counted).
   with step_progress("travel direction (CPU MuJoCo)", disable=args.terrain != "posts"):
     if family:
@@ -273,7 +274,8 @@ def _run(args) -> int:
   from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.experiments import summarize
   from mjx_sidewind.params import gait_values
-  from mjx_sidewind.rollout import device_description, step_progress
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import step_progress
 
   gait, horizon, cycles = batch.gait, batch.horizon, batch.experiment.cfg.n_cycles
   start = time.perf_counter()
@@ -283,7 +285,7 @@ def _run(args) -> int:
   family = args.terrain not in DEFAULT_CYCLES
   summary = te.summarize(m) if family else summarize(m, args.terrain)
   result = {"terrain": args.terrain, "backend": backend,
-            "device": device_description(backend),
+            "device": backends.get(backend).device_description(),
             "dt_s": batch.simulator.sim.dt, "cycles": cycles, "seed": args.seed,
             "work": args.work, "gait": gait_values(gait),
             "gait_period_s": 1.0 / gait.omega,
@@ -310,7 +312,7 @@ def _run(args) -> int:
 
 
 def _add_tune_parser(sub) -> None:
-  from mjx_sidewind.params import BACKENDS
+  from mjx_sidewind.backends import NAMES
   from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES, TuneConfig
   d = TuneConfig()
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
@@ -335,7 +337,7 @@ def _add_tune_parser(sub) -> None:
                  help="std of the smoothing perturbations (logit space)")
   p.add_argument("--smoothing-pairs", type=int, default=d.smoothing_pairs,
                  help="antithetic pairs per smoothed gradient")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
                  help="backend of the held-out evaluation and of the smoothing rollouts "
                  "(forward-mode gradients always run MJX)")
   p.add_argument("--baseline", action="store_true",
@@ -349,17 +351,18 @@ def _add_tune_parser(sub) -> None:
 
 def _tune(args) -> int:
   from mjx_sidewind import tune
-  from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import Simulator
   from mjx_sidewind.validate import check_int_range, check_output_file
 
-  backend = default_backend() if args.backend == "auto" else args.backend
+  backend = backends.auto() if args.backend == "auto" else args.backend
   estimator = args.estimator or tune.default_estimator()
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
                         iterations=args.iterations, learning_rate=args.learning_rate,
                         n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
                         settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
                         seed=args.seed, estimator=estimator,
-                        backend="mjx" if estimator == "forward" else backend,
+                        backend=backends.GRADIENT if estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
   check_int_range("--seed", args.seed, 0, 2**32 - 2)  # random search takes seed + 1
@@ -406,7 +409,7 @@ def _tune(args) -> int:
 
 def _add_calibrate_parser(sub) -> None:
   from mjx_sidewind.calibrate import CalibrationConfig
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   d = CalibrationConfig()
   p = sub.add_parser("calibrate", help="identify the unknown physical parameters from the "
                      "source's flat-ground data",
@@ -426,8 +429,8 @@ def _add_calibrate_parser(sub) -> None:
                  help=f"least-squares iterations after the design ({d.refine_iterations})")
   p.add_argument("--points-per-batch", type=int, default=None,
                  help=f"parameter sets per batch ({d.points_per_batch})")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--seed", type=int, default=0, help="seed of the design and the ICs")
   p.add_argument("--max-objective", type=float, default=None,
                  help="exit 1 if the best misfit (sum of squared residuals) is larger; "
@@ -485,7 +488,7 @@ def _calibrate(args) -> int:
 
 def _add_sweep_parser(sub) -> None:
   from mjx_sidewind import physics
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   from mjx_sidewind.sweep import MAX_SHARDS, MAX_STEPS
   from mjx_sidewind.params import MAX_DT
   p = sub.add_parser("sweep", help=COMMANDS["sweep"],
@@ -496,8 +499,8 @@ def _add_sweep_parser(sub) -> None:
                  "them); several run one after another in this process (one start-up)")
   p.add_argument("--out", required=True, help="results directory; with several files, "
                  "DIR/<file name without .toml> for each")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--batch-size", type=int, default=None,
                  help="episodes per compiled batch (default: from the device)")
   p.add_argument("--n-ic", type=int, default=None,
@@ -698,7 +701,7 @@ def _show(args) -> int:
 
   import numpy as np
 
-  from mjx_sidewind import physics
+  from mjx_sidewind import backends, physics
   from mjx_sidewind import show
   from mjx_sidewind.files import write_netcdf, write_text
   from mjx_sidewind.params import gait_values
@@ -710,7 +713,7 @@ def _show(args) -> int:
   if not (args.out or args.save or args.mjcf or args.json):
     raise ValueError("show writes --out FILE.gif, --save FILE.nc or --mjcf FILE.xml (or "
                      "prints --json): name at least one")
-  if args.backend not in ("auto", "mujoco"):
+  if args.backend not in ("auto", backends.HOST):
     raise ValueError(f"--backend {args.backend}: show runs episodes on CPU MuJoCo "
                      "(mujoco), which records qpos")
   check_int_range("--every", args.every, 1, 1000)
@@ -743,7 +746,7 @@ def _show(args) -> int:
   if ep.stored is not None:
     same = show.metrics_equal(ep.stored, metrics)
     result["matches_sweep"] = bool(same)
-    if not same and ep.sweep_backend == "mujoco":
+    if not same and ep.sweep_backend == backends.HOST:
       print("mjx-sidewind: warning: the replay's metrics differ from the sweep's stored ones "
             "(was the sweep run by another version?)", file=sys.stderr)
   if args.save:
@@ -775,14 +778,14 @@ def _show(args) -> int:
 
 def _add_terrain_sweep_parser(sub) -> None:
   from mjx_sidewind import terrain_sweep
-  from mjx_sidewind.params import BACKENDS
+  from mjx_sidewind.backends import HOST, NAMES
   p = sub.add_parser("terrain-sweep", help=COMMANDS["terrain-sweep"],
                      description=terrain_sweep.__doc__.splitlines()[0])
   p.add_argument("file", help="terrain sweep file (TOML), e.g. sweeps/terrain/field_ci.toml, "
                  "or the name of a packaged one, e.g. field_ci")
   p.add_argument("--out", required=True, help="results directory (created); rerun the same "
                  "command to resume")
-  p.add_argument("--backend", default="mujoco", choices=BACKENDS)
+  p.add_argument("--backend", default=HOST, choices=NAMES)
   p.add_argument("--n-ic", type=int, default=None,
                  help="episodes per cell [1, 1000000] (replaces the file's)")
   p.add_argument("--force", action="store_true", help="run a job of more than 1e11 steps")

@@ -38,19 +38,17 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.files import write_text
-from mjx_sidewind.rollout import device_description
 from mjx_sidewind.provenance import software
 from mjx_sidewind.store import MANIFEST, RESULTS, check_writable, read_manifest
-from mjx_sidewind.sweep import SweepRun, default_batch_size
+from mjx_sidewind.sweep import SweepRun
 from mjx_sidewind.sweep_file import parse_recorded
 from mjx_sidewind.sweep_inputs import plan_sweep
 from mjx_sidewind.validate import check_int_range
 
 OUTCOMES = ("success", "jammed", "unstable")
-OTHER = {"mjx": "mujoco", "warp": "mujoco", "mujoco": "mjx"}
-NAMES = {"mjx": "MJX", "warp": "MuJoCo Warp", "mujoco": "C MuJoCo"}
 DEFAULT_SAMPLES = 64
 
 
@@ -254,7 +252,7 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
     seed: seed of the sample.
     overrides: physical values changed on the re-run side only (a negative control:
       the check should then fail); recorded in the report.
-    batch_size: episodes per re-run batch (default: `sweep.default_batch_size`).
+    batch_size: episodes per re-run batch (default: the backend's `default_batch_size`).
     cell: sample one grid cell only, named as `NAME=VALUE,...` (e.g. "G=0,spacing=0.6"):
       with the cell's episodes alone the per-cell Fisher test can resolve it.
   """
@@ -271,8 +269,10 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   check_int_range("--samples", samples, 1, n_total)
   check_int_range("--seed", seed, 0, 2**32 - 1)
   overrides = dict(overrides or {})
-  backend = OTHER[run.backend]
-  batch_size = default_batch_size(backend, samples) if batch_size is None else batch_size
+  reference = backends.get(run.backend)
+  rerun_on = backends.get(reference.peer)
+  backend = rerun_on.name
+  batch_size = rerun_on.default_batch_size(samples) if batch_size is None else batch_size
   check_int_range("--batch-size", batch_size, 1, 10**5)
   episodes = np.sort(np.random.default_rng(seed).choice(pool, samples, replace=False))
   cells = episodes // run.sweep.n_ic
@@ -288,10 +288,10 @@ def crosscheck(out_dir, samples: int | None = None, seed: int = 0, overrides: di
   result = {
       "dataset": str(run.dir / RESULTS), "sweep_source": run.sweep.source,
       "reference_backend": run.backend, "reference_device": ds.attrs["device"],
-      "check_backend": backend, "check_device": device_description(backend),
-      "direction": (f"The sweep ran on {NAMES[run.backend]}; its episodes are re-run on "
-                    f"{NAMES[backend]}" + ("" if backend == "mujoco" else
-                                           " (the reverse of the usual direction)")),
+      "check_backend": backend, "check_device": rerun_on.device_description(),
+      "direction": (f"The sweep ran on {reference.label}; its episodes are re-run on "
+                    f"{rerun_on.label}" + (" (the reverse of the usual direction)"
+                                           if rerun_on.on_device else "")),
       "overrides": overrides, "seed": seed, "n_episodes_in_sweep": run.n_episodes,
       "cell": chosen, "n_episodes_sampled_from": n_total,
       "dt_s": run.sim.sim.dt, "n_cycles": run.sweep.n_cycles, "batch_size": batch_size,

@@ -40,7 +40,7 @@ Decided episodes (`decided_sample`). At the post row an episode's outcome is dec
 the first of: the sample where it went unstable; the end of the gait cycle after its
 crossing (the reorientation's window); the end of its first jam cycle. The metrics read
 the trajectory up to that sample and hold its last values after it, so an episode that
-stopped stepping there (`Simulator.run(..., decided_at=...)`, as sweeps do) has the
+stopped stepping there (`backends.run(..., decided_at=...)`, as sweeps do) has the
 metrics of one that ran on: success is decided by then, instability after a crossing
 does not undo it, and the per-cycle displacement of later cycles is NaN.
 """
@@ -57,12 +57,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_sidewind import gait as gait_lib
-from mjx_sidewind import geometry, metrics, physics
+from mjx_sidewind import backends, geometry, metrics, physics
+from mjx_sidewind.backends import cpu
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import (DEVICE_BACKENDS, Simulator, batch_fn, batch_gait,
-                                  compacting_rollout, host_float, on_host, per_episode,
-                                  real_dtype, row_of_posts)
+from mjx_sidewind.rollout import Simulator, batch_gait, real_dtype, row_of_posts
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import InitialCondition, Trajectory
 
@@ -359,12 +358,12 @@ class Experiment:
 
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                      physical: PhysicalParams, template: jax.Array | None = None):
-    """One episode's metrics, as `Simulator.batch_episodes` reduces a trajectory."""
+    """One episode's metrics, as `backends.run(..., reduce=...)` reduces a trajectory."""
     return episode_metrics(traj, ic, gait, self.sim, self.cfg, physical, template)
 
   def decided_at(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                  physical: PhysicalParams) -> jax.Array:
-    """`decided_sample` of one episode, as `Simulator.run(..., decided_at=...)` asks it."""
+    """`decided_sample` of one episode, as `backends.run(..., decided_at=...)` asks it."""
     return decided_sample(traj, ic, self.sim, self.cfg)
 
   @property
@@ -382,57 +381,17 @@ class Experiment:
     `stop_decided` (where `stops_decided`): decided episodes stop stepping (module
     docstring, "Decided episodes"; their metrics are those of a full run, exactly on
     CPU MuJoCo). `mesh`: device backends, a 1-D mesh to shard the batch over."""
-    physical = self.sim.episode_physical(physical, int(np.shape(np.asarray(ic.heading))[0]))
     stop = stop_decided and self.stops_decided
-    if backend in DEVICE_BACKENDS:
-      self.sim.device_model(backend)  # built outside the trace (put_model makes arrays)
-      with jax.default_matmul_precision(self.sim.sim.matmul_precision):
-        if stop:
-          traj = compacting_rollout(self.sim, backend, *horizon, gaits, ic, physical,
-                                    self.decided_at, SAMPLES_PER_CYCLE, mesh=mesh)
-          out = batch_fn(_reduce_batch, mesh, (self,))(traj, gaits, ic, physical)
-        else:
-          out = batch_fn(_device_metrics, mesh, (self, backend, *horizon))(gaits, ic, physical)
-    else:
-      out = self._host_metrics(gaits, ic, backend, horizon, physical, stop)
+    out = backends.run(self.sim, backend, gaits, ic, *horizon, physical,
+                       decided_at=self.decided_at if stop else None,
+                       check_every=SAMPLES_PER_CYCLE, reduce=self.episode_reduce, mesh=mesh)
     return self.metrics_type(*(np.asarray(x) for x in out))
 
-  @on_host
-  def _host_metrics(self, gaits, ic, backend, horizon, physical, stop_decided):
-    traj = self.sim.run(gaits, ic, *horizon, backend=backend, physical=physical,
-                        decided_at=self.decided_at if stop_decided else None,
-                        check_every=SAMPLES_PER_CYCLE)
-    return self.trajectory_metrics(traj, gaits, ic, physical)
-
-  @on_host
   def trajectory_metrics(self, traj: Trajectory, gaits: GaitParams, ic: InitialCondition,
                          physical: PhysicalParams) -> EpisodeMetrics:
     """Per-episode metrics of a batch of host (CPU MuJoCo) trajectories, as `run` computes
-    them: in JAX's default float, one episode at a time (`rollout.per_episode`)."""
-    traj = host_float(traj._replace(qpos=None))  # the metrics need no qpos
-    return _host_reduce(self, traj, ic, gaits, physical, self.sim.host_templates(gaits))
-
-
-def _device_metrics(experiment: Experiment, backend: str, n_samples: int, sample_every: int,
-                    gaits, ic, physical):
-  """`Experiment.run`'s batch on a device backend without stops: rollouts reduced to
-  metrics in one program (`batch_fn` jits it once per experiment, backend and horizon)."""
-  return experiment.sim.batch_episodes(n_samples, sample_every, backend,
-                                       experiment.episode_reduce)(gaits, ic, physical)
-
-
-def _reduce_batch(experiment: Experiment, traj, gaits, ic, physical):
-  """`experiment.episode_reduce` of a batch of device trajectories (vmapped)."""
-  return jax.vmap(lambda t, g, c, p: experiment.episode_reduce(t, g, c, p))(
-      traj, gaits, ic, physical)
-
-
-@functools.partial(jax.jit, static_argnums=0)
-def _host_reduce(experiment: Experiment, traj, ic, gaits, physical, templates):
-  """`experiment.episode_reduce` of host trajectories, one episode at a time
-  (`rollout.per_episode`)."""
-  return per_episode(lambda t, c, g, p, tm: experiment.episode_reduce(t, g, c, p, tm),
-                     traj, ic, gaits, physical, templates)
+    them (`backends.cpu.host_reduce`)."""
+    return cpu.host_reduce(self.sim, self.episode_reduce, traj, gaits, ic, physical)
 
 
 @functools.lru_cache(maxsize=None)
@@ -449,9 +408,9 @@ def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams,
   flat-ground scene, rad."""
   phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
   ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
-  traj = flat_simulator(robot, sim_cfg, compiled).run(
-      gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE, sample_every,
-      backend="mujoco", physical=physics.batch(PhysicalParams(*physical), n_episodes))
+  traj = backends.run(flat_simulator(robot, sim_cfg, compiled), backends.HOST,
+                      gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE,
+                      sample_every, physics.batch(PhysicalParams(*physical), n_episodes))
   disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
   travel = np.arctan2(disp[:, 1], disp[:, 0])
   head = np.asarray(geometry.mean_angle(geometry.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))

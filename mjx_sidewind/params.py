@@ -37,11 +37,6 @@ PHASE_REFERENCES = ("plane_index", "body_position")
 CONE_TYPES = ("pyramidal", "elliptic")
 INTEGRATORS = ("implicitfast", "euler")
 SOLVERS = ("newton", "cg")
-# Simulation backends (`rollout`): MJX's JAX implementation, MuJoCo Warp through MJX, CPU
-# MuJoCo; "auto" picks one by `rollout.default_backend`'s rule, as AUTO_BACKEND_HELP says it.
-BACKENDS = ("mjx", "warp", "mujoco")
-AUTO_BACKEND_HELP = ("warp on an NVIDIA GPU where warp-lang is installed, mjx on other "
-                     "accelerators, CPU MuJoCo otherwise")
 
 
 @dataclasses.dataclass(frozen=True)

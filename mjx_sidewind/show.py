@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 import xarray as xr
 
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import model as model_lib
 from mjx_sidewind.files import atomic_write
@@ -116,7 +117,7 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
 def simulate(ep: Episode) -> tuple[Trajectory, ex.EpisodeMetrics]:
   """The episode on CPU MuJoCo: its trajectory (numpy, no batch axis, qpos recorded) and
   metrics (numpy scalars), computed as a sweep's CPU MuJoCo batch computes them."""
-  traj = ep.sim.run(ep.gait, ep.ic, *ep.horizon, backend="mujoco", physical=ep.physical)
+  traj = backends.run(ep.sim, backends.HOST, ep.gait, ep.ic, *ep.horizon, ep.physical)
   m = ep.exp.trajectory_metrics(traj, ep.gait, ep.ic, ep.physical)
   return (Trajectory(*(np.asarray(x)[0] for x in traj)),
           ex.EpisodeMetrics(*(np.asarray(x)[0] for x in m)))
@@ -173,7 +174,7 @@ def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: ex.EpisodeMetrics
   attrs = {"source": json.dumps(ep.source), "metrics": json.dumps(scalars),
            "physical_params": json.dumps(physics.as_dict(PhysicalParams(
                *(float(x[0]) for x in ep.physical)))),
-           "dt_s": ep.sim.sim.dt, "sample_every": ep.horizon[1], "backend": "mujoco",
+           "dt_s": ep.sim.sim.dt, "sample_every": ep.horizon[1], "backend": backends.HOST,
            "unstable": int(traj.unstable[-1])}
   return xr.Dataset(data, coords=coords, attrs=attrs)
 

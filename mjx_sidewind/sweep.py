@@ -8,11 +8,12 @@ frequency (the file's `omega`, else the smallest trackable one over the
 sweep's gaits at its profile's values), hence one horizon, so batch k
 (episodes k*B .. k*B+B-1, the last one padded by repeating the final episode)
 always goes through the same compiled functions: the sweep compiles once (on MJX and
-Warp, once per batch size decided episodes are moved into, `rollout.compacting_rollout`).
+Warp, once per batch size decided episodes are moved into,
+`backends.device.compacting_rollout`).
 Physical values (`physics.PhysicalParams`) are inputs of those functions like
 the gait: each episode carries its cell's, so a physical parameter in [grid]
 compiles nothing more. On the device backends (MJX, MuJoCo Warp) each batch is
-split over every device along its batch axis (`rollout.batch_fn`). Decided
+split over every device along its batch axis (`backends.device.batch_fn`). Decided
 episodes stop stepping unless the manifest says otherwise (`experiments`, "Decided
 episodes"; `--run-decided`).
 
@@ -74,13 +75,12 @@ import xarray as xr
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
+from mjx_sidewind import backends, store
 from mjx_sidewind import experiments as ex
-from mjx_sidewind import store
 from mjx_sidewind.dataset import IC_DIM, build_dataset, load_results
 from mjx_sidewind.files import atomic_write, differences, write_netcdf
 from mjx_sidewind.provenance import invocation, software
-from mjx_sidewind.rollout import (BACKENDS, DEVICE_BACKENDS, default_backend, device_description,
-                                  step_progress)
+from mjx_sidewind.rollout import step_progress
 from mjx_sidewind.store import BATCHES, MANIFEST, MANIFEST_FORMAT, RESULTS, BatchFileError
 from mjx_sidewind.sweep_file import Sweep, load_sweep
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
@@ -91,29 +91,6 @@ BATCH_AXIS = "batch"
 # Largest job (episodes x physics steps per episode) started without --force: 1e11 steps is
 # about 5 h for MuJoCo Warp on an H100 at its 5.6 M steps/s (docs/backends.md).
 MAX_STEPS = 10**11
-# Steps per second assumed by the estimate printed before a job, as measured
-# (docs/performance.md): CPU MuJoCo on a 2-core CPU (batches of 4-16), MJX on that
-# CPU, MJX and MuJoCo Warp on an H100 (batches of 4096 and 16384).
-ESTIMATED_STEPS_PER_S = {"mujoco": 4e4, "mjx on cpu": 3e3, "mjx": 7e5, "warp": 5.6e6}
-# Seconds the estimate adds, as measured: start-up (imports, JAX's backend, the model) from a
-# fresh process: on the 2-core CPU the simulator's imports took 7.5 s at a load of about 1
-# and 21 s at a load of 8 (benchmarks/startup.py), STARTUP_CPU_S rounds the first up for the
-# model's build; on an H100 5.7 s + 2.7 s (startup_H100.json); and per compiled program: CPU MuJoCo's host-jitted controller, initial
-# state and metrics per horizon (a CI post-row sweep's batch of 8 took 16.2 s, 4.5 s of it
-# stepping, at a load of 3), MJX's rollout with its metrics on the 2-core CPU (about 50 s,
-# docs/numerics.md) and on an H100 (45-71 s, docs/performance.md), MuJoCo Warp's on an H100
-# (8-19 s, its CUDA kernels compiled once before).
-STARTUP_CPU_S = 9.0
-ESTIMATED_STARTUP_S = {"mujoco": STARTUP_CPU_S, "mjx on cpu": STARTUP_CPU_S, "mjx": 8.4,
-                       "warp": 8.4}
-ESTIMATED_COMPILE_S = {"mujoco": 12.0, "mjx on cpu": 50.0, "mjx": 60.0, "warp": 15.0}
-# Episodes per device when the batch size is not given: MJX on CPU peaks near
-# 4 (docs/performance.md, throughput on this CPU); on an accelerator the batch should fill the
-# device: MuJoCo Warp on an H100 ran the post scene at 3.2 M steps/s at 4096 and
-# 5.6 M at 16384 (benchmarks/results/throughput_H100_posts_warp.json); CPU MuJoCo
-# gives each thread a few episodes.
-MJX_CPU_PER_DEVICE, MJX_ACCELERATOR_PER_DEVICE, MUJOCO_PER_THREAD = 4, 2048, 4
-WARP_PER_DEVICE = 16384
 MAX_SHARDS = 100_000
 MAX_BATCH_SIZE = 10**7
 CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _device_mesh
@@ -124,21 +101,21 @@ def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool,
   """The job's size and an estimate of its whole wall time (one line): start-up, the
   travel-direction calibration (`travel_steps` on CPU MuJoCo, with its own compile),
   `compiles` programs on `backend` (one per horizon; `compiles_of`) and the stepping, from
-  ESTIMATED_STARTUP_S, ESTIMATED_COMPILE_S and ESTIMATED_STEPS_PER_S. Refuses beyond
-  MAX_STEPS unless `force`."""
+  the backends' measured figures (`Backend.estimate`). Refuses beyond MAX_STEPS unless
+  `force`."""
   steps = n_episodes * steps_per_episode
-  key = "mjx on cpu" if backend == "mjx" and jax.default_backend() == "cpu" else backend
-  rate = ESTIMATED_STEPS_PER_S[key]
-  parts = [("start-up", ESTIMATED_STARTUP_S[key], ""),
-           ("travel direction", travel_steps / ESTIMATED_STEPS_PER_S["mujoco"]
-            + ESTIMATED_COMPILE_S["mujoco"] if travel_steps else 0.0, " (CPU MuJoCo)"),
-           ("compile", compiles * ESTIMATED_COMPILE_S[key],
-            f" ({compiles} x {ESTIMATED_COMPILE_S[key]:g} s)"),
+  figures, host = backends.get(backend).estimate(), backends.get(backends.HOST).estimate()
+  rate = figures.steps_per_s
+  parts = [("start-up", figures.startup_s, ""),
+           ("travel direction", travel_steps / host.steps_per_s + host.compile_s
+            if travel_steps else 0.0, " (CPU MuJoCo)"),
+           ("compile", compiles * figures.compile_s,
+            f" ({compiles} x {figures.compile_s:g} s)"),
            ("stepping", steps / rate, f" at {rate:.3g} steps/s")]
   line = (f"{n_episodes} episodes x {steps_per_episode} steps = {steps:.3g} steps, about "
           f"{_duration(sum(t for _, t, _ in parts))} in all: " + ", ".join(
               f"{name} {_duration(t)}{detail}" for name, t, detail in parts if t)
-          + f" ({key}; measured figures: sweep.ESTIMATED_*)")
+          + f" ({figures.key}; measured figures: Backend.estimate)")
   if steps > MAX_STEPS and not force:
     raise ValueError(f"{line}: more than the {MAX_STEPS:.0e} steps started without --force; "
                      "make the job smaller or pass --force")
@@ -146,10 +123,10 @@ def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool,
 
 
 def compiles_of(backend: str, stops_decided: bool) -> int:
-  """Programs a job of one horizon compiles on `backend`: one; where decided episodes stop
-  on a device backend, one more per batch size they move into (MJX one, Warp two:
-  `rollout.compacting_rollout`)."""
-  return 1 + ({"mjx": 1, "warp": 2}.get(backend, 0) if stops_decided else 0)
+  """Programs a job of one horizon compiles on `backend`: one; where decided episodes stop,
+  one more per batch size they move into (the backend's `compaction_levels`: MJX one,
+  Warp two, CPU MuJoCo none: `backends.device.compacting_rollout`)."""
+  return 1 + (backends.get(backend).compaction_levels if stops_decided else 0)
 
 
 def _duration(seconds: float) -> str:
@@ -157,18 +134,6 @@ def _duration(seconds: float) -> str:
     if seconds >= size:
       return f"{seconds / size:.3g} {unit}"
   return f"{seconds:.2g} s"
-
-
-def default_batch_size(backend: str, n_episodes: int) -> int:
-  """Episodes per batch for this machine, no more than the sweep needs (whole devices)."""
-  if backend == "mujoco":
-    return min(MUJOCO_PER_THREAD * (os.cpu_count() or 1), n_episodes)
-  n_dev = jax.device_count()
-  if jax.default_backend() == "cpu":
-    per = MJX_CPU_PER_DEVICE
-  else:
-    per = WARP_PER_DEVICE if backend == "warp" else MJX_ACCELERATOR_PER_DEVICE
-  return n_dev * min(per, -(-n_episodes // n_dev))
 
 
 def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | None = None,
@@ -179,13 +144,13 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
   A new directory is checked writable, then the sweep's travel direction is calibrated
   and its manifest written (the first writer wins: a shard started at the same time may
   have written it, and its manifest is then checked as on resume). An existing one must
-  hold this sweep; `backend` ("auto", "mjx", "warp" or "mujoco") and `batch_size`
-  (default: `default_batch_size`, a multiple of the device count for MJX and Warp) must
-  be the recorded ones or left out. `force` starts a job of more than MAX_STEPS steps.
+  hold this sweep; `backend` ("auto" or one of `backends.NAMES`) and `batch_size`
+  (default: the backend's `default_batch_size`, a multiple of the device count for MJX and
+  Warp) must be the recorded ones or left out. `force` starts a job of more than MAX_STEPS steps.
   `stop_decided` (default True for a new directory, else the recorded): decided episodes
   stop stepping (`Experiment.run`); an existing directory refuses the other choice.
   """
-  check_choice("--backend", backend, ("auto", *BACKENDS))
+  check_choice("--backend", backend, ("auto", *backends.NAMES))
   if batch_size is not None:
     check_int_range("--batch-size", batch_size, 1, MAX_BATCH_SIZE)
   out_dir = store.results_dir(out_dir)
@@ -198,7 +163,7 @@ def open_run(sweep: Sweep, out_dir, backend: str = "auto", batch_size: int | Non
     if orphans:
       say(f"{out_dir} has no {MANIFEST}; its {orphans} batch files are of this sweep: "
           "writing the manifest again")
-    chosen = default_backend() if backend == "auto" else backend
+    chosen = backends.auto() if backend == "auto" else backend
     stop = plan.experiment.stops_decided and (True if stop_decided is None else stop_decided)
     say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force, travel_steps(plan),
                  compiles_of(chosen, stop)))
@@ -237,8 +202,9 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chos
   """Calibrates and writes the manifest of a new sweep on backend `chosen` (`backend` as
   asked: "auto" or one; `software_versions`: `provenance.software()`); returns the one on
   disk."""
-  n_devices = jax.device_count() if chosen in DEVICE_BACKENDS else 1
-  size = default_batch_size(chosen, plan.n_episodes) if batch_size is None else batch_size
+  runner = backends.get(chosen)
+  n_devices = jax.device_count() if runner.on_device else 1
+  size = runner.default_batch_size(plan.n_episodes) if batch_size is None else batch_size
   if size % n_devices:
     raise ValueError(f"--batch-size = {size} must be a multiple of the {n_devices} devices "
                      "it is sharded over")
@@ -251,7 +217,7 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, backend: str, chos
   manifest = store.seal_manifest({
       "format": MANIFEST_FORMAT, "source": s.source, "text": s.text, "overrides": s.overrides,
       "config": s.config(), "sweep_id": store.sweep_identity(s), "backend": chosen,
-      "batch_size": size, "n_devices": n_devices, "device": device_description(chosen),
+      "batch_size": size, "n_devices": n_devices, "device": runner.device_description(),
       "stop_decided": stop_decided, "software": software_versions, "started": invocation(),
       "physics": store.physics_record(s), "travel_offset_rad": travel_offsets(plan, quiet)})
   if atomic_write(out_dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()),
@@ -281,7 +247,7 @@ class SweepRun:
     self._mesh = None  # made on the first device batch: opening a sweep needs no GPU
 
   def _device_mesh(self) -> Mesh:
-    """A 1-D mesh of every device, which each batch is split over (`rollout.batch_fn`)."""
+    """A 1-D mesh of every device, which each batch is split over (`device.batch_fn`)."""
     if jax.default_backend() == "cpu" and self.n_devices > 1 and (
         int(os.environ.get("PJRT_NPROC", "0")) < CPU_POOL_PER_DEVICE * self.n_devices):
       warnings.warn(f"{self.n_devices} CPU devices: set PJRT_NPROC >= "
@@ -307,8 +273,9 @@ class SweepRun:
 
   def _check_device(self) -> None:
     """Refuses to run device-backend batches on devices other than the recorded ones."""
-    here = device_description(self.backend)
-    if self.backend in DEVICE_BACKENDS and self.manifest["device"] != here:
+    runner = backends.get(self.backend)
+    here = runner.device_description()
+    if runner.on_device and self.manifest["device"] != here:
       raise ValueError(f"{self.dir} was started on {self.manifest['device']}; run its batches "
                        f"on the same (this process has {here}): float32 results differ "
                        "between device kinds and counts")
@@ -360,7 +327,7 @@ class SweepRun:
     """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function
     (decided episodes stopped where the manifest says so, `Experiment.run`)."""
     stop = self.manifest["stop_decided"]
-    if self.backend in DEVICE_BACKENDS:
+    if backends.get(self.backend).on_device:
       if self._mesh is None:
         self._mesh = self._device_mesh()
       sharding = NamedSharding(self._mesh, PartitionSpec(BATCH_AXIS))
@@ -380,8 +347,9 @@ class SweepRun:
             f"({self.dir} keeps the batch size it was started with)") from err
     take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
-    return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic), "mujoco",
-                        self.horizon, jax.tree.map(lambda a: a[episodes], self.physical), stop)
+    return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic),
+                        self.backend, self.horizon,
+                        jax.tree.map(lambda a: a[episodes], self.physical), stop)
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -415,7 +383,7 @@ class SweepRun:
               desc=self.sweep.source + (f" shard {i}/{n}" if shard else "")) as bar:
       for k in todo:
         with step_progress(f"batch {k}", self._count(k) * steps, leave=False,
-                           disable=self.quiet or self.backend != "mujoco"):
+                           disable=self.quiet or backends.get(self.backend).on_device):
           self.run_batch(k)
         new += self._count(k)
         bar.update(self._count(k))

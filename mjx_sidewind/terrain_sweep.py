@@ -219,7 +219,7 @@ def dataset(sweep: dict, per_cell: list, sim, backend: str):
   """The labeled per-episode dataset: dims (*grid, ic[, cycle | joint | sample, xy])."""
   import xarray as xr
 
-  from mjx_sidewind.rollout import device_description
+  from mjx_sidewind import backends
 
   shape = tuple(len(sweep["values"][d]) for d in sweep["dims"])
   dims = tuple(sweep["dims"])
@@ -237,7 +237,7 @@ def dataset(sweep: dict, per_cell: list, sim, backend: str):
                   n_cycles=sweep["n_cycles"], n_ic=sweep["n_ic"], seed=sweep["seed"],
                   fixed=json.dumps(sweep["fixed"]), sweep_file=sweep["source"],
                   sweep_text=sweep["text"], backend=backend,
-                  device=device_description(backend), dt=sim.sim.dt)
+                  device=backends.get(backend).device_description(), dt=sim.sim.dt)
   return ds
 
 

@@ -45,12 +45,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import metrics
 from mjx_sidewind.files import save_figure
 from mjx_sidewind.gait import reference_gait
 from mjx_sidewind.params import GAIT_PARAMETERS, GaitParams
-from mjx_sidewind.rollout import BACKENDS, Simulator, real_dtype
+from mjx_sidewind.rollout import Simulator, real_dtype
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 # The tunable parameters (GaitParams fields) and their boxes, in the fields' units (rad,
@@ -92,7 +93,7 @@ class TuneConfig:
   heldout_seed: int = 10_000
   heldout_cycles: int = 3  # flat: cycles of the held-out evaluation (posts: 10)
   estimator: str = "forward"
-  backend: str = "mjx"  # rollouts of the objective; "forward" differentiates MJX only
+  backend: str = backends.GRADIENT  # rollouts of the objective; "forward" needs gradients
   smoothing_sigma: float = 0.2  # std of the logit-space perturbations
   smoothing_pairs: int = 6  # antithetic pairs per smoothed gradient
 
@@ -117,10 +118,11 @@ class TuneConfig:
     check_int_range("heldout_n", self.heldout_n, 1, 100_000)
     check_int_range("heldout_cycles", self.heldout_cycles, 2, 1000)
     check_choice("estimator", self.estimator, ESTIMATORS)
-    check_choice("backend", self.backend, BACKENDS)
-    if self.estimator == "forward" and self.backend != "mjx":
+    check_choice("backend", self.backend, backends.NAMES)
+    if self.estimator == "forward" and not backends.get(self.backend).differentiable:
       raise ValueError(f"backend = {self.backend!r}: estimator 'forward' differentiates "
-                       "through MJX, so backend must be 'mjx' (or use estimator 'smoothing')")
+                       f"through MJX, so backend must be {backends.GRADIENT!r} (or use "
+                       "estimator 'smoothing')")
     check_range("smoothing_sigma", self.smoothing_sigma, 1e-4, 10.0)
     check_int_range("smoothing_pairs", self.smoothing_pairs, 1, 10_000)
 
@@ -222,7 +224,8 @@ class Tuner:
                                     n) for x in gait))
     gaits = gaits._replace(phase0=jnp.tile(jnp.asarray(self.phase0, real_dtype()), len(zs)))
     ic = jax.tree.map(lambda x: jnp.tile(x, (len(zs),) + (1,) * (x.ndim - 1)), self.ic)
-    traj = self.sim.run(gaits, ic, self.n_samples, self.cfg.sample_every, self.cfg.backend)
+    traj = backends.run(self.sim, self.cfg.backend, gaits, ic, self.n_samples,
+                        self.cfg.sample_every)
     values = np.asarray(self._episode_objective_jit(traj), np.float64)
     values = np.where(np.asarray(traj.unstable)[:, -1], np.nan, values)
     return values.reshape(len(zs), n).mean(axis=1)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import cli
 from mjx_sidewind.rollout import flat_initial_conditions, row_of_posts
 
@@ -145,7 +146,7 @@ def post_through_the_body(sim, gaits):
   """Two episodes' (posts far, post 0 through the body's middle marker) initial conditions:
   the row 5 m away, then the same with post 0 moved onto marker 6 at t = 0."""
   far = posts_initial_conditions([0.0, 1.0], [0.6, 0.6], sim.n_posts, row_y=5.0)
-  start = sim.run(gaits, far, 1, 1, backend="mujoco").markers[:, 0]
+  start = backends.run(sim, "mujoco", gaits, far, 1, 1).markers[:, 0]
   post_xy = np.array(far.post_xy)
   post_xy[:, 0] = start[:, 6, :2]
   return far, far._replace(post_xy=jax.numpy.asarray(post_xy))

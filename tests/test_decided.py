@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
-from mjx_sidewind.rollout import (Simulator, compaction_sizes, compacting_rollout,
-                                  flat_initial_conditions, host_float, row_of_posts,
-                                  warp_available)
+from mjx_sidewind.backends.device import compaction_sizes, compacting_rollout
+from mjx_sidewind.rollout import Simulator, flat_initial_conditions, host_float, row_of_posts
 from mjx_sidewind.types import InitialCondition, Trajectory
 
 SPC = ex.SAMPLES_PER_CYCLE
@@ -41,9 +41,9 @@ def near_row_runs(near_row):
   """Its trajectories stepped to the end and with decided episodes stopped, and the
   metrics of both."""
   exp, gaits, ic, horizon = near_row
-  full = exp.sim.run(gaits, ic, *horizon, backend="mujoco")
-  stopped = exp.sim.run(gaits, ic, *horizon, backend="mujoco", decided_at=exp.decided_at,
-                        check_every=SPC)
+  full = backends.run(exp.sim, "mujoco", gaits, ic, *horizon)
+  stopped = backends.run(exp.sim, "mujoco", gaits, ic, *horizon, decided_at=exp.decided_at,
+                         check_every=SPC)
   physical = exp.sim.episode_physical(None, len(ic.heading))
   return full, stopped, tuple(exp.trajectory_metrics(t, gaits, ic, physical)
                               for t in (full, stopped))
@@ -133,15 +133,16 @@ def test_mjx_stretches_continue_the_state_exactly(fast_flat):
   stepped in one go."""
   sim, gaits, ic, (n_samples, every) = fast_flat
   physical = physics.batch(sim.physical, 4)
-  whole = sim.run(gaits, ic, n_samples, every, "mjx", physical)
+  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical)
   never = _DecidesHalf(-1.0, n_samples)
-  stretched = compacting_rollout(sim, "mjx", n_samples, every, gaits, ic, physical, never, SPC)
+  stretched = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
+                                 never, SPC)
   for name, a, b in zip(whole._fields, whole, stretched):
     if a is not None:
       np.testing.assert_array_equal(a, np.asarray(b), err_msg=name)
 
 
-@pytest.mark.skipif(not warp_available(), reason="needs warp-lang")
+@pytest.mark.skipif(not backends.get("warp").available(), reason="needs warp-lang")
 @pytest.mark.slow  # 95 s on 2 cores (Warp's CPU kernels); CPU MuJoCo's decided episodes stay in the CPU lane, Warp's sweep runs in the GPU lane
 def test_warp_compaction_is_exact(fast_flat):
   """Half the episodes stop after a cycle and the rest move into a batch of 2: the stopped
@@ -150,9 +151,9 @@ def test_warp_compaction_is_exact(fast_flat):
   compiles another float32 program for another batch size, benchmarks/README.md)."""
   sim, gaits, ic, (n_samples, every) = fast_flat
   physical = physics.batch(sim.physical, 4)
-  whole = sim.run(gaits, ic, n_samples, every, "warp", physical)
+  whole = backends.run(sim, "warp", gaits, ic, n_samples, every, physical)
   assert compaction_sizes(4) == (4, 2, 1)
-  moved = compacting_rollout(sim, "warp", n_samples, every, gaits, ic, physical,
+  moved = compacting_rollout(sim, backends.get("warp"), n_samples, every, gaits, ic, physical,
                              _DecidesHalf(2.0, n_samples), SPC)  # phases 0.0 and 1.5 stop
   markers = np.asarray(moved.markers)
   np.testing.assert_array_equal(markers[:2, :SPC], whole.markers[:2, :SPC])
@@ -168,9 +169,9 @@ def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
   exp = ex.Experiment(sim, ex.ExperimentConfig(n_cycles=3))
   physical = physics.batch(sim.physical, 4)
   half = _DecidesHalf(2.0, n_samples)
-  traj = compacting_rollout(sim, "mjx", n_samples, every, gaits, ic, physical, half, SPC,
-                            sizes=(4,))
-  whole = sim.run(gaits, ic, n_samples, every, "mjx", physical)
+  traj = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
+                            half, SPC, sizes=(4,))
+  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical)
   late = np.asarray(gaits.phase0) >= 2.0
   np.testing.assert_array_equal(np.asarray(traj.markers)[late], whole.markers[late])
   assert exp.stops_decided is False  # flat ground: stepping in stretches would cost more
@@ -179,7 +180,7 @@ def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
 def test_bad_check_interval_is_refused(fast_flat):
   sim, gaits, ic, (n_samples, every) = fast_flat
   with pytest.raises(ValueError, match="check_every"):
-    sim.run(gaits, ic, n_samples, every, "mujoco", check_every=0)
+    backends.run(sim, "mujoco", gaits, ic, n_samples, every, check_every=0)
 
 
 def _decide(exp):

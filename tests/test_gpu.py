@@ -12,7 +12,7 @@ Run it against the installed package, not a checkout (docs/backends.md "GPU"):
 import jax
 import pytest
 
-from mjx_sidewind import crosscheck, resources, rollout, sweep
+from mjx_sidewind import backends, crosscheck, resources, sweep
 
 pytestmark = pytest.mark.gpu
 
@@ -23,10 +23,11 @@ SWEEP, N_IC = "posts_G_spacing_ci", 16
 def test_gpu_backends_are_there():
   assert jax.default_backend() == "gpu", jax.devices()
   assert jax.devices("cuda"), "JAX sees no CUDA device"
-  assert rollout.warp_available(), "warp-lang missing: install mjx_sidewind[gpu] (or [warp])"
-  assert rollout.default_backend() == "warp"
+  assert backends.get("warp").available(), ("warp-lang missing: install mjx_sidewind[gpu] "
+                                             "(or [warp])")
+  assert backends.auto() == "warp"
   kind = jax.devices()[0].device_kind
-  assert rollout.device_description("warp") == f"{jax.device_count()} x {kind}"
+  assert backends.get("warp").device_description() == f"{jax.device_count()} x {kind}"
 
 
 @pytest.mark.parametrize("backend", ["mjx", "warp"])

@@ -38,6 +38,7 @@ from mujoco import mjx
 from conftest import count_compiles, post_through_the_body, posts_initial_conditions
 from test_physics import assert_sidewinds
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
@@ -115,15 +116,15 @@ N_SAMPLES, SAMPLE_EVERY = 3, 250  # 1.5 s at dt = 2 ms
 
 @pytest.fixture(scope="module")
 def compiled_flat(flat_sim):
-  return flat_sim.batch_rollout(N_SAMPLES, SAMPLE_EVERY)
+  return backends.get("mjx").batch_episodes(flat_sim, N_SAMPLES, SAMPLE_EVERY)
 
 
 @pytest.mark.slow  # 66 s on 2 cores; MJX against C MuJoCo stays in the CPU lane in test_one_step_field_by_field and test_terrain's height-field episode
 def test_rollout_matches_cpu_mujoco(flat_sim, reference):
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   ic = flat_initial_conditions(np.array([0.0, 2.0]))
-  traj_mjx = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mjx")
-  traj_mj = flat_sim.run(gaits, ic, N_SAMPLES, SAMPLE_EVERY, backend="mujoco")
+  traj_mjx = backends.run(flat_sim, "mjx", gaits, ic, N_SAMPLES, SAMPLE_EVERY)
+  traj_mj = backends.run(flat_sim, "mujoco", gaits, ic, N_SAMPLES, SAMPLE_EVERY)
   np.testing.assert_allclose(traj_mjx.time, traj_mj.time, atol=1e-4)  # float32 clock
   _assert_close("markers", traj_mjx.markers, traj_mj.markers, 2e-2)
   np.testing.assert_allclose(traj_mjx.cable_work_abs[:, -1], traj_mj.cable_work_abs[:, -1], rtol=0.10)
@@ -135,8 +136,9 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
   """G, gait, initial condition and post positions are traced: one compile per shape."""
   def flat_call(G, amp, heading):
     gaits = batch_gait(reference._replace(G=G, amp_h=amp), 2)
-    return flat_sim.run(gaits, flat_initial_conditions(np.array([heading, heading + 1])),
-                        N_SAMPLES, SAMPLE_EVERY, backend="mjx")
+    return backends.run(flat_sim, "mjx", gaits,
+                        flat_initial_conditions(np.array([heading, heading + 1])),
+                        N_SAMPLES, SAMPLE_EVERY)
 
   flat_call(0.0, math.radians(75), 0.0)  # warm-up compiles
   assert count_compiles(lambda: flat_call(1.0, math.radians(60), 1.3).markers) == 0
@@ -145,7 +147,7 @@ def test_no_recompile_when_values_change(flat_sim, posts_sim, reference):
   def posts_call(spacing, heading):
     gaits = batch_gait(reference, 2)
     ic = posts_initial_conditions([heading, heading], [spacing, spacing + 0.1], posts_sim.n_posts)
-    return posts_sim.run(gaits, ic, 1, 50, backend="mjx")
+    return backends.run(posts_sim, "mjx", gaits, ic, 1, 50)
 
   posts_call(0.6, 0.0)
   assert count_compiles(lambda: posts_call(0.8, 0.7).markers) == 0
@@ -165,7 +167,7 @@ def test_posts_act_on_both_backends_and_agree(uncalibrated_posts, reference):
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   far, near = post_through_the_body(posts_sim, gaits)
   mj_far, mj_near, mjx_far, mjx_near = (
-      posts_sim.run(gaits, ic, 1, 50, backend=b).markers
+      backends.run(posts_sim, b, gaits, ic, 1, 50).markers
       for ic, b in ((far, "mujoco"), (near, "mujoco"), (far, "mjx"), (near, "mjx")))
   effect = np.max(np.abs(mj_near - mj_far))
   assert effect > 5e-2, f"the post moved the CPU MuJoCo body by only {effect:.3g} m"
@@ -191,7 +193,7 @@ def test_mjx_ten_cycles_stay_finite(terrain, flat_sim, posts_sim, reference):
   ic = (flat_initial_conditions(headings) if terrain == "flat" else
         posts_initial_conditions(headings, [0.6, 0.65, 0.7, 0.8], sim.n_posts))
   spc = sim.steps_per_cycle(reference) // 20
-  traj = sim.run(gaits, ic, 200, spc, backend="mjx")
+  traj = backends.run(sim, "mjx", gaits, ic, 200, spc)
   assert not np.any(traj.unstable) and np.all(np.isfinite(traj.markers))
   assert np.all(traj.max_speed < 2.5)
   assert np.all(traj.markers[..., 2] > 0.0) and np.all(traj.markers[..., 2] < 0.5)

@@ -22,7 +22,8 @@ import pytest
 
 import mjx_sidewind as ms
 from conftest import PLAIN_RUN, count_compiles
-from mjx_sidewind import cli, physics, rollout
+from mjx_sidewind import backends
+from mjx_sidewind import cli, physics
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
@@ -133,7 +134,7 @@ def mjx_batch(small_sim, float64_gradient):
   ics = flat_initial_conditions(np.array([0.0, 0.7, 1.4, 2.1]))
   physical = {"A": physics.stack([BASE, MIXED, BASE, MIXED]),
               "B": physics.stack([BASE, BASE, MIXED, MIXED])}
-  cache = rollout._batch_rollout  # the jitted batch of Simulator.batch_rollout
+  cache = backends.get("mjx").batch_episodes(small_sim, N_SAMPLES, SAMPLE_EVERY)  # run's
   cache_before = cache._cache_size()
   out, compiles = {}, {}
   for key, (g, c, p) in (("A", (gaits, ics, physical["A"])), ("B", (gaits, ics, physical["B"])),
@@ -141,7 +142,7 @@ def mjx_batch(small_sim, float64_gradient):
                          ("A[:2]", (take(gaits, slice(0, 2)), take(ics, slice(0, 2)),
                                     take(physical["A"], slice(0, 2))))):
     compiles[key] = count_compiles(lambda g=g, c=c, p=p, key=key: out.setdefault(
-        key, small_sim.run(g, c, N_SAMPLES, SAMPLE_EVERY, "mjx", physical=p)).markers)
+        key, backends.run(small_sim, "mjx", g, c, N_SAMPLES, SAMPLE_EVERY, physical=p)).markers)
   return {"gaits": gaits, "ics": ics, "traj": out, "compiles": compiles,
           "new_cache_entries": cache._cache_size() - cache_before}
 
@@ -180,15 +181,15 @@ def test_mjx_episodes_equal_a_simulator_compiled_with_their_values(mjx_batch):
   mixed values (its default), the base episode now the one carrying other values."""
   mixed_sim = ms.Simulator(SMALL, terrain="flat", physical=MIXED)
   gaits, ics = take(mjx_batch["gaits"], slice(0, 2)), take(mjx_batch["ics"], slice(0, 2))
-  other = mixed_sim.run(gaits, ics, N_SAMPLES, SAMPLE_EVERY, "mjx",
-                        physical=physics.stack([BASE, MIXED]))
+  other = backends.run(mixed_sim, "mjx", gaits, ics, N_SAMPLES, SAMPLE_EVERY,
+                       physical=physics.stack([BASE, MIXED]))
   batch = mjx_batch["traj"]["A"]
   for e in (0, 1):
     err = max_diff(other.markers[e], batch.markers[e])
     assert err < MJX_TOL_M, f"episode {e}: markers differ by {err:.3g} m"
     assert max_diff(other.joint_angles[e], batch.joint_angles[e]) < 1e-4  # rad
   # The simulator's own default is MIXED: episode 1 without per-episode values is the same.
-  default = mixed_sim.run(gaits, ics, N_SAMPLES, SAMPLE_EVERY, "mjx")
+  default = backends.run(mixed_sim, "mjx", gaits, ics, N_SAMPLES, SAMPLE_EVERY)
   np.testing.assert_array_equal(default.markers[1], other.markers[1])
 
 
@@ -281,11 +282,11 @@ def test_cpu_episodes_carry_their_own_values_bit_for_bit(flat_sim, reference):
   values = [MIXED, BASE, EVERY_FIELD] * 2 + [MIXED]
   gaits = batch_gait(reference._replace(phase0=0.5), 7)
   ics = flat_initial_conditions(np.full(7, 0.4))
-  batch = flat_sim.run(gaits, ics, CPU_SAMPLES, CPU_EVERY, "mujoco",
+  batch = backends.run(flat_sim, "mujoco", gaits, ics, CPU_SAMPLES, CPU_EVERY,
                        physical=physics.stack(values))
   assert not np.any(batch.unstable)
   for e, p in enumerate(values):
-    alone = flat_sim.run(take(gaits, e), take(ics, e), CPU_SAMPLES, CPU_EVERY, "mujoco",
+    alone = backends.run(flat_sim, "mujoco", take(gaits, e), take(ics, e), CPU_SAMPLES, CPU_EVERY,
                          physical=physics.stack([p]))
     for name, x, y in zip(batch._fields, batch, alone):
       np.testing.assert_array_equal(x[e], y[0], err_msg=f"episode {e}: {name}")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
+from mjx_sidewind import backends
 from mjx_sidewind import gait as gl
 from mjx_sidewind import metrics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
@@ -20,7 +21,7 @@ SAMPLES_PER_CYCLE = 20
 def _episodes(sim, gaits, ic, cycles):
   """Batched CPU MuJoCo episodes; every gait of the batch shares the first one's frequency."""
   spc = sim.steps_per_cycle(jax.tree.map(lambda x: x[0], gaits)) // SAMPLES_PER_CYCLE
-  return sim.run(gaits, ic, cycles * SAMPLES_PER_CYCLE, spc, backend="mujoco")
+  return backends.run(sim, "mujoco", gaits, ic, cycles * SAMPLES_PER_CYCLE, spc)
 
 
 def assert_sidewinds(sim, backend, reference, n_episodes=4):
@@ -31,7 +32,7 @@ def assert_sidewinds(sim, backend, reference, n_episodes=4):
       phase0=jnp.linspace(0, 2 * math.pi, n_episodes, endpoint=False))
   ic = flat_initial_conditions(np.linspace(0, 6, n_episodes))
   spc = sim.steps_per_cycle(reference) // SAMPLES_PER_CYCLE
-  traj = sim.run(gaits, ic, 3 * SAMPLES_PER_CYCLE, spc, backend=backend)
+  traj = backends.run(sim, backend, gaits, ic, 3 * SAMPLES_PER_CYCLE, spc)
   speed, across = metrics.steady_speed(traj.time, traj.markers, 1 / reference.omega,
                                        SAMPLES_PER_CYCLE - 1)
   speed_bl = np.asarray(speed) / sim.robot.body_length

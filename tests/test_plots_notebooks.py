@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 from matplotlib.figure import Figure
 
+from mjx_sidewind import backends
 from mjx_sidewind import plots
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.experiments import gait_batch, wilson_interval
@@ -20,8 +21,8 @@ from mjx_sidewind.rollout import flat_initial_conditions
 def episode(flat_sim, reference):
   """One flat-ground episode, 12 samples of 100 steps (2.4 s), CPU MuJoCo."""
   gait = reference._replace(G=0.5)
-  traj = flat_sim.run(gait_batch(gait, np.zeros(1)), flat_initial_conditions(np.zeros(1)),
-                      n_samples=12, sample_every=100, backend="mujoco")
+  traj = backends.run(flat_sim, "mujoco", gait_batch(gait, np.zeros(1)),
+                      flat_initial_conditions(np.zeros(1)), n_samples=12, sample_every=100)
   return gait, type(traj)(*(np.asarray(x)[0] for x in traj))
 
 

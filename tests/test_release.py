@@ -15,6 +15,7 @@ import matplotlib
 import numpy as np
 import pytest
 
+from mjx_sidewind import backends
 from mjx_sidewind import cli, provenance, resources, sweep, tune
 from mjx_sidewind import experiments as ex
 
@@ -147,10 +148,9 @@ def test_job_estimate_covers_start_up_travel_compile_and_stepping():
   sweep: 8 episodes x 22,680 steps, 2 gaits to calibrate, CPU MuJoCo)."""
   line = sweep.job_size(8, 22680, "mujoco", False, travel_steps=2 * 4 * 3 * 20 * 379,
                         compiles=1)
-  parts = (sweep.ESTIMATED_STARTUP_S["mujoco"],
-           2 * 4 * 3 * 20 * 379 / sweep.ESTIMATED_STEPS_PER_S["mujoco"]
-           + sweep.ESTIMATED_COMPILE_S["mujoco"],
-           sweep.ESTIMATED_COMPILE_S["mujoco"], 8 * 22680 / sweep.ESTIMATED_STEPS_PER_S["mujoco"])
+  cpu = backends.get("mujoco").estimate()
+  parts = (cpu.startup_s, 2 * 4 * 3 * 20 * 379 / cpu.steps_per_s + cpu.compile_s,
+           cpu.compile_s, 8 * 22680 / cpu.steps_per_s)
   assert f"about {sum(parts):.2g} s in all: start-up 9 s, travel direction" in line
   assert "compile 12 s (1 x 12 s)" in line and "stepping 4.5 s at 4e+04 steps/s" in line
   assert [sweep.compiles_of(b, True) for b in ("mujoco", "mjx", "warp")] == [1, 2, 3]
@@ -186,8 +186,8 @@ def test_step_progress_counts_cpu_mujoco_steps(flat_sim, reference):
   tests/test_plots_notebooks.py's episode, whose compiled host functions it shares)."""
   from mjx_sidewind.rollout import flat_initial_conditions, step_progress
   with step_progress("test", 1200) as bar:
-    flat_sim.run(ex.gait_batch(reference, np.zeros(1)), flat_initial_conditions(np.zeros(1)),
-                 n_samples=12, sample_every=100, backend="mujoco")
+    backends.run(flat_sim, "mujoco", ex.gait_batch(reference, np.zeros(1)),
+                 flat_initial_conditions(np.zeros(1)), n_samples=12, sample_every=100)
   assert bar.n == 1200
 
 

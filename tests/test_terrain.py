@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjx_sidewind import backends
 from mjx_sidewind import cli
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import gait as gait_lib
@@ -188,8 +189,8 @@ def flat_runs(flat):
     ic, phase, _ = ex.sample_initial_conditions(0, 4, 1.0, 0, flat.travel_offset(gait),
                                                 te.START_RANGES)
     gaits = ex.gait_batch(gait, phase)
-    start = sim.run(gaits, ic, 1, 1, backend="mujoco")
-    out[G] = (sim, gaits, start, sim.run(gaits, ic, *flat.horizon(gait), backend="mujoco"))
+    start = backends.run(sim, "mujoco", gaits, ic, 1, 1)
+    out[G] = (sim, gaits, start, backends.run(sim, "mujoco", gaits, ic, *flat.horizon(gait)))
   return out
 
 
@@ -305,7 +306,7 @@ def test_same_terrain_seed_same_terrain_on_every_backend():
   ic, phase = te.sample_initial_conditions(9, 2, "rough", T.TerrainParams(roughness=0.03))
   one = jax.tree.map(lambda x: x[1], ic)
   mjx_heights = np.asarray(sim.terrain_model(sim.mjx_model, one).hfield_data)
-  # the CPU path's models (Simulator._mujoco_call) carry the same data
+  # the CPU path's models (backends.cpu.rollout) carry the same data
   cpu = np.asarray(T.hfield_data(jnp.asarray(ic.heights), sim.terrain_layout), np.float64)[1]
   np.testing.assert_array_equal(mjx_heights.astype(np.float64), cpu.astype(np.float32))
   again, _ = te.sample_initial_conditions(9, 2, "rough", T.TerrainParams(roughness=0.03))

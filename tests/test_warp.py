@@ -16,10 +16,12 @@ import pytest
 
 import mjx_sidewind as ms
 from conftest import post_through_the_body
-from mjx_sidewind import physics, rollout
+from mjx_sidewind import backends
+from mjx_sidewind import physics
 from mjx_sidewind.rollout import batch_gait, flat_initial_conditions
 
-needs_warp = pytest.mark.skipif(not rollout.warp_available(), reason="needs warp-lang")
+WARP = backends.get("warp")
+needs_warp = pytest.mark.skipif(not WARP.available(), reason="needs warp-lang")
 
 
 @pytest.mark.slow  # 32 s on 2 cores (Warp's CPU kernels); Warp against CPU MuJoCo runs in the GPU lane (tests/test_gpu.py)
@@ -31,7 +33,7 @@ def test_warp_posts_act_and_agree_with_cpu_mujoco(reference):
   posts_sim = ms.Simulator(terrain="posts", physical=physics.UNCALIBRATED)
   gaits = batch_gait(reference, 2)._replace(phase0=jnp.array([0.0, 1.0]))
   far, near = post_through_the_body(posts_sim, gaits)
-  runs = {(where, b): posts_sim.run(gaits, ic, 1, 50, backend=b)
+  runs = {(where, b): backends.run(posts_sim, b, gaits, ic, 1, 50)
           for where, ic in (("far", far), ("near", near)) for b in ("mujoco", "warp")}
   effect = np.max(np.abs(runs["near", "mujoco"].markers - runs["far", "mujoco"].markers))
   assert effect > 5e-2, f"the post moved the CPU MuJoCo body by only {effect:.3g} m"
@@ -52,7 +54,7 @@ def test_warp_episode_tracks_cpu_mujoco(reference):
   gaits = batch_gait(reference, 2)
   ic = flat_initial_conditions(np.array([0.3, 2.0]))
   sim = ms.Simulator(terrain="flat", physical=physics.profile("calibrated_v1"))
-  warp, mj = (sim.run(gaits, ic, 5, 100, backend=b) for b in ("warp", "mujoco"))
+  warp, mj = (backends.run(sim, b, gaits, ic, 5, 100) for b in ("warp", "mujoco"))
   err = np.max(np.abs(warp.markers - mj.markers))
   assert err < 1e-2, f"max |Warp - MuJoCo| marker over 1 s = {err:.3g} m"
   np.testing.assert_allclose(warp.cable_work_abs[:, -1], mj.cable_work_abs[:, -1], rtol=0.1)
@@ -67,17 +69,17 @@ def test_warp_buffer_overflow_is_reported_unstable(flat_sim, reference):
   wrong; with the default slots the same episodes are stable."""
   ic = flat_initial_conditions(np.zeros(2))
   short = ms.Simulator(sim=ms.SimConfig(warp_contacts_per_env=2), terrain="flat")
-  assert np.all(short.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
-  assert not np.any(flat_sim.run(batch_gait(reference, 2), ic, 1, 100, backend="warp").unstable)
+  assert np.all(backends.run(short, "warp", batch_gait(reference, 2), ic, 1, 100).unstable)
+  assert not np.any(backends.run(flat_sim, "warp", batch_gait(reference, 2), ic, 1, 100).unstable)
 
 
-def test_warp_backend_errors_name_the_fix(monkeypatch, flat_sim):
+def test_warp_backend_errors_name_the_fix(monkeypatch):
   import mujoco.mjx.warp as mjx_warp
   monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
   with pytest.raises(RuntimeError, match="warp-lang"):
-    ms.Simulator(terrain="flat").device_model("warp")
+    WARP.model(ms.Simulator(terrain="flat"))
   with pytest.raises(ValueError, match="backend"):
-    flat_sim.device_model("mujoco")
+    backends.get("cuda")
 
 
 @needs_warp
@@ -85,7 +87,7 @@ def test_warp_refuses_float64():
   jax.config.update("jax_enable_x64", True)
   try:
     with pytest.raises(RuntimeError, match="float32"):
-      ms.Simulator(terrain="flat").device_model("warp")
+      WARP.model(ms.Simulator(terrain="flat"))
   finally:
     jax.config.update("jax_enable_x64", False)
 
@@ -96,15 +98,15 @@ def test_sim_config_checks_warp_contacts():
 
 
 def test_auto_backend_prefers_warp_on_an_nvidia_gpu(monkeypatch):
-  monkeypatch.setattr(rollout, "_has_cuda", lambda: True)
-  monkeypatch.setattr(rollout, "warp_available", lambda: True)
-  assert rollout.default_backend() == "warp"
-  monkeypatch.setattr(rollout, "warp_available", lambda: False)
+  monkeypatch.setattr(backends, "_has_cuda", lambda: True)
+  monkeypatch.setattr(WARP, "available", lambda: True)
+  assert backends.auto() == "warp"
+  monkeypatch.setattr(WARP, "available", lambda: False)
   monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
-  assert rollout.default_backend() == "mjx"
-  monkeypatch.setattr(rollout, "_has_cuda", lambda: False)
+  assert backends.auto() == "mjx"
+  monkeypatch.setattr(backends, "_has_cuda", lambda: False)
   monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
-  assert rollout.default_backend() == "mujoco"
+  assert backends.auto() == "mujoco"
 
 
 def test_warp_sweep_opens_where_warp_is_missing(tmp_path, monkeypatch):
