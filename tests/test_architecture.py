@@ -11,10 +11,12 @@ PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "mjx_sidewind"
 # The pipeline's stages, in order; a module may import from its own stage and earlier ones.
 STAGES = (
     ("_startup", "validate", "resources", "provenance", "files", "types"),
-    ("params", "terrain_params"),
+    ("params", "terrain_params", "backends"),
     ("physics",),
     ("geometry", "terrain", "gait", "model", "statics"),
     ("rollout",),
+    ("backends.device", "backends.cpu"),
+    ("backends.mjx", "backends.warp"),
     ("metrics",),
     ("experiments",),
     ("sweep_file", "tune", "calibrate", "terrain_experiment"),
@@ -27,22 +29,31 @@ STAGES = (
 STAGE = {module: i for i, stage in enumerate(STAGES) for module in stage}
 
 
+def _module(path: pathlib.Path) -> str:
+  """A module's name in the graph: "rollout", "backends" (a package), "backends.cpu"."""
+  parts = path.relative_to(PACKAGE).with_suffix("").parts
+  return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
 def _imports(path: pathlib.Path) -> set[str]:
   """The package modules `path` imports anywhere in it (`from mjx_sidewind import x`,
-  `from mjx_sidewind.x import y`, `import mjx_sidewind.x`)."""
+  `from mjx_sidewind.x import y`, `import mjx_sidewind.x`; x may be `backends.cpu`)."""
   found = set()
   for node in ast.walk(ast.parse(path.read_text())):
     if isinstance(node, ast.ImportFrom) and node.module:
-      if node.module == "mjx_sidewind":
-        found |= {alias.name for alias in node.names}
+      if node.module in ("mjx_sidewind", "mjx_sidewind.backends"):
+        prefix = node.module.removeprefix("mjx_sidewind").lstrip(".")
+        found |= {".".join(filter(None, (prefix, a.name))) for a in node.names}
       elif node.module.startswith("mjx_sidewind."):
-        found.add(node.module.split(".")[1])
+        found.add(node.module.removeprefix("mjx_sidewind."))
     elif isinstance(node, ast.Import):
-      found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("mjx_sidewind.")}
-  return found - {path.stem}
+      found |= {a.name.removeprefix("mjx_sidewind.") for a in node.names
+                if a.name.startswith("mjx_sidewind.")}
+  return {m if m in STAGE else m.rsplit(".", 1)[0] for m in found} - {_module(path)}
 
 
-GRAPH = {p.stem: _imports(p) for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
+MODULES = [*PACKAGE.glob("*.py"), *PACKAGE.glob("backends/*.py")]
+GRAPH = {_module(p): _imports(p) for p in MODULES if _module(p)}
 
 
 def test_every_module_has_a_stage():
