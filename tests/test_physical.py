@@ -286,14 +286,14 @@ def test_cpu_episodes_carry_their_own_values_bit_for_bit(flat_sim, reference):
                        physical=physics.stack(values))
   assert not np.any(batch.unstable)
   for e, p in enumerate(values):
-    alone = backends.run(flat_sim, "mujoco", take(gaits, e), take(ics, e), CPU_SAMPLES, CPU_EVERY,
-                         physical=physics.stack([p]))
+    alone = backends.run(flat_sim, "mujoco", take(gaits, e), take(ics, e), CPU_SAMPLES,
+                         CPU_EVERY, physical=physics.stack([p]))
     for name, x, y in zip(batch._fields, batch, alone):
       np.testing.assert_array_equal(x[e], y[0], err_msg=f"episode {e}: {name}")
   for e, f in ((0, 1), (0, 2), (1, 2)):
     assert max_diff(batch.markers[e], batch.markers[f]) > 1e-3, (e, f)
-  compiled = ms.Simulator(terrain="flat", physical=MIXED).run(
-      take(gaits, 0), take(ics, 0), CPU_SAMPLES, CPU_EVERY, "mujoco")
+  compiled = backends.run(ms.Simulator(terrain="flat", physical=MIXED), "mujoco",
+                          take(gaits, 0), take(ics, 0), CPU_SAMPLES, CPU_EVERY)
   assert max_diff(compiled.markers[0], batch.markers[0]) < 1e-9
   np.testing.assert_allclose(compiled.tensions[0], batch.tensions[0], atol=1e-6)
 
