@@ -13,6 +13,7 @@ _EXPORTS = {
     # The simulator: parameters, the gait, one batch of episodes and its records.
     "GaitParams": "params", "RobotParams": "params", "SimConfig": "params",
     "PhysicalParams": "physics", "reference_gait": "gait", "Simulator": "rollout",
+    "run": "backends",
     "batch_gait": "rollout", "flat_initial_conditions": "rollout",
     "InitialCondition": "types", "Trajectory": "types",
     # An experiment's episodes and their metrics.

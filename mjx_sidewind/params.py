@@ -28,12 +28,12 @@ from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
 __all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG",
            "PULLEY_INNER_DIAMETER_M", "HORIZONTAL", "VERTICAL", "PHASE_REFERENCES", "CONE_TYPES",
-           "INTEGRATORS", "SOLVERS", "BACKENDS", "AUTO_BACKEND_HELP", "RobotParams", "MAX_DT",
-           "SimConfig", "GaitParams", "REFERENCE_AMP_H_DEG", "REFERENCE_XI_H",
-           "REFERENCE_AMP_V_DEG", "REFERENCE_XI_V", "REEL_SPEED_MARGIN", "G_MAX", "DROOP_RATIO_MAX",
-           "FREQUENCY_MAX_HZ", "ASYMMETRIC_DROOP_RATIO", "AMP_MAX_DEG", "Parameter",
-           "GAIT_PARAMETERS", "SWEPT_GAIT", "SCENE_PARAMETERS", "gait_from_values", "gait_values",
-           "VERTICAL_STRATEGIES", "vertical_strategy", "validate_gait"]
+           "INTEGRATORS", "SOLVERS", "RobotParams", "MAX_DT", "SimConfig", "GaitParams",
+           "REFERENCE_AMP_H_DEG", "REFERENCE_XI_H", "REFERENCE_AMP_V_DEG", "REFERENCE_XI_V",
+           "REEL_SPEED_MARGIN", "G_MAX", "DROOP_RATIO_MAX", "FREQUENCY_MAX_HZ",
+           "ASYMMETRIC_DROOP_RATIO", "AMP_MAX_DEG", "Parameter", "GAIT_PARAMETERS", "SWEPT_GAIT",
+           "SCENE_PARAMETERS", "gait_from_values", "gait_values", "VERTICAL_STRATEGIES",
+           "vertical_strategy", "validate_gait"]
 
 # --- Servo: DYNAMIXEL 2XL430-W250-T datasheet, per axis at 11.1 V (model §1). ---
 SERVO_STALL_TORQUE_NM = 1.4
@@ -46,11 +46,6 @@ PHASE_REFERENCES = ("plane_index", "body_position")
 CONE_TYPES = ("pyramidal", "elliptic")
 INTEGRATORS = ("implicitfast", "euler")
 SOLVERS = ("newton", "cg")
-# Simulation backends (`rollout`): MJX's JAX implementation, MuJoCo Warp through MJX, CPU
-# MuJoCo; "auto" picks one by `rollout.default_backend`'s rule, as AUTO_BACKEND_HELP says it.
-BACKENDS = ("mjx", "warp", "mujoco")
-AUTO_BACKEND_HELP = ("warp on an NVIDIA GPU where warp-lang is installed, mjx on other "
-                     "accelerators, CPU MuJoCo otherwise")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,10 +13,12 @@ PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "mjx_sidewind"
 # The pipeline's stages, in order; a module may import from its own stage and earlier ones.
 STAGES = (
     ("_startup", "validate", "resources", "provenance", "files", "types", "schema", "stats"),
-    ("params", "terrain_params"),
+    ("params", "terrain_params", "backends"),
     ("physics",),
     ("geometry", "terrain", "gait", "model", "statics"),
     ("rollout",),
+    ("backends.device", "backends.cpu"),
+    ("backends.mjx", "backends.warp"),
     ("metrics",),
     ("experiments",),
     ("sweep_file", "tune", "calibrate", "terrain_experiment"),

@@ -13,7 +13,7 @@ __all__ = ["add_parser", "execute"]
 
 def add_parser(sub) -> None:
   from mjx_sidewind.calibrate import CalibrationConfig
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   d = CalibrationConfig()
   p = sub.add_parser("calibrate", help="identify the unknown physical parameters from the "
                      "source's flat-ground data",
@@ -33,8 +33,8 @@ def add_parser(sub) -> None:
                  help=f"least-squares iterations after the design ({d.refine_iterations})")
   p.add_argument("--points-per-batch", type=int, default=None,
                  help=f"parameter sets per batch ({d.points_per_batch})")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--seed", type=int, default=0, help="seed of the design and the ICs")
   p.add_argument("--max-objective", type=float, default=None,
                  help="exit 1 if the best misfit (sum of squared residuals) is larger; "

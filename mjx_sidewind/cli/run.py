@@ -45,7 +45,7 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
   defaults: params.GAIT_PARAMETERS, SCENE_PARAMETERS."""
   from mjx_sidewind.params import (ASYMMETRIC_DROOP_RATIO, GAIT_PARAMETERS, SCENE_PARAMETERS,
                                    VERTICAL_STRATEGIES)
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   from mjx_sidewind.params import MAX_DT
 
   def gait_flag(flag: str, name: str, text: str) -> None:
@@ -75,8 +75,8 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
                  help="gait cycles per episode [2, 1000] (default 3 flat, 10 posts)")
   p.add_argument("--n-ic", "--n-episodes", dest="n_ic", type=int, default=2,
                  help="initial conditions (episodes) [1, 100000]")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--seed", type=int, default=0, help="seed of the initial conditions")
   p.add_argument("--dt", type=float, default=None,
                  help=f"time step, s, in (0, {MAX_DT:g}] (default 0.002; docs/numerics.md "
@@ -177,7 +177,8 @@ def episode_batch(args):
   from mjx_sidewind.gait import trackable_frequency
   from mjx_sidewind.params import (GAIT_PARAMETERS, REEL_SPEED_MARGIN, SimConfig,
                                    gait_from_values, vertical_strategy)
-  from mjx_sidewind.rollout import default_backend, step_progress
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import step_progress
   from mjx_sidewind.sweep import compiles_of, job_size
   from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.types import InitialConditionRanges
@@ -198,7 +199,7 @@ def episode_batch(args):
                 "--omega to choose one), Hz", omega, 0.0, GAIT_PARAMETERS["omega"].high,
                 low_inclusive=False)
     gait = gait._replace(omega=omega)
-  backend = default_backend() if args.backend == "auto" else args.backend
+  backend = backends.auto() if args.backend == "auto" else args.backend
   # The post row's travel direction is calibrated here (CPU MuJoCo, its steps counted).
   with step_progress("travel direction (CPU MuJoCo)", disable=args.terrain != "posts"):
     if family:
@@ -241,7 +242,8 @@ def execute(args) -> int:
   from mjx_sidewind import terrain_experiment as te
   from mjx_sidewind.experiments import summarize
   from mjx_sidewind.params import gait_values
-  from mjx_sidewind.rollout import device_description, step_progress
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import step_progress
 
   gait, horizon, cycles = batch.gait, batch.horizon, batch.experiment.cfg.n_cycles
   start = time.perf_counter()
@@ -251,7 +253,7 @@ def execute(args) -> int:
   family = args.terrain not in DEFAULT_CYCLES
   summary = te.summarize(m) if family else summarize(m, args.terrain)
   result = {"terrain": args.terrain, "backend": backend,
-            "device": device_description(backend),
+            "device": backends.get(backend).device_description(),
             "dt_s": batch.simulator.sim.dt, "cycles": cycles, "seed": args.seed,
             "work": args.work, "gait": gait_values(gait),
             "gait_period_s": 1.0 / gait.omega,

@@ -59,7 +59,7 @@ def execute(args) -> int:
 
   import numpy as np
 
-  from mjx_sidewind import physics
+  from mjx_sidewind import backends, physics
   from mjx_sidewind import show
   from mjx_sidewind.files import write_netcdf, write_text
   from mjx_sidewind.params import gait_values
@@ -71,7 +71,7 @@ def execute(args) -> int:
   if not (args.out or args.save or args.mjcf or args.json):
     raise ValueError("show writes --out FILE.gif, --save FILE.nc or --mjcf FILE.xml (or "
                      "prints --json): name at least one")
-  if args.backend not in ("auto", "mujoco"):
+  if args.backend not in ("auto", backends.HOST):
     raise ValueError(f"--backend {args.backend}: show runs episodes on CPU MuJoCo "
                      "(mujoco), which records qpos")
   check_int_range("--every", args.every, 1, 1000)
@@ -104,7 +104,7 @@ def execute(args) -> int:
   if ep.stored is not None:
     same = show.metrics_equal(ep.stored, metrics)
     result["matches_sweep"] = bool(same)
-    if not same and ep.sweep_backend == "mujoco":
+    if not same and ep.sweep_backend == backends.HOST:
       print("mjx-sidewind: warning: the replay's metrics differ from the sweep's stored ones "
             "(was the sweep run by another version?)", file=sys.stderr)
   if args.save:

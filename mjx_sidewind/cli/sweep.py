@@ -12,7 +12,7 @@ __all__ = ["add_parser", "execute"]
 
 def add_parser(sub) -> None:
   from mjx_sidewind import physics
-  from mjx_sidewind.params import AUTO_BACKEND_HELP, BACKENDS
+  from mjx_sidewind.backends import AUTO_HELP, NAMES
   from mjx_sidewind.sweep import MAX_SHARDS, MAX_STEPS
   from mjx_sidewind.params import MAX_DT
   p = sub.add_parser("sweep", help=COMMANDS["sweep"],
@@ -23,8 +23,8 @@ def add_parser(sub) -> None:
                  "them); several run one after another in this process (one start-up)")
   p.add_argument("--out", required=True, help="results directory; with several files, "
                  "DIR/<file name without .toml> for each")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
-                 help="auto: " + AUTO_BACKEND_HELP)
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
+                 help="auto: " + AUTO_HELP)
   p.add_argument("--batch-size", type=int, default=None,
                  help="episodes per compiled batch (default: from the device)")
   p.add_argument("--n-ic", type=int, default=None,

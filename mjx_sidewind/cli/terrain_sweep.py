@@ -12,14 +12,14 @@ __all__ = ["add_parser", "execute"]
 
 def add_parser(sub) -> None:
   from mjx_sidewind import terrain_sweep
-  from mjx_sidewind.params import BACKENDS
+  from mjx_sidewind.backends import HOST, NAMES
   p = sub.add_parser("terrain-sweep", help=COMMANDS["terrain-sweep"],
                      description=terrain_sweep.__doc__.splitlines()[0])
   p.add_argument("file", help="terrain sweep file (TOML), e.g. sweeps/terrain/field_ci.toml, "
                  "or the name of a packaged one, e.g. field_ci")
   p.add_argument("--out", required=True, help="results directory (created); rerun the same "
                  "command to resume")
-  p.add_argument("--backend", default="mujoco", choices=BACKENDS)
+  p.add_argument("--backend", default=HOST, choices=NAMES)
   p.add_argument("--n-ic", type=int, default=None,
                  help="episodes per cell [1, 1000000] (replaces the file's)")
   p.add_argument("--force", action="store_true", help="run a job of more than 1e11 steps")

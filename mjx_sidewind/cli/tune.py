@@ -11,7 +11,7 @@ __all__ = ["add_parser", "execute"]
 
 
 def add_parser(sub) -> None:
-  from mjx_sidewind.params import BACKENDS
+  from mjx_sidewind.backends import NAMES
   from mjx_sidewind.tune import BOUNDS, ESTIMATORS as tune_estimators, OBJECTIVES, TuneConfig
   d = TuneConfig()
   p = sub.add_parser("tune", help="tune gait parameters by gradient ascent through the simulation",
@@ -36,7 +36,7 @@ def add_parser(sub) -> None:
                  help="std of the smoothing perturbations (logit space)")
   p.add_argument("--smoothing-pairs", type=int, default=d.smoothing_pairs,
                  help="antithetic pairs per smoothed gradient")
-  p.add_argument("--backend", default="auto", choices=("auto", *BACKENDS),
+  p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
                  help="backend of the held-out evaluation and of the smoothing rollouts "
                  "(forward-mode gradients always run MJX)")
   p.add_argument("--baseline", action="store_true",
@@ -50,17 +50,18 @@ def add_parser(sub) -> None:
 
 def execute(args) -> int:
   from mjx_sidewind import tune
-  from mjx_sidewind.rollout import Simulator, default_backend
+  from mjx_sidewind import backends
+  from mjx_sidewind.rollout import Simulator
   from mjx_sidewind.validate import check_int_range, check_output_file
 
-  backend = default_backend() if args.backend == "auto" else args.backend
+  backend = backends.auto() if args.backend == "auto" else args.backend
   estimator = args.estimator or tune.default_estimator()
   cfg = tune.TuneConfig(objective=args.objective, params=tuple(args.params),
                         iterations=args.iterations, learning_rate=args.learning_rate,
                         n_ic=args.n_ic, horizon_cycles=args.horizon_cycles,
                         settle_cycles=args.settle_cycles, heldout_n=args.heldout_n,
                         seed=args.seed, estimator=estimator,
-                        backend="mjx" if estimator == "forward" else backend,
+                        backend=backends.GRADIENT if estimator == "forward" else backend,
                         smoothing_sigma=args.smoothing_sigma,
                         smoothing_pairs=args.smoothing_pairs)
   check_int_range("--seed", args.seed, 0, 2**32 - 2)  # random search takes seed + 1
