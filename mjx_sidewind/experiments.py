@@ -320,7 +320,7 @@ class Experiment:
     docstring, "Decided episodes"; their metrics are those of a full run, exactly on
     CPU MuJoCo). `mesh`: device backends, a 1-D mesh to shard the batch over."""
     stop = stop_decided and self.stops_decided
-    out = backends.run(self.sim, backend, gaits, ic, *horizon, physical,
+    out = backends.run(self.sim, backend, gaits, ic, *horizon, physical=physical,
                        decided_at=self.decided_at if stop else None,
                        check_every=SAMPLES_PER_CYCLE, reduce=self.episode_reduce, mesh=mesh)
     return self.metrics_type(*(np.asarray(x) for x in out))
@@ -348,7 +348,7 @@ def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams, *,
   ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
   traj = backends.run(flat_simulator(robot, sim_cfg, compiled), backends.HOST,
                       gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE,
-                      sample_every, physics.batch(PhysicalParams(*physical), n_episodes))
+                      sample_every, physical=physics.batch(PhysicalParams(*physical), n_episodes))
   disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
   travel = np.arctan2(disp[:, 1], disp[:, 0])
   head = np.asarray(geometry.mean_angle(geometry.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))

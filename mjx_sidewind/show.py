@@ -123,7 +123,7 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
 def simulate(ep: Episode) -> tuple[Trajectory, EpisodeMetrics]:
   """The episode on CPU MuJoCo: its trajectory (numpy, no batch axis, qpos recorded) and
   metrics (numpy scalars), computed as a sweep's CPU MuJoCo batch computes them."""
-  traj = backends.run(ep.sim, backends.HOST, ep.gait, ep.ic, *ep.horizon, ep.physical)
+  traj = backends.run(ep.sim, backends.HOST, ep.gait, ep.ic, *ep.horizon, physical=ep.physical)
   m = ep.exp.trajectory_metrics(traj, ep.gait, ep.ic, ep.physical)
   return (Trajectory(*(np.asarray(x)[0] for x in traj)),
           EpisodeMetrics(*(np.asarray(x)[0] for x in m)))

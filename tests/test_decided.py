@@ -134,7 +134,7 @@ def test_mjx_stretches_continue_the_state_exactly(fast_flat):
   stepped in one go."""
   sim, gaits, ic, (n_samples, every) = fast_flat
   physical = physics.batch(sim.physical, 4)
-  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical)
+  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical=physical)
   never = _DecidesHalf(-1.0, n_samples)
   stretched = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
                                  never, SPC)
@@ -152,7 +152,7 @@ def test_warp_compaction_is_exact(fast_flat):
   compiles another float32 program for another batch size, benchmarks/README.md)."""
   sim, gaits, ic, (n_samples, every) = fast_flat
   physical = physics.batch(sim.physical, 4)
-  whole = backends.run(sim, "warp", gaits, ic, n_samples, every, physical)
+  whole = backends.run(sim, "warp", gaits, ic, n_samples, every, physical=physical)
   assert compaction_sizes(4) == (4, 2, 1)
   moved = compacting_rollout(sim, backends.get("warp"), n_samples, every, gaits, ic, physical,
                              _DecidesHalf(2.0, n_samples), SPC)  # phases 0.0 and 1.5 stop
@@ -172,7 +172,7 @@ def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
   half = _DecidesHalf(2.0, n_samples)
   traj = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
                             half, SPC, sizes=(4,))
-  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical)
+  whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical=physical)
   late = np.asarray(gaits.phase0) >= 2.0
   np.testing.assert_array_equal(np.asarray(traj.markers)[late], whole.markers[late])
   assert exp.stops_decided is False  # flat ground: stepping in stretches would cost more

@@ -81,7 +81,7 @@ def get(name: str) -> Backend:
   return importlib.import_module(f"{__name__}.{REGISTRY[name]}").BACKEND
 
 
-def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, physical=None,
+def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physical=None,
         decided_at=None, check_every: int = 1, reduce=None, mesh=None):
   """A batch of episodes (`rollout.Simulator` `sim`; gaits and initial conditions with a
   leading batch axis) on backend `name`, as numpy arrays: each episode's `Trajectory` of
