@@ -232,7 +232,7 @@ class Simulator:
     return gait_lib.servo_step(spool, target, physical.reel_speed * self.sim.dt)
 
   def spool_sequence(self, gait: GaitParams, n_steps: int, spool: jax.Array | None = None,
-                     first_step: jax.Array | int = 0,
+                     first_step: jax.Array | int = 0, *,
                      physical: PhysicalParams | None = None,
                      template: jax.Array | None = None) -> jax.Array:
     """Controls of steps first_step.. first_step+n_steps-1, (n_steps, n_actuators).
@@ -333,7 +333,7 @@ class Simulator:
                           zero, zero, jnp.zeros((), bool))
 
   def episode_advance(self, state: EpisodeState, gait: GaitParams, ic: InitialCondition,
-                      first_sample, n_samples: int, sample_every: int,
+                      first_sample, n_samples: int, sample_every: int, *,
                       device: DeviceModel | None = None,
                       physical: PhysicalParams | None = None,
                       template: jax.Array | None = None) -> tuple[EpisodeState, Trajectory]:
@@ -387,7 +387,7 @@ class Simulator:
     return _episode_state(d, *rest), Trajectory(*obs)
 
   def rollout(self, gait: GaitParams, ic: InitialCondition, n_samples: int,
-              sample_every: int, device: DeviceModel | None = None,
+              sample_every: int, *, device: DeviceModel | None = None,
               physical: PhysicalParams | None = None,
               template: jax.Array | None = None) -> Trajectory:
     """One episode of n_samples * sample_every steps in MJX. Pure and jit-able.
@@ -400,8 +400,8 @@ class Simulator:
     """
     template = self.template(gait) if template is None else template
     state = self.episode_start(gait, ic, device, physical, template)
-    return self.episode_advance(state, gait, ic, 0, n_samples, sample_every, device, physical,
-                                template)[1]
+    return self.episode_advance(state, gait, ic, 0, n_samples, sample_every, device=device,
+                                physical=physical, template=template)[1]
 
 
 _WAVE_SHAPE = ("amp_h", "xi_h", "amp_v", "xi_v")  # the gait fields a template depends on

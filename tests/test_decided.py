@@ -137,7 +137,7 @@ def test_mjx_stretches_continue_the_state_exactly(fast_flat):
   whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical=physical)
   never = _DecidesHalf(-1.0, n_samples)
   stretched = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
-                                 never, SPC)
+                                 decided_at=never, check_every=SPC)
   for name, a, b in zip(whole._fields, whole, stretched):
     if a is not None:
       np.testing.assert_array_equal(a, np.asarray(b), err_msg=name)
@@ -155,7 +155,8 @@ def test_warp_compaction_is_exact(fast_flat):
   whole = backends.run(sim, "warp", gaits, ic, n_samples, every, physical=physical)
   assert compaction_sizes(4) == (4, 2, 1)
   moved = compacting_rollout(sim, backends.get("warp"), n_samples, every, gaits, ic, physical,
-                             _DecidesHalf(2.0, n_samples), SPC)  # phases 0.0 and 1.5 stop
+                             # phases 0.0 and 1.5 stop
+                             decided_at=_DecidesHalf(2.0, n_samples), check_every=SPC)
   markers = np.asarray(moved.markers)
   np.testing.assert_array_equal(markers[:2, :SPC], whole.markers[:2, :SPC])
   assert np.all(markers[:2, SPC:] == 0)
@@ -171,7 +172,7 @@ def test_mjx_stopped_metrics_without_compaction_equal_full_ones(fast_flat):
   physical = physics.batch(sim.physical, 4)
   half = _DecidesHalf(2.0, n_samples)
   traj = compacting_rollout(sim, backends.get("mjx"), n_samples, every, gaits, ic, physical,
-                            half, SPC, sizes=(4,))
+                            decided_at=half, check_every=SPC, sizes=(4,))
   whole = backends.run(sim, "mjx", gaits, ic, n_samples, every, physical=physical)
   late = np.asarray(gaits.phase0) >= 2.0
   np.testing.assert_array_equal(np.asarray(traj.markers)[late], whole.markers[late])

@@ -70,7 +70,7 @@ class Backend(Protocol):
     """The devices it runs on in this process, as manifests and reports record them."""
 
   def run(self, sim, gaits, ics, n_samples: int, sample_every: int, physical,
-          decided_at=None, check_every: int = 1, reduce=None, mesh=None) -> Any:
+          *, decided_at=None, check_every: int = 1, reduce=None, mesh=None) -> Any:
     """A batch of episodes from their initial conditions, n_samples samples of
     sample_every steps each (arguments as `run`'s, validated there)."""
 
@@ -104,8 +104,8 @@ def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physic
   import numpy as np  # noqa: PLC0415
 
   physical = sim.episode_physical(physical, int(np.shape(np.asarray(ics.heading))[0]))
-  out = get(name).run(sim, gaits, ics, n_samples, sample_every, physical, decided_at,
-                      check_every, reduce, mesh)
+  out = get(name).run(sim, gaits, ics, n_samples, sample_every, physical,
+                      decided_at=decided_at, check_every=check_every, reduce=reduce, mesh=mesh)
   return jax.tree.map(np.asarray, out)
 
 

@@ -66,7 +66,7 @@ class CpuMujoco:
 
   @on_host
   def run(self, sim: Simulator, gaits, ics, n_samples: int, sample_every: int, physical,
-          decided_at=None, check_every: int = 1, reduce=None, mesh=None):
+          *, decided_at=None, check_every: int = 1, reduce=None, mesh=None):
     """`backends.run` on this backend (`rollout`; then `host_reduce` where `reduce` is
     given); `mesh` is for the device backends and is not used."""
     del mesh
@@ -79,7 +79,7 @@ BACKEND = CpuMujoco()
 
 
 @on_host
-def rollout(sim: Simulator, gaits, ics, n_samples: int, sample_every: int,
+def rollout(sim: Simulator, gaits, ics, n_samples: int, sample_every: int, *,
             n_threads: int | None = None, physical=None, decided_at=None,
             check_every: int = 1) -> Trajectory:
   """The episodes (leading batch axis) of `sim` in C MuJoCo on a thread pool of
@@ -231,7 +231,8 @@ def _host_slots(sim: Simulator, ics, markers):
 def _host_controls(sim: Simulator, n_steps: int, gaits, spools, first_steps, physical,
                    templates):
   """The CPU path's controls of n_steps steps from `first_steps`, per episode."""
-  return per_episode(lambda g, s, first, p, tm: sim.spool_sequence(g, n_steps, s, first, p, tm),
+  return per_episode(lambda g, s, first, p, tm: sim.spool_sequence(g, n_steps, s, first,
+                                                                   physical=p, template=tm),
                      gaits, spools, first_steps, physical, templates)
 
 

@@ -73,7 +73,7 @@ class DeviceBackend:
     return f"{jax.device_count()} x {jax.devices()[0].device_kind}"
 
   def run(self, sim: Simulator, gaits, ics, n_samples: int, sample_every: int, physical,
-          decided_at=None, check_every: int = 1, reduce=None, mesh=None):
+          *, decided_at=None, check_every: int = 1, reduce=None, mesh=None):
     """`backends.run` on this backend: one program of the whole batch (`batch_episodes`),
     or with `decided_at`, `compacting_rollout` and then `reduce`, vmapped."""
     self.model(sim)
@@ -82,7 +82,7 @@ class DeviceBackend:
         return batch_fn(_batch, mesh, (sim, self, n_samples, sample_every, reduce))(
             gaits, ics, physical)
       traj = compacting_rollout(sim, self, n_samples, sample_every, gaits, ics, physical,
-                                decided_at, check_every, mesh=mesh)
+                                decided_at=decided_at, check_every=check_every, mesh=mesh)
       if reduce is None:
         return traj
       return batch_fn(_reduce_batch, mesh, (reduce,))(traj, gaits, ics, physical)
@@ -103,7 +103,8 @@ def _batch(sim, backend, n_samples, sample_every, reduce, gaits, ics, physical):
 
   def one(gait, ic, phys):
     template = sim.template(gait)
-    traj = sim.rollout(gait, ic, n_samples, sample_every, device, phys, template)
+    traj = sim.rollout(gait, ic, n_samples, sample_every, device=device, physical=phys,
+                       template=template)
     return traj if reduce is None else reduce(traj, gait, ic, phys, template)
   return jax.vmap(one)(gaits, ics, physical)
 
@@ -128,7 +129,7 @@ def compaction_sizes(batch: int, n_devices: int = 1, levels: int = 2) -> tuple[i
 
 def compacting_rollout(sim: Simulator, backend: DeviceBackend, n_samples: int,
                        sample_every: int, gaits: GaitParams, ics: InitialCondition,
-                       physical: PhysicalParams,
+                       physical: PhysicalParams, *,
                        decided_at, check_every: int, sizes: tuple[int, ...] | None = None,
                        mesh=None) -> Trajectory:
   """Trajectories of a device-backend batch whose decided episodes stop stepping.
@@ -217,7 +218,8 @@ def _compact_advance(sim, backend, n_samples, sample_every, state, gaits, ics, p
                      first_sample):
   device = backend.step_model(sim, ics.heading.shape[0])
   return jax.vmap(lambda s, g, c, p: sim.episode_advance(
-      s, g, c, first_sample, n_samples, sample_every, device, p))(state, gaits, ics, physical)
+      s, g, c, first_sample, n_samples, sample_every, device=device, physical=p))(
+          state, gaits, ics, physical)
 
 
 def _compact_decided(decided_at, traj, gaits, ics, physical):
