@@ -47,6 +47,7 @@ import numpy as np
 from mjx_sidewind.dataset import IC_DIM
 from mjx_sidewind.files import (differences, json_checksum, read_text, save_figure, write_netcdf,
                                  write_text)
+from mjx_sidewind.provenance import invocation, software
 from mjx_sidewind.schema import TERRAIN_METRICS
 from mjx_sidewind.sweep_inputs import cell_seed
 from mjx_sidewind.validate import check_int_range
@@ -227,21 +228,38 @@ def dataset(sweep: dict, per_cell: list, sim, backend: str):
 
   shape = tuple(len(sweep["values"][d]) for d in sweep["dims"])
   dims = tuple(sweep["dims"])
-  extra = {m.name: m.dims for m in TERRAIN_METRICS}
+  rows = {m.name: m for m in TERRAIN_METRICS}
   data = {}
   for name in per_cell[0]._fields:
     stacked = np.stack([np.asarray(getattr(m, name)) for m in per_cell])
     stacked = stacked.reshape(shape + stacked.shape[1:])
     if stacked.dtype == bool:
       stacked = stacked.astype(np.int8)
-    data[name] = (dims + (IC_DIM,) + extra[name], stacked)
-  ds = xr.Dataset(data, coords={d: sweep["values"][d] for d in dims})
+    row = rows[name]
+    data[name] = (dims + (IC_DIM,) + row.dims, stacked,
+                  {"long_name": row.long_name, "units": row.units})
+  coords = {d: ((d,), np.asarray(sweep["values"][d]), _coordinate_attrs(d)) for d in dims}
+  ds = xr.Dataset(data, coords=coords)
+  started = invocation()
   ds.attrs.update(title=sweep["description"], terrain=sweep["terrain"],
                   n_cycles=sweep["n_cycles"], n_ic=sweep["n_ic"], seed=sweep["seed"],
                   fixed=json.dumps(sweep["fixed"]), sweep_file=sweep["source"],
                   sweep_text=sweep["text"], backend=backend,
-                  device=backends.get(backend).device_description(), dt=sim.sim.dt)
+                  device=backends.get(backend).device_description(), dt=sim.sim.dt,
+                  **software(), written_utc=started["utc"],
+                  written_command_line=started["command_line"],
+                  written_xla_flags=started["xla_flags"])
   return ds
+
+
+def _coordinate_attrs(name: str) -> dict:
+  """A grid coordinate's long name and units, from its parameter table (G's or the
+  terrain's)."""
+  from mjx_sidewind.params import GAIT_PARAMETERS
+  from mjx_sidewind.terrain_params import PARAMETERS
+
+  row = GAIT_PARAMETERS[name] if name in GAIT_PARAMETERS else PARAMETERS[name]
+  return {"long_name": row.label or name, "units": row.unit}
 
 
 def plot(ds, out_dir) -> list[pathlib.Path]:

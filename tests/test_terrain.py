@@ -430,6 +430,10 @@ def test_ci_sweep_runs_resumes_and_plots(tmp_path):
   sweep = terrain_sweep.load("sweeps/terrain/rough_ci.toml")
   ds = terrain_sweep.run(sweep, tmp_path, "mujoco", quiet=True)
   assert ds["success"].dims == ("G", "roughness", "ic")
+  # What every sweep's dataset carries: the software that made it, and units (`schema`).
+  assert ds.attrs["mujoco_version"] != "not installed" and "git_revision" in ds.attrs
+  assert ds["progress_m_per_cycle"].attrs["units"] == "m"
+  assert (ds["roughness"].attrs["units"], ds["G"].attrs["long_name"]) == ("m", "compliance G")
   terrain_sweep.plot(ds, tmp_path)
   assert (tmp_path / "success_heatmap.png").stat().st_size > 0
   assert (tmp_path / "terrains.png").stat().st_size > 0
