@@ -13,7 +13,13 @@ import pytest
 from mjx_sidewind import cli, tune
 
 # Runs in a subprocess: float64 (jax_enable_x64) is process-wide and must not leak into
-# the other tests. Horizon 100 steps (0.2 s) at dt = 2 ms, 1 initial condition.
+# the other tests. Horizon 100 steps (0.2 s) at dt = 2 ms, 1 initial condition. On the
+# `calibrated_v1` profile: on the identified default, whose servo loop (341 kN/m) dt 2 ms
+# integrates only at slow gaits (docs/numerics.md), forward mode gave (586, 238) against
+# central differences of (3503, 4377) and reverse mode (-1322, -20628) against (3005,
+# 10786), before the backends moved as after: the objective is not smooth at the
+# differences' scale there, so the check would test the physics' conditioning, not the
+# differentiation.
 GRADIENT_CHECK = r"""
 import json, jax
 jax.config.update("jax_enable_x64", True)
@@ -21,7 +27,10 @@ import jax.numpy as jnp, numpy as np
 from mjx_sidewind import tune
 cfg = tune.TuneConfig(objective="flat_speed_cot", params=("amp_h", "G"), n_ic=1, iterations=2,
                       horizon_cycles=100 * 0.002 * 0.066, settle_cycles=0.0, sample_every=25)
-tuner = tune.Tuner(cfg)
+import mjx_sidewind as ms
+from mjx_sidewind import physics
+V1 = physics.profile("calibrated_v1")
+tuner = tune.Tuner(cfg, sim=ms.Simulator(terrain="flat", physical=V1))
 z = tune.to_unconstrained({"amp_h": 1.2, "G": 0.7}, cfg.params)
 value, grad = tuner.value_and_grad(z)
 fd = []
@@ -35,8 +44,8 @@ for eps in (1e-4, 1e-5):
 run = tuner.run()
 # Reverse mode (jax.grad) needs MJX's solver without its while_loop: one Newton iteration,
 # stable over this 0.2 s horizon (not over whole episodes at 2 ms: benchmarks/stability.py).
-import mjx_sidewind as ms
-one = tune.Tuner(cfg, sim=ms.Simulator(sim=ms.SimConfig(iterations=1), terrain="flat"))
+one = tune.Tuner(cfg, sim=ms.Simulator(sim=ms.SimConfig(iterations=1), terrain="flat",
+                                      physical=V1))
 f = jax.jit(lambda z: one.objective_of_params(tune.to_params(z, cfg.params)))
 reverse = jax.grad(f)(z)
 fd_reverse = [(float(f(z + e)) - float(f(z - e))) / 2e-6
