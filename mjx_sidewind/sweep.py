@@ -150,8 +150,8 @@ class SweepOptions:
   backend: "auto" (`backends.auto`) or one of `backends.NAMES`; a started
     results directory takes only its recorded one (or "auto").
   batch_size: episodes per compiled batch, [1, MAX_BATCH_SIZE]; None: the backend's
-    `default_batch_size`
-    (a multiple of the device count on MJX and Warp), or the recorded one.
+    `default_batch_size` (a multiple of the device count on MJX and Warp), or the
+    recorded one.
   quiet: no progress bar or messages.
   force: start a job of more than MAX_STEPS physics steps.
   stop_decided: decided episodes stop stepping (`Experiment.run`); None: True for a new

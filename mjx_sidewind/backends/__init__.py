@@ -96,7 +96,7 @@ def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physic
   MuJoCo they leave the batch, on the device backends the others move into smaller
   batches (`device.compacting_rollout`). `mesh`: device backends, a 1-D mesh of devices
   to shard the batch over (`device.batch_fn`)."""
-  check_choice("backend", name, NAMES)
+  backend = get(name)
   check_int_range("n_samples", n_samples, 1, 10**7)
   check_int_range("sample_every", sample_every, 1, 10**7)
   check_int_range("check_every", check_every, 1, 10**7)
@@ -104,8 +104,8 @@ def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physic
   import numpy as np  # noqa: PLC0415
 
   physical = sim.episode_physical(physical, int(np.shape(np.asarray(ics.heading))[0]))
-  out = get(name).run(sim, gaits, ics, n_samples, sample_every, physical,
-                      decided_at=decided_at, check_every=check_every, reduce=reduce, mesh=mesh)
+  out = backend.run(sim, gaits, ics, n_samples, sample_every, physical,
+                    decided_at=decided_at, check_every=check_every, reduce=reduce, mesh=mesh)
   return jax.tree.map(np.asarray, out)
 
 

@@ -109,7 +109,7 @@ def rollout(sim: Simulator, gaits, ics, n_samples: int, sample_every: int, *,
 
 
 def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical,
-                 decided_at, check_every) -> Trajectory:
+          decided_at, check_every) -> Trajectory:
   """`rollout` of at most MAX_EPISODES_PER_CALL episodes."""
   if decided_at is not None and sim.uses_slots:
     raise ValueError(f"terrain {sim.terrain!r}: its slots follow every episode to the end; "

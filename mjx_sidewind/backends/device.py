@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from mjx_sidewind.backends import Estimate
+from mjx_sidewind.backends import HOST, Estimate
 from mjx_sidewind.params import GaitParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import DeviceModel, Simulator
@@ -38,7 +38,7 @@ class DeviceBackend:
   `estimate`."""
 
   on_device = True
-  peer = "mujoco"  # cross-checked against C MuJoCo
+  peer = HOST  # cross-checked against C MuJoCo
   per_accelerator: int  # episodes per accelerator device when no batch size is given
 
   def available(self) -> bool:
@@ -111,7 +111,7 @@ def _batch(sim, backend, n_samples, sample_every, reduce, gaits, ics, physical):
 
 def _reduce_batch(reduce, traj, gaits, ics, physical):
   """`reduce` of a batch of device trajectories (vmapped; the template computed inside)."""
-  return jax.vmap(lambda t, g, c, p: reduce(t, g, c, p))(traj, gaits, ics, physical)
+  return jax.vmap(reduce)(traj, gaits, ics, physical)
 
 
 def compaction_sizes(batch: int, n_devices: int = 1, levels: int = 2) -> tuple[int, ...]:
