@@ -1,4 +1,5 @@
-"""Runs every CI sweep (sweeps/*_ci.toml) on CPU MuJoCo, or compares two such runs bit for bit.
+"""Runs every CI sweep (sweeps/*_ci.toml, sweeps/terrain/*_ci.toml) on CPU MuJoCo, or compares
+two such runs bit for bit.
 
 The evidence that a change of code leaves behaviour alone: run the CI sweeps
 before and after it and compare the datasets. Every data variable and
@@ -28,7 +29,8 @@ PROVENANCE_ATTRS = ("git_revision", "started_utc", "started_command_line", "star
 
 
 def ci_sweeps() -> list[pathlib.Path]:
-  return sorted((ROOT / "sweeps").glob("*_ci.toml"))
+  return sorted((ROOT / "sweeps").glob("*_ci.toml")) + sorted(
+      (ROOT / "sweeps" / "terrain").glob("*_ci.toml"))
 
 
 def run(out: pathlib.Path) -> None:
@@ -59,7 +61,10 @@ def differences(old: xr.Dataset, new: xr.Dataset) -> list[str]:
       if name not in a or name not in b:
         found.append(f"{kind} {name}: only in {'new' if name in b else 'old'}")
       elif not _identical(a[name], b[name]):
-        found.append(f"{kind} {name}: values differ")
+        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
+        same = x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
+        found.append(f"{kind} {name}: " + (f"dtype {x.dtype} -> {y.dtype}, values equal"
+                                           if x.dtype != y.dtype and same else "values differ"))
   for name in sorted(set(old.attrs) | set(new.attrs)):
     if name in PROVENANCE_ATTRS:
       continue

@@ -35,13 +35,14 @@ sweep_on_warp() {
     --out "$RUNS/$3" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -4
   echo "$1 $2 $start $(date +%s.%N)" >> "$OUT/$4"
 }
-# terrain_sweep_on BACKEND FILE N_IC NAME WALL: sweep_on_warp's pattern for a terrain sweep
-# file (mjx-sidewind terrain-sweep) on BACKEND.
+# terrain_sweep_on BACKEND FILE N_IC NAME WALL: sweep_on_warp's pattern on BACKEND, for a
+# terrain family's sweep file, and its figures.
 terrain_sweep_on() {
   local start; start=$(date +%s.%N)
-  python3 -m mjx_sidewind.cli terrain-sweep "sweeps/$2.toml" --backend "$1" --n-ic "$3" \
+  python3 -m mjx_sidewind.cli sweep "sweeps/$2.toml" --backend "$1" --n-ic "$3" \
     --out "$RUNS/$4" --quiet 2>&1 | tail -8
   echo "$2 $3 $start $(date +%s.%N)" >> "$OUT/$5"
+  python3 -m mjx_sidewind.cli plot "$RUNS/$4" > /dev/null
 }
 export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
@@ -104,7 +105,7 @@ case "${1:-}" in
     terrain_sweep_on warp terrain/field "$n_ic" terrain_field terrain_wall.txt
     terrain_sweep_on mjx terrain/rough "$n_ic" terrain_rough terrain_wall.txt
     for name in terrain_field terrain_rough; do
-      tar czf "$OUT/$name.tgz" --exclude cells -C "$RUNS" "$name"
+      tar czf "$OUT/$name.tgz" --exclude batches -C "$RUNS" "$name"
     done
     python3 benchmarks/terrain_throughput.py --backends mjx warp --batch 4096 --repeats 1 \
       --out "$OUT/terrain_throughput_gpu.json" ;;

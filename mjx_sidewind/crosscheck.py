@@ -16,7 +16,9 @@ the comparison is of outcomes and statistics:
     (exact for the few episodes a cell gets in a sample);
   * paired differences of speed (relative to the pair's mean), and, where both
     sides succeeded, of cycles to traverse and reorientation: their spread is
-    reported, a sign test asks whether one side is systematically higher.
+    reported, a sign test asks whether one side is systematically higher. On a
+    terrain band the same three are progress per cycle, cycles to cross and
+    heading deviation (`Experiment.paired`).
 
 Thresholds are `Thresholds` (each field says why its value). The report
 (markdown) and the full result (JSON, with every sampled episode) are written
@@ -37,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_sidewind import backends
+from mjx_sidewind import experiments as ex
 from mjx_sidewind.files import write_text
 from mjx_sidewind.provenance import software
 from mjx_sidewind.stats import fisher_exact, mcnemar_exact
@@ -44,7 +47,7 @@ from mjx_sidewind.store import MANIFEST, RESULTS, check_writable
 from mjx_sidewind.sweep import (SweepRun, cell_label, find_cell, open_sweep, saved_metrics,
                                 swept_values)
 from mjx_sidewind.validate import check_int_range
-from mjx_sidewind.types import EpisodeMetrics
+from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["OUTCOMES", "DEFAULT_SAMPLES", "Thresholds", "N_TESTS", "PAIRED", "compare", "rerun",
            "crosscheck", "summary", "report"]
@@ -73,12 +76,14 @@ class Thresholds:
 
 # Tests sharing `alpha`: McNemar, per-cell Fisher, sign tests of speed, cycles, reorientation.
 N_TESTS = 5
-# Paired continuous quantities: the sign test asks whether the re-run is systematically
-# above or below the reference. Their magnitudes are reported, not thresholded: the
-# post-row speed is measured from the end of cycle 1 to the first post contact, a
-# window that chaotic divergence moves by whole samples, so |differences| of tens of
-# per cent are the metric's own spread, not a disagreement of the backends.
-PAIRED = ("speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")
+# Paired continuous quantities (`Experiment.paired`: at the post row and on flat ground
+# these; on a terrain band progress per cycle, cycles to cross, heading deviation): the sign
+# test asks whether the re-run is systematically above or below the reference. Their
+# magnitudes are reported, not thresholded: the post-row speed is measured from the end of
+# cycle 1 to the first post contact, a window that chaotic divergence moves by whole
+# samples, so |differences| of tens of per cent are the metric's own spread, not a
+# disagreement of the backends.
+PAIRED = ex.Experiment.paired
 
 
 def _distribution(x: np.ndarray) -> dict:
@@ -94,11 +99,13 @@ def _distribution(x: np.ndarray) -> dict:
           "sign_test_p": mcnemar_exact(int(np.sum(x > 0)), int(np.sum(x < 0)))}
 
 
-def compare(ref: EpisodeMetrics, check: EpisodeMetrics, cells: np.ndarray,
-            cell_labels: list[str], thresholds: Thresholds = Thresholds()) -> dict:
+def compare(ref: EpisodeMetrics | TerrainMetrics, check: EpisodeMetrics | TerrainMetrics,
+            cells: np.ndarray, cell_labels: list[str], thresholds: Thresholds = Thresholds(),
+            paired: tuple[str, str, str] = PAIRED) -> dict:
   """Agreement of paired per-episode metrics (numpy, leading sample axis) and the verdict.
 
-  `cells` is each sample's cell index into `cell_labels`.
+  `cells` is each sample's cell index into `cell_labels`; `paired` the speed and the two
+  quantities of successful pairs compared (`Experiment.paired`).
   """
   n = int(ref.success.size)
   agree = {k: getattr(ref, k) == getattr(check, k) for k in OUTCOMES}
@@ -114,13 +121,13 @@ def compare(ref: EpisodeMetrics, check: EpisodeMetrics, cells: np.ndarray,
 
   # Speed: relative to the pair's mean, over stable pairs; the others where both succeeded.
   stable = ~ref.unstable & ~check.unstable
-  v_ref, v_check = ref.speed_m_per_cycle, check.speed_m_per_cycle
+  speed = paired[0]
+  v_ref, v_check = getattr(ref, speed), getattr(check, speed)
   scale = (np.abs(v_ref) + np.abs(v_check)) / 2
   with np.errstate(divide="ignore", invalid="ignore"):
-    diffs = {"speed_m_per_cycle": np.where(stable & (scale > 0), (v_check - v_ref) / scale,
-                                           np.nan)}
+    diffs = {speed: np.where(stable & (scale > 0), (v_check - v_ref) / scale, np.nan)}
     both = ref.success & check.success
-    for k in PAIRED[1:]:  # nan where a side did not cross
+    for k in paired[1:]:  # nan where a side did not cross
       diffs[k] = np.where(both, getattr(check, k) - getattr(ref, k), np.nan)
   differences = {k: _distribution(v) for k, v in diffs.items()}
 
@@ -150,24 +157,24 @@ def compare(ref: EpisodeMetrics, check: EpisodeMetrics, cells: np.ndarray,
 
 # --- the re-run -----------------------------------------------------------------
 def rerun(run: SweepRun, episodes: np.ndarray, *, backend: str, overrides: dict,
-          batch_size: int, quiet: bool = False) -> EpisodeMetrics:
+          batch_size: int, quiet: bool = False) -> EpisodeMetrics | TerrainMetrics:
   """The given episodes of `run` on `backend`, with the physical values `overrides`
   replaced (name -> value), in batches (the last one padded)."""
   exp = run.exp
-  physical = run.physical._replace(**{k: np.full_like(getattr(run.physical, k), v)
-                                      for k, v in overrides.items()})
   parts = []
   for first in range(0, len(episodes), batch_size):
     chunk = episodes[first:first + batch_size]
-    idx = np.pad(chunk, (0, batch_size - len(chunk)), mode="edge")
-    take = lambda a: jnp.asarray(a[idx])  # noqa: E731
+    gait, ic, physical = run.inputs.take(np.pad(chunk, (0, batch_size - len(chunk)),
+                                                mode="edge"))
+    physical = physical._replace(**{k: np.full_like(getattr(physical, k), v)
+                                    for k, v in overrides.items()})
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
-    m = exp.run(jax.tree.map(take, run.gait), jax.tree.map(take, run.ic), backend, run.horizon,
-                jax.tree.map(lambda a: a[idx], physical))
+    m = exp.run(jax.tree.map(jnp.asarray, gait), jax.tree.map(jnp.asarray, ic), backend,
+                run.horizon, physical)
     parts.append([x[:len(chunk)] for x in m])
     if not quiet:
       print(f"  {first + len(chunk)}/{len(episodes)} episodes on {backend}", file=sys.stderr)
-  return EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts)))
+  return exp.metrics_type(*(np.concatenate(x) for x in zip(*parts)))
 
 
 def crosscheck(out_dir, *, samples: int | None = None, seed: int = 0, overrides: dict | None = None,
@@ -215,6 +222,7 @@ def crosscheck(out_dir, *, samples: int | None = None, seed: int = 0, overrides:
   wall = time.perf_counter() - start
   ref = saved_metrics(run, ds, episodes)
   steps = samples * run.horizon[0] * run.horizon[1]
+  rows = {row.name: row for row in run.exp.metric_rows}
   result = {
       "dataset": str(run.dir / RESULTS), "sweep_source": run.sweep.source,
       "reference_backend": run.backend, "reference_device": ds.attrs["device"],
@@ -228,12 +236,13 @@ def crosscheck(out_dir, *, samples: int | None = None, seed: int = 0, overrides:
       "wall_s": wall, "check_env_steps_per_s": steps / wall,
       "reference_software": json.loads((run.dir / MANIFEST).read_text())["software"],
       "check_software": software(),
-      **compare(ref, check, cells, labels, thresholds)}
+      "paired": {k: _quantity(rows[k]) for k in run.exp.paired},
+      **compare(ref, check, cells, labels, thresholds, run.exp.paired)}
   result["episodes"] = [
       {"episode": int(e), "cell": int(e // run.sweep.n_ic), "ic": int(e % run.sweep.n_ic),
        **{f"{k}_{side}": _scalar(getattr(m, k)[i])
           for side, m in (("ref", ref), ("check", check))
-          for k in (*OUTCOMES, "speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")}}
+          for k in (*OUTCOMES, *run.exp.paired)}}
       for i, e in enumerate(episodes)]
   stem = "crosscheck" + "".join(f"_{k}={v:g}" for k, v in sorted(overrides.items()))
   if chosen is not None:
@@ -242,6 +251,12 @@ def crosscheck(out_dir, *, samples: int | None = None, seed: int = 0, overrides:
   write_text(run.dir / f"{stem}.json", json.dumps(result, indent=1, allow_nan=False, default=str))
   write_text(run.dir / f"{stem}.md", report(result))
   return result
+
+
+def _quantity(row) -> str:
+  """A paired quantity's name in the report: its long name, with its units where they say
+  more than "1" or "cycles"."""
+  return row.long_name + ("" if row.units in ("1", "cycles") else f", {row.units}")
 
 
 def _scalar(x):
@@ -289,9 +304,9 @@ def report(result: dict) -> str:
             "## Paired differences (re-run minus reference)", "",
             "| quantity | pairs | higher / lower | median | 10 % | 90 % | median abs | 90 % abs "
             "| max abs | sign test p |", "| --- " * 10 + "|"]
-  names = {"speed_m_per_cycle": "speed, relative to the pair's mean", "cycles_to_traverse":
-           "cycles to traverse (both succeeded)", "reorientation_deg":
-           "reorientation, deg (both succeeded)"}
+  first, *others = r["paired"]
+  names = {first: f"{r['paired'][first]}, relative to the pair's mean",
+           **{k: f"{r['paired'][k]} (both succeeded)" for k in others}}
   for key, d in r["differences"].items():
     lines.append(f"| {names[key]} | {d['n']} | {d.get('n_higher', 0)} / {d.get('n_lower', 0)} | "
                  + " | ".join(_fmt(d.get(k)) for k in ("median", "p10", "p90", "median_abs",

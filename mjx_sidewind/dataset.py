@@ -18,7 +18,7 @@ from mjx_sidewind.provenance import invocation
 from mjx_sidewind.schema import CYCLE_DIM, EPISODE_METRICS, MODULE_DIM
 from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
-from mjx_sidewind.types import EpisodeMetrics
+from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["IC_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
            "dataset_attrs", "build_dataset", "cell_table", "load_results"]
@@ -38,12 +38,18 @@ VARIABLES = {
 }
 
 
-def cell_attrs(key: str) -> dict:
-  """Attributes of a per-cell summary variable (a key of experiments.summarize)."""
-  base = key.removesuffix("_std").removesuffix("_mean")
+def cell_attrs(key: str, experiment: ex.Experiment) -> dict:
+  """Attributes of a per-cell summary variable (a key of `experiment.summarize`): the units
+  of the metric it summarizes (its `schema` row), "1" for counts and probabilities."""
+  units = {row.name: row.units for row in experiment.metric_rows}
+  base = key
+  for suffix in ("_low", "_high", "_ci", "_std", "_mean", "_per_joint"):
+    base = base.removesuffix(suffix)
+  base = base.removeprefix("min_")
+  source = type(experiment).__module__.rsplit(".", 1)[-1]
   circular = ", circular statistics" if base == "reorientation_deg" else ""
-  return {"long_name": f"{key.replace('_', ' ')} per cell (experiments.summarize{circular})",
-          "units": VARIABLES[base][1] if base in VARIABLES else "1"}
+  return {"long_name": f"{key.replace('_', ' ')} per cell ({source}.summarize{circular})",
+          "units": units.get(base, "1")}
 
 
 def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int, int]
@@ -79,19 +85,23 @@ def dataset_attrs(manifest: dict, sweep: Sweep, omega: float, horizon: tuple[int
   return dict(attrs, **{f"fixed_{p}": v for p, v in s.fixed.items() if p not in PHYSICAL})
 
 
-def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics, *,
-                  draws: dict[str, np.ndarray], travel: list[float], omega: float,
-                  horizon: tuple[int, int], n_modules: int, batches_checksum: str
-                  ) -> xr.Dataset:
+def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics | TerrainMetrics, *,
+                  experiment: ex.Experiment, draws: dict[str, np.ndarray], travel: list[float],
+                  omega: float, horizon: tuple[int, int], n_modules: int,
+                  batches_checksum: str) -> xr.Dataset:
   """The labeled results of a finished sweep: every episode's `metrics` (cell-major, then
-  IC), the IC `draws` ((cells, n_ic) each), each cell's `travel` offset (rad), the sweep's
-  gait frequency (Hz) and horizon, and the checksum of the batch files they came from."""
+  IC; `experiment.metrics_type`, its variables' dimensions and units from
+  `experiment.metric_rows`), the IC `draws` ((cells, n_ic) each), each cell's `travel`
+  offset (rad), the sweep's gait frequency (Hz) and horizon, per-cell summaries
+  (`experiment.summarize`) and the checksum of the batch files they came from."""
   s, m = sweep, metrics
   grid, shape = s.dim_names, s.shape
   ep_dims, ep_shape = (*grid, IC_DIM), (*shape, s.n_ic)
+  rows = {row.name: row for row in experiment.metric_rows}
   data = {}
   for name, x in m._asdict().items():
-    data[name] = ((*ep_dims, *METRIC_DIMS[name]), x.reshape(*ep_shape, *x.shape[1:]))
+    data[name] = ((*ep_dims, *rows[name].dims), x.reshape(*ep_shape, *x.shape[1:]),
+                  {"long_name": rows[name].long_name, "units": rows[name].units})
   for name, x in draws.items():
     data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
   if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code
@@ -101,15 +111,22 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics, *,
         "flag_meanings": " ".join(ex.FAILURES.values())})
   data["travel_offset_deg"] = (grid, np.degrees(np.reshape(travel, shape)))
   n = s.n_ic
-  cells = [ex.summarize(EpisodeMetrics(*(x[c * n:(c + 1) * n] for x in m)), s.terrain)
+  cells = [experiment.summarize(type(m)(*(x[c * n:(c + 1) * n] for x in m)))
            for c in range(math.prod(shape))]
   for key in cells[0]:
-    values = np.array([cell[key] for cell in cells]).reshape(*shape, -1)
+    values = np.array([cell[key] for cell in cells])
+    if key in experiment.summary_dims:  # a vector per cell
+      data[f"cell_{key}"] = ((*grid, *experiment.summary_dims[key]),
+                             values.reshape(*shape, *values.shape[1:]),
+                             cell_attrs(key, experiment))
+      continue
+    values = values.reshape(*shape, -1)
     for suffix, column in zip(("_low", "_high") if values.shape[-1] == 2 else ("",),
                               np.moveaxis(values, -1, 0)):
-      data[f"cell_{key}{suffix}"] = (grid, column, cell_attrs(key + suffix))
-  coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1),
-            MODULE_DIM: np.arange(n_modules)}
+      data[f"cell_{key}{suffix}"] = (grid, column, cell_attrs(key + suffix, experiment))
+  coords = {IC_DIM: np.arange(n), CYCLE_DIM: np.arange(2, s.n_cycles + 1)}
+  if any(MODULE_DIM in row.dims for row in rows.values()):
+    coords[MODULE_DIM] = np.arange(n_modules)
   for d in s.dims:
     if list(d.values) != [d.name]:
       coords[d.name] = np.arange(len(d))
@@ -119,7 +136,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics, *,
   ds = xr.Dataset(data, coords=coords, attrs=dict(
       dataset_attrs(manifest, sweep, omega, horizon), batches_checksum=batches_checksum))
   for name, (long_name, units) in VARIABLES.items():
-    if name in ds:
+    if name in ds and name not in rows:
       ds[name].attrs.update(long_name=long_name, units=units)
   for name in ("cycles_to_traverse", "reorientation_deg"):
     if "failure" in ds:
@@ -129,25 +146,27 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics, *,
 
 def cell_table(ds: xr.Dataset) -> str:
   """A sweep dataset's per-cell summary as a text table, one row per cell: its swept values
-  and, at a post row, successes/trials, the traverse probability and its 95 % Wilson
-  interval; elsewhere the mean speed and cost of transport with their spread
-  (`stats.spread_text`)."""
+  and, at a post row or a terrain band, successes/trials, the traverse (success)
+  probability and its 95 % Wilson interval; on flat ground the mean speed and cost of
+  transport with their spread (`stats.spread_text`)."""
   dims = list(ds["cell_n_episodes"].dims)
   params = [c for c in ds.coords if c in PARAMS and ds[c].ndim == 1 and ds[c].dims[0] in dims]
-  posts = ds.attrs["terrain"] == "posts"
+  terrain = ds.attrs["terrain"]
+  # The probability a cell gives: of traversing the row, of crossing a band; none on flat.
+  chance = {"flat": None, "posts": "traverse"}.get(terrain, "success")
   header = [p + ("" if PARAMS[p].unit in ("1", "") or p.endswith("_" + PARAMS[p].unit)
                  else f" ({PARAMS[p].unit})") for p in params]
-  header += (["traversed", "probability", "95% Wilson"] if posts else
-             ["speed (body lengths/cycle)", "cost of transport"])
+  header += ([{"traverse": "traversed", "success": "crossed"}[chance], "probability",
+              "95% Wilson"] if chance else ["speed (body lengths/cycle)", "cost of transport"])
   rows = []
   for index in np.ndindex(*(ds.sizes[d] for d in dims)):
     cell = ds.isel(dict(zip(dims, index)))
     row = [f"{float(cell[p]):g}" for p in params]
-    if posts:
+    if chance:
       row += [f"{int(cell['cell_n_success'])}/{int(cell['cell_n_episodes'])}",
-              f"{float(cell['cell_traverse_probability']):.3f}",
-              f"{float(cell['cell_traverse_probability_ci_low']):.3f}-"
-              f"{float(cell['cell_traverse_probability_ci_high']):.3f}"]
+              f"{float(cell[f'cell_{chance}_probability']):.3f}",
+              f"{float(cell[f'cell_{chance}_probability_ci_low']):.3f}-"
+              f"{float(cell[f'cell_{chance}_probability_ci_high']):.3f}"]
     else:
       row += [spread_text(float(cell["cell_speed_bl_per_cycle"]),
                              float(cell["cell_speed_bl_per_cycle_std"]), 3),
@@ -155,7 +174,7 @@ def cell_table(ds: xr.Dataset) -> str:
                              float(cell["cell_cost_of_transport_std"]), 2)]
     rows.append(row)
   widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-  title = (f"{'traverse probability' if posts else 'speed and cost of transport'} per cell, "
+  title = (f"{chance + ' probability' if chance else 'speed and cost of transport'} per cell, "
            f"{ds.attrs['n_ic']} episodes each ({ds.attrs['backend']}):")
   return "\n".join([title] + ["  " + "  ".join(x.ljust(w) for x, w in zip(r, widths)).rstrip()
                               for r in [header, *rows]])
@@ -175,7 +194,7 @@ def load_results(path) -> xr.Dataset:
   except (OSError, ValueError) as err:
     raise ValueError(f"{path}: not a readable netCDF dataset ({type(err).__name__}: "
                      f"{str(err).splitlines()[0][:120]})") from None
-  missing = [v for v in ("speed_m_per_cycle", "success") if v not in ds]
+  missing = [v for v in ("success", "cell_n_episodes") if v not in ds]
   missing += [a for a in ("terrain", "n_ic", "sweep_file") if a not in ds.attrs]
   if missing:
     raise ValueError(f"{path}: not a sweep dataset (no {', '.join(missing)})")

@@ -267,6 +267,13 @@ class Experiment:
   """
 
   metrics_type = EpisodeMetrics  # what `episode_reduce` returns; `run` gives it as numpy
+  metric_rows = EPISODE_METRICS  # `schema`'s rows of metrics_type, in its field order
+  # The values `sample_cell` draws per episode (a sweep dataset's ic_* variables).
+  draws = ("distance", "attack_angle_deg", "lattice_offset", "phase")
+  # What `crosscheck` pairs between backends: a speed (compared relative to the pair's mean),
+  # then two quantities compared where both sides succeeded.
+  paired = ("speed_m_per_cycle", "cycles_to_traverse", "reorientation_deg")
+  summary_dims: dict[str, tuple[str, ...]] = {}  # `summarize` keys of a vector: its dims
 
   def __init__(self, sim: Simulator, cfg: ExperimentConfig):
     if cfg.terrain != sim.terrain:
@@ -303,6 +310,28 @@ class Experiment:
                  physical: PhysicalParams) -> jax.Array:
     """`decided_sample` of one episode, as `backends.run(..., decided_at=...)` asks it."""
     return decided_sample(traj, ic, self.sim, self.cfg)
+
+  @property
+  def aims_travel(self) -> bool:
+    """Whether episodes are headed by the gait's flat-ground travel offset, so that they
+    travel at their target (the row, a band); on flat ground there is none."""
+    return self.cfg.terrain != "flat"
+
+  def sample_cell(self, seed: int, n: int, cell: dict, travel_offset: float,
+                  ranges: InitialConditionRanges) -> tuple[InitialCondition, jax.Array, dict]:
+    """`n` episodes' start poses (and a post row's posts) of a sweep cell (`cell`: its
+    parameter values, the post spacing in m) from `seed`: `sample_initial_conditions`."""
+    return sample_initial_conditions(seed, n, cell.get("spacing", 1.0), self.sim.n_posts,
+                                     travel_offset, ranges=ranges)
+
+  def cell_terrain(self, seed: int, n: int, values) -> dict[str, np.ndarray]:
+    """The terrain arrays (`InitialCondition` fields) of a cell's `n` episodes that
+    `sample_cell` leaves out: none here (a post row's posts are in its start poses)."""
+    return {}
+
+  def summarize(self, m: EpisodeMetrics) -> dict:
+    """Per-cell summary of host metrics (`summarize`)."""
+    return summarize(m, self.cfg.terrain)
 
   @property
   def stops_decided(self) -> bool:

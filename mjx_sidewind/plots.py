@@ -8,13 +8,17 @@ Figures, each as PNG and SVG (in DIR/figures unless --out says otherwise):
   traverse_vs_spacing     posts: traverse probability vs spacing (m; vs d/λ where spacing
                           is not swept), one line per G, 95% Wilson intervals
   traverse_vs_ratio       posts with spacing swept: the same vs d/λ
-  speed_cot_vs_G          speed and cost of transport vs G (with one G: vs the other grid
-                          dimensions), mean +- 1 s.d. over stable episodes (posts: before
-                          first post contact); the s.d. from 3 episodes on
+  speed_cot_vs_G          flat and posts: speed and cost of transport vs G (with one G: vs
+                          the other grid dimensions), mean +- 1 s.d. over stable episodes
+                          (posts: before first post contact); the s.d. from 3 episodes on
   traverse_distributions  posts: cycles to traverse (box plots) and reorientation
                           (histograms of the wrapped angle, circular means and s.d.,
                           `stats.circular_mean_sd`) per G, successful episodes pooled over
                           the other grid dimensions
+  success_heatmap         terrain bands: success probability on the swept grid (G up), each
+                          cell with its 95% Wilson interval
+  terrains                terrain bands: four of the sweep's terrains, generated again
+                          from its seeds, each with its episode's path (green: crossed)
 A grid without a G dimension is drawn at its fixed G; the other grid dimensions
 (spacing, a zipped wave, ...) are flattened into columns. A panel with nothing to draw
 says "no data" and why inside itself and draws nothing else; legends stand below the
@@ -31,6 +35,7 @@ MuJoCo's renderer where `gl_available()`).
 from __future__ import annotations
 
 import itertools
+import json
 import pathlib
 
 import jax
@@ -51,11 +56,12 @@ from mjx_sidewind.files import no_data, save_figure
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.rollout import Simulator
 from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
-from mjx_sidewind.sweep_file import PARAMS
+from mjx_sidewind.sweep_file import PARAMS, SCENES
 from mjx_sidewind.types import Trajectory
 
 __all__ = ["MAX_LINES", "FORMATS", "RATIO_LABEL", "SPACING_LABEL", "G_LABEL", "heatmap",
            "traverse_vs_spacing", "traverse_vs_ratio", "speed_cot_vs_G", "traverse_distributions",
+           "success_heatmap", "terrains",
            "FIGURES", "plot_sweep", "sweep_figure", "convergence_vs_n_ic", "body_outline",
            "timelapse", "tracking_and_tensions", "animate_episode", "animate_frames",
            "qpos_from_trajectory", "gl_available", "render_episode", "backend_comparison"]
@@ -311,8 +317,83 @@ def traverse_distributions(grid: _Grid, fig: Figure) -> None:
                + "; dashed: circular mean")
 
 
+def success_heatmap(grid: _Grid, fig: Figure) -> None:
+  """A terrain band's success probability on the swept grid: G up, the other dimensions
+  across; each cell says its probability and 95 % Wilson interval."""
+  ds, ax = grid.ds, fig.subplots()
+  p = grid.view(ds["cell_success_probability"])
+  low = grid.view(ds["cell_success_probability_ci_low"])
+  high = grid.view(ds["cell_success_probability_ci_high"])
+  mesh = ax.pcolormesh(np.arange(p.shape[1] + 1) - 0.5, np.arange(p.shape[0] + 1) - 0.5, p,
+                       cmap="viridis", norm=Normalize(0.0, 1.0), edgecolors="white",
+                       linewidth=1.0)
+  for (i, j), pc in np.ndenumerate(p):
+    ax.text(j, i, f"{pc:.2f}\n[{low[i, j]:.2f}, {high[i, j]:.2f}]", ha="center", va="center",
+            fontsize=8, color="white" if pc < 0.5 else "black")
+  ax.set_xticks(range(p.shape[1]), grid.columns, fontsize="small")
+  ax.set_xlabel(", ".join(grid.other) or "(one cell)")
+  ax.set_yticks(range(len(grid.G)), [f"{g:g}" for g in grid.G])
+  ax.set_ylabel(G_LABEL)
+  ax.set_title(f"{ds.attrs['terrain']}: success probability, 95% Wilson, "
+               f"{ds.sizes['ic']} episodes/cell", fontsize="medium")
+  fig.colorbar(mesh, ax=ax, label="success probability")
+
+
+def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
+  """Sampled terrains of the sweep's first and last cells (two episodes each, or the one),
+  generated again from the sweep's seeds (`sweep_inputs.EpisodeInputs`: no simulation),
+  each with its episode's path of the centre of geometry: green where it crossed."""
+  from mjx_sidewind import terrain as terrain_lib  # noqa: PLC0415
+  from mjx_sidewind import terrain_experiment as te  # noqa: PLC0415
+  from mjx_sidewind.sweep_file import parse_recorded  # noqa: PLC0415
+  from mjx_sidewind.sweep_inputs import cell_seed  # noqa: PLC0415
+
+  ds = grid.ds
+  sweep = parse_recorded(ds.attrs["sweep_file"], ds.attrs["sweep_source"],
+                         json.loads(ds.attrs["overrides"]))
+  family, layout, values = sweep.terrain, terrain_lib.TerrainLayout(), sweep.terrain_values()
+  n_ic, dims = sweep.n_ic, sweep.dim_names
+  ends = [0, len(sweep.cells()) - 1]
+  axes = fig.subplots(1, n_panels)
+  for a, ax in enumerate(axes):
+    c, e = ends[a * len(ends) // n_panels], a % min(2, n_ic)
+    land = te.terrain_arrays(cell_seed(sweep.seed, c), n_ic, family,
+                             type(values)(*(float(x[c]) for x in values)), layout)
+    extra = {d: 0 for d in ds["success"].dims if d not in (*dims, "ic")}  # _Grid's own G
+    where = dict(zip(dims, map(int, np.unravel_index(c, sweep.shape))), ic=e, **extra)
+    path_xy = ds["path_xy"].isel(where).values
+    ok = bool(ds["success"].isel(where).values)
+    if "post_xy" in land:
+      for x, y in land["post_xy"][e]:
+        if x < terrain_lib.FAR_POST / 2:
+          ax.add_patch(Circle((x, y), layout.post_diameter / 2, color="0.3"))
+    else:
+      gx, gy = terrain_lib.grid_coordinates(layout)
+      top = terrain_lib.PARAMETERS["roughness"].high  # one colour scale, m, every panel
+      ax.pcolormesh(gx, gy, land["heights"][e], cmap="terrain", shading="auto", vmin=-top,
+                    vmax=top)
+    ax.axhspan(0, layout.band_depth, color="tab:orange", alpha=0.08)
+    ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:green" if ok else "tab:red", lw=1.5)
+    ax.plot(*path_xy[0], "o", color="k", ms=3)
+    finite = path_xy[np.all(np.isfinite(path_xy), axis=1)]
+    lo, hi = ((finite.min(axis=0) - 0.3, finite.max(axis=0) + 0.3) if len(finite) else
+              (np.array([-0.75, -0.8]), np.array([0.75, 0.8])))  # an unstable episode's
+    ax.set_xlim(lo[0], max(hi[0], lo[0] + 1.5))
+    ax.set_ylim(min(lo[1], -0.8), max(hi[1], layout.band_depth + 0.5))
+    ax.set_aspect("equal")
+    swept = {p: sweep.cells()[c][p] for d in sweep.dims for p in d.values}
+    ax.set_title(", ".join(f"{k} {v:g}" for k, v in swept.items()) + f"\nepisode {e}: "
+                 + ("crossed" if ok else "did not cross"), fontsize=8)
+    ax.set_xlabel("x (m)")
+  axes[0].set_ylabel("y (m), band shaded")
+
+
 def _posts(ds: xr.Dataset) -> bool:
   return ds.attrs["terrain"] == "posts"
+
+
+def _band(ds: xr.Dataset) -> bool:
+  return ds.attrs["terrain"] not in SCENES
 
 
 def _posts_with_spacing(ds: xr.Dataset) -> bool:
@@ -326,8 +407,11 @@ def _posts_with_spacing(ds: xr.Dataset) -> bool:
 FIGURES = {"traverse_heatmap": (heatmap, (7.5, 5.0), _posts),
            "traverse_vs_spacing": (traverse_vs_spacing, (8.0, 4.5), _posts),
            "traverse_vs_ratio": (traverse_vs_ratio, (8.0, 4.5), _posts_with_spacing),
-           "speed_cot_vs_G": (speed_cot_vs_G, (11.0, 4.0), lambda ds: True),
-           "traverse_distributions": (traverse_distributions, (12.0, 4.0), _posts)}
+           "speed_cot_vs_G": (speed_cot_vs_G, (11.0, 4.0),
+                              lambda ds: ds.attrs["terrain"] in SCENES),
+           "traverse_distributions": (traverse_distributions, (12.0, 4.0), _posts),
+           "success_heatmap": (success_heatmap, (5.0, 4.0), _band),
+           "terrains": (terrains, (12.8, 3.6), _band)}
 
 
 def plot_sweep(ds: xr.Dataset, out_dir) -> list[pathlib.Path]:

@@ -5,7 +5,7 @@ grid's and the episode's (`ic`), the scenes that measure it (elsewhere it holds 
 NaN) and whether a cell summary gives its mean and spread over the episodes that count.
 
 The sweep dataset's variables and their attributes (`dataset`), the terrain dataset's
-dimensions (`terrain_sweep.dataset`), the per-cell summaries (`experiments.summarize`,
+dimensions, the per-cell summaries (`experiments.summarize`,
 `terrain_experiment.summarize`: `mjx-sidewind run --json`, the dataset's cell_* variables)
 and the units of `run`'s table read these rows; tests/test_schema.py holds them to the
 records. docs/architecture.md, "Adding a metric", gives the steps. No simulator imports.

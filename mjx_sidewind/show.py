@@ -42,16 +42,19 @@ from mjx_sidewind import experiments as ex
 from mjx_sidewind import model as model_lib
 from mjx_sidewind.files import atomic_write
 from mjx_sidewind import physics
+from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.physics import PhysicalParams
-from mjx_sidewind.rollout import Simulator
+from mjx_sidewind.backends import cpu
+from mjx_sidewind.rollout import Simulator, real_dtype
+from mjx_sidewind.schema import CYCLE_DIM
 from mjx_sidewind.validate import check_choice, check_int_range
-from mjx_sidewind.types import EpisodeMetrics, InitialCondition, Trajectory
+from mjx_sidewind.types import EpisodeMetrics, InitialCondition, TerrainMetrics, Trajectory
 
 __all__ = ["GL_PLATFORMS", "GL_INSTALL", "PATH_RGBA", "ROW_RGBA", "GRID_RGBA", "GRID_STEP",
            "GRID_HALF_SIZE", "CAMERAS", "MAX_PIXELS", "Episode", "from_batch", "from_sweep",
-           "simulate", "episode_model", "post_positions", "cable_lengths", "trajectory_dataset",
-           "model_xml", "gl_platform", "grid_lines", "row_view", "render_frames", "write_gif",
-           "metrics_equal", "json_float"]
+           "simulate", "episode_model", "post_positions", "frame_posts", "cable_lengths",
+           "trajectory_dataset", "model_xml", "gl_platform", "grid_lines", "row_view",
+           "render_frames", "write_gif", "metrics_equal", "json_float"]
 
 GL_PLATFORMS = ("egl", "osmesa")  # headless, tried in this order where MUJOCO_GL is unset
 GL_INSTALL = ("no OpenGL platform for MuJoCo's renderer: install EGL (Debian/Ubuntu: "
@@ -111,33 +114,54 @@ def from_sweep(out_dir, cell: str, ic: int) -> Episode:
     c = sweep.find_cell(cell, values)
   check_int_range("--ic", ic, 0, run.sweep.n_ic - 1)
   e = np.array([c * run.sweep.n_ic + ic])
-  take = lambda a: jnp.asarray(a[e])  # noqa: E731  (as SweepRun.metrics does)
+  gait, ic_e, physical = run.inputs.take(e)  # as SweepRun.metrics does
   source = {"kind": "sweep", "dir": str(run.dir), "sweep_source": run.sweep.source,
             "cell": c, "cell_values": values[c], "ic": ic, "episode": int(e[0]),
             "sweep_backend": run.backend}
-  return Episode(run.sim, run.exp, jax.tree.map(take, run.gait), jax.tree.map(take, run.ic),
-                 jax.tree.map(lambda a: a[e], run.physical), horizon=run.horizon, source=source,
+  return Episode(run.sim, run.exp, jax.tree.map(jnp.asarray, gait),
+                 jax.tree.map(jnp.asarray, ic_e), physical, horizon=run.horizon, source=source,
                  stored=sweep.saved_metrics(run, ds, e), sweep_backend=run.backend)
 
 
-def simulate(ep: Episode) -> tuple[Trajectory, EpisodeMetrics]:
+def simulate(ep: Episode) -> tuple[Trajectory, EpisodeMetrics | TerrainMetrics]:
   """The episode on CPU MuJoCo: its trajectory (numpy, no batch axis, qpos recorded) and
-  metrics (numpy scalars), computed as a sweep's CPU MuJoCo batch computes them."""
+  metrics (numpy scalars, its experiment's record), computed as a sweep's CPU MuJoCo batch
+  computes them."""
   traj = backends.run(ep.sim, backends.HOST, ep.gait, ep.ic, *ep.horizon, physical=ep.physical)
   m = ep.exp.trajectory_metrics(traj, ep.gait, ep.ic, ep.physical)
   return (Trajectory(*(np.asarray(x)[0] for x in traj)),
-          EpisodeMetrics(*(np.asarray(x)[0] for x in m)))
+          ep.exp.metrics_type(*(np.asarray(x)[0] for x in m)))
 
 
 def episode_model(ep: Episode) -> mujoco.MjModel:
-  """The MjModel this episode ran with (its physical values)."""
-  return physics.mj_models_with(ep.sim.mj_model, ep.sim.physical, ep.sim.index,
-                                ep.physical)[0]
+  """The MjModel this episode ran with (its physical values; its heights on uneven
+  ground)."""
+  return cpu.episode_models(ep.sim, ep.ic, ep.physical)[0]
 
 
-def post_positions(ep: Episode) -> np.ndarray:
-  """The episode's post centres (n_posts, 3), m (mocap_pos)."""
-  return np.asarray(ep.sim.mocap_pos(jax.tree.map(lambda a: a[0], ep.ic)), dtype=np.float64)
+def post_positions(ep: Episode, markers: np.ndarray | None = None) -> np.ndarray:
+  """The episode's post centres, m (mocap_pos): (n_posts, 3); on a post terrain its slots'
+  (`terrain`, "Slots"): for the body at each of `markers` (S, n_markers, 3), (S, n_slots, 3),
+  or at its start where `markers` is None."""
+  sim, one = ep.sim, jax.tree.map(lambda a: a[0], ep.ic)
+  if not sim.uses_slots:
+    return np.asarray(sim.mocap_pos(one), dtype=np.float64)
+  if markers is None:
+    qpos = sim.initial_qpos(jax.tree.map(lambda a: a[0], ep.gait), one,
+                            PhysicalParams(*(float(x[0]) for x in ep.physical)))
+    return np.asarray(sim.mocap_pos(one, sim.markers_at(qpos)), dtype=np.float64)
+  slots = jax.vmap(lambda m: sim.mocap_pos(one, m))(jnp.asarray(markers, real_dtype()))
+  return np.asarray(slots, dtype=np.float64)
+
+
+def frame_posts(ep: Episode, traj: Trajectory) -> np.ndarray:
+  """Post centres at each sample (S, n_posts, 3), m: a post terrain's slots as the episode
+  had them during that sample's interval (placed from the previous sample's markers, the
+  first from the start), else the fixed posts at every sample."""
+  start = post_positions(ep)
+  if not ep.sim.uses_slots:
+    return np.broadcast_to(start, (len(traj.time), *start.shape))
+  return np.concatenate([start[None], post_positions(ep, traj.markers[:-1])])
 
 
 def cable_lengths(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
@@ -171,12 +195,17 @@ def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: EpisodeMetrics
                   {"long_name": "cable tension", "units": "N"}),
       "cable_work_abs": (("sample",), traj.cable_work_abs, {"units": "J"}),
       "cable_work_signed": (("sample",), traj.cable_work_signed, {"units": "J"}),
-      "post_xyz": (("post", "xyz"), post_positions(ep).reshape(-1, 3), {"units": "m"}),
-      "per_cycle_displacement_m": (("cycle",), metrics.per_cycle_displacement_m,
-                                   {"units": "m"}),
+      "post_xyz": ((("sample",) if ep.sim.uses_slots else ()) + ("post", "xyz"),
+                   frame_posts(ep, traj) if ep.sim.uses_slots else post_positions(ep),
+                   {"long_name": "post centres (a post terrain's slots at each sample)",
+                    "units": "m"}),
   }
+  per_cycle = [row for row in ep.exp.metric_rows if row.dims == (CYCLE_DIM,)]
+  for row in per_cycle:
+    data[row.name] = ((CYCLE_DIM,), getattr(metrics, row.name),
+                      {"long_name": row.long_name, "units": row.units})
   coords = {"time": (("sample",), traj.time, {"units": "s"}), "cable": cables,
-            "cycle": np.arange(2, len(metrics.per_cycle_displacement_m) + 2)}
+            CYCLE_DIM: np.arange(2, ep.exp.cfg.n_cycles + 1)}
   attrs = {"source": json.dumps(ep.source), "metrics": json.dumps(scalars),
            "physical_params": json.dumps(physics.as_dict(PhysicalParams(
                *(float(x[0]) for x in ep.physical)))),
@@ -189,10 +218,13 @@ def model_xml(ep: Episode) -> str:
   """MJCF of the episode's model: its physical values, posts in place, keyframe "initial"."""
   sim = ep.sim
   host = PhysicalParams(*(float(x[0]) for x in ep.physical))
-  spec = model_lib.build_spec(sim.robot, sim.sim, sim.n_posts, host)
+  spec = model_lib.build_spec(sim.robot, sim.sim, sim.n_posts, host,
+                             sim.terrain_layout if sim.uses_hfield else None)
   posts = post_positions(ep)
   for p in range(sim.n_posts):
     spec.body(model_lib.post_name(p)).pos = posts[p].tolist()
+  if sim.uses_hfield:  # the episode's heights, as its model had them
+    spec.hfields[0].userdata = episode_model(ep).hfield_data.tolist()
   one = lambda a: a[0]  # noqa: E731
   gait, ic = jax.tree.map(one, ep.gait), jax.tree.map(one, ep.ic)
   qpos = np.asarray(jax.jit(sim.initial_qpos)(gait, ic, host), dtype=np.float64)
@@ -281,16 +313,19 @@ def render_frames(m: mujoco.MjModel, qpos: np.ndarray, post_xyz: np.ndarray,
                   distance: float = 2.5, elevation_deg: float = -55.0,
                   camera: str = "follow") -> np.ndarray:
   """Frames (F, H, W, 3) uint8 of qpos[::every] through MuJoCo's renderer (mjr_render on
-  an offscreen buffer); posts at post_xyz (n_posts, 3), the row line y = 0 (red, where
-  there are posts), the centre of geometry's path so far (orange) and a ground grid
-  (GRID_STEP) drawn. `camera`: "follow" keeps the centre of geometry in view at `distance`
+  an offscreen buffer); posts at post_xyz (n_posts, 3), or at each sample's (S, n_posts, 3)
+  (a post terrain's slots, `frame_posts`), the row line y = 0 (red, where there are
+  posts), the centre of geometry's path so far (orange) and a ground grid (GRID_STEP)
+  drawn. `camera`: "follow" keeps the centre of geometry in view at `distance`
   m and `elevation_deg`; "row" is fixed over the row, looking down (`row_view`)."""
   check_choice("--camera", camera, CAMERAS[1:])
   height, width = size
   m = copy.copy(m)
   m.vis.global_.offwidth, m.vis.global_.offheight = max(width, 8), max(height, 8)
   d = mujoco.MjData(m)
-  if m.nmocap:
+  post_xyz = np.asarray(post_xyz, np.float64)
+  per_sample = post_xyz.ndim == 3
+  if m.nmocap and not per_sample:
     d.mocap_pos[:] = post_xyz
   path = np.asarray(markers)[:, :, :2].mean(axis=1)
   lift = 0.005  # m above the ground: drawn lines stay visible
@@ -310,11 +345,15 @@ def render_frames(m: mujoco.MjModel, qpos: np.ndarray, post_xyz: np.ndarray,
       cam.lookat[:], cam.elevation = lookat, -90.0
     rect = mujoco.MjrRect(0, 0, width, height)
     frames = np.zeros((len(picks), height, width, 3), np.uint8)
-    span = 3.0 + float(np.abs(post_xyz[:, 0]).max()) if len(post_xyz) else 0.0
+    near = np.abs(post_xyz[..., 0])
+    near = near[near < terrain_lib.FAR_POST / 2]  # a slot left empty stands far away
+    span = 3.0 + float(near.max()) if near.size else 0.0
     # Widths grow with the view, so that every overlay is some pixels wide.
     thick = 0.004 * max(1.0, cam.distance / 2.5) * max(1.0, 320 / width)
     for f, s in enumerate(picks):
       d.qpos[:] = qpos[s]
+      if m.nmocap and per_sample:
+        d.mocap_pos[:] = post_xyz[s]
       mujoco.mj_forward(m, d)
       if camera == "follow":
         cam.lookat[:] = [*path[s], 0.0]

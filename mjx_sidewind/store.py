@@ -22,14 +22,15 @@ import zlib
 
 import numpy as np
 
-from mjx_sidewind import physics
+from mjx_sidewind import physics, terrain_params
 from mjx_sidewind.files import atomic_write, differences, json_checksum
 from mjx_sidewind.params import RobotParams
-from mjx_sidewind.sweep_file import Sweep, parse_recorded
-from mjx_sidewind.types import EpisodeMetrics
+from mjx_sidewind.sweep_file import SCENES, Sweep, parse_recorded
+from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["RESULTS", "MANIFEST", "BATCHES", "MANIFEST_FORMAT", "MANIFEST_KEYS", "CHECKSUMS",
-           "IDENTITY", "physics_record", "check_writable", "flags_of", "read_manifest",
+           "IDENTITY", "physics_record", "metrics_type", "check_writable", "flags_of",
+           "read_manifest",
            "seal_manifest", "results_dir", "sweep_identity", "checksum", "BatchFileError",
            "read_batch", "batch_path", "write_batch", "episodes_on_disk", "check_manifest",
            "orphan_batches"]
@@ -50,12 +51,20 @@ IDENTITY = "identity"  # the batch file entry of its JSON identity record
 
 def physics_record(sweep: Sweep) -> dict:
   """The model and solver settings a sweep runs with (this version's defaults at the
-  sweep's time step) and its physical profile's values (the compiled model's),
-  JSON-ready."""
+  sweep's time step; a terrain band's layout too) and its physical profile's values (the
+  compiled model's), JSON-ready."""
+  layout = ({} if sweep.terrain in SCENES else
+            {"layout": dataclasses.asdict(terrain_params.TerrainLayout())})
   return json.loads(json.dumps({"robot": dataclasses.asdict(RobotParams()),
-                                "sim": dataclasses.asdict(sweep.sim_config()),
+                                "sim": dataclasses.asdict(sweep.sim_config()), **layout,
                                 "physical": physics.as_dict(physics.profile(sweep.profile)),
                                 "profile": {"name": sweep.profile}}))
+
+
+def metrics_type(sweep: Sweep) -> type:
+  """The record a sweep's batch files hold: `types.EpisodeMetrics` on flat ground and at the
+  post row, `types.TerrainMetrics` on a terrain band."""
+  return EpisodeMetrics if sweep.terrain in SCENES else TerrainMetrics
 
 
 def check_writable(directory: pathlib.Path, flag: str) -> None:
@@ -137,8 +146,8 @@ def sweep_identity(sweep: Sweep) -> str:
 
 
 def checksum(arrays: dict[str, np.ndarray], fields=EpisodeMetrics._fields) -> str:
-  """sha256 (hex) of the metrics of a batch (of a terrain cell: `fields` those of
-  `types.TerrainMetrics`): each field's name, dtype, shape and bytes."""
+  """sha256 (hex) of the metrics of a batch (`fields`: its record's, `metrics_type`): each
+  field's name, dtype, shape and bytes."""
   digest = hashlib.sha256()
   for name in fields:
     x = np.ascontiguousarray(arrays[name])
@@ -148,16 +157,16 @@ def checksum(arrays: dict[str, np.ndarray], fields=EpisodeMetrics._fields) -> st
 
 
 class BatchFileError(ValueError):
-  """A batch file (or a terrain sweep's cell file) that does not verify; the message names
+  """A batch file that does not verify; the message names
   it and what failed: unreadable (truncated, empty, not an .npz), no identity record
   (another program or version), another sweep, backend or batch size, another episode range
   (another cell), a missing metric, or metrics that do not match their checksum."""
 
 
-def read_batch(path: pathlib.Path, metrics_type=EpisodeMetrics):
-  """A batch file's identity record and metrics (a `metrics_type`: the terrain sweep's cell
-  files hold `types.TerrainMetrics`), checked against each other (episode
-  count, checksum); raises BatchFileError naming the file."""
+def read_batch(path: pathlib.Path, record: type = EpisodeMetrics):
+  """A batch file's identity record and metrics (a `record`: `metrics_type` of its sweep),
+  checked against each other (episode count, checksum); raises BatchFileError naming the
+  file."""
   try:
     with np.load(path, allow_pickle=False) as z:
       arrays = {name: z[name] for name in z.files}
@@ -167,17 +176,17 @@ def read_batch(path: pathlib.Path, metrics_type=EpisodeMetrics):
   try:
     identity = json.loads(str(arrays.pop(IDENTITY)))
     count = identity["n_episodes"]
-    missing = [f for f in metrics_type._fields if f not in arrays]
+    missing = [f for f in record._fields if f not in arrays]
   except (KeyError, ValueError, TypeError):
     raise BatchFileError(f"{path}: no identity record (written by another program or "
                          "version)") from None
   if missing:
     raise BatchFileError(f"{path}: no {', '.join(missing)}")
   if any(x.shape[:1] != (count,) for x in arrays.values()) or (
-      checksum(arrays, metrics_type._fields) != identity.get("checksum")):
+      checksum(arrays, record._fields) != identity.get("checksum")):
     raise BatchFileError(f"{path}: its metrics do not match the checksum of its identity "
                          "record (changed or damaged)")
-  return identity, metrics_type(*(arrays[f] for f in metrics_type._fields))
+  return identity, record(*(arrays[f] for f in record._fields))
 
 
 def batch_path(out_dir: pathlib.Path, k: int) -> pathlib.Path:
@@ -250,7 +259,7 @@ def orphan_batches(out_dir: pathlib.Path, sweep: Sweep, backend: str, batch_size
   sweep_id, recorded = sweep_identity(sweep), set()
   for path in paths:
     try:
-      identity, _ = read_batch(path)
+      identity, _ = read_batch(path, metrics_type(sweep))
       if identity["sweep_id"] != sweep_id:
         raise BatchFileError(f"{path}: of another sweep")
       first = int(path.stem.removeprefix("batch_")) * identity["batch_size"]

@@ -88,7 +88,7 @@ from mjx_sidewind.sweep_file import Sweep, load_sweep, parse_recorded
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
                                        travel_steps)
 from mjx_sidewind.validate import check_bool, check_choice, check_int_range
-from mjx_sidewind.types import EpisodeMetrics
+from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["BATCH_AXIS", "MAX_STEPS", "MAX_SHARDS", "MAX_BATCH_SIZE", "CPU_POOL_PER_DEVICE",
            "job_size", "compiles_of", "SweepOptions", "open_run", "SweepRun", "run_sweep",
@@ -194,7 +194,10 @@ def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> S
     if orphans:
       say(f"{out_dir} has no {MANIFEST}; its {orphans} batch files are of this sweep: "
           "writing the manifest again")
-    chosen = backends.auto() if backend == "auto" else backend
+    chosen = backends.auto(sweep.terrain) if backend == "auto" else backend
+    reason = backends.get(chosen).refuses(sweep.terrain)
+    if reason:
+      raise ValueError(f"--backend {chosen}: {reason}")
     stop = plan.experiment.stops_decided and (True if stop_decided is None else stop_decided)
     say(job_size(plan.n_episodes, plan.steps_per_episode, chosen, force,
                  travel_steps=travel_steps(plan), compiles=compiles_of(chosen, stop)))
@@ -275,7 +278,9 @@ class SweepRun:
     self.backend, self.batch_size, self.n_devices, self.travel = (manifest[k] for k in (
         "backend", "batch_size", "n_devices", "travel_offset_rad"))
     self.n_batches = -(-self.n_episodes // self.batch_size)
-    self.gait, self.ic, self.physical, self.draws = episode_inputs(plan, self.travel)
+    self.inputs = episode_inputs(plan, self.travel)
+    self.gait, self.ic, self.physical, self.draws = (  # a band's ic without its terrains
+        self.inputs.gait, self.inputs.ic, self.inputs.physical, self.inputs.draws)
     self._verified: set[int] = set()  # batch files that verified
     self._failures: dict[int, str] = {}  # batch files that did not: why
     self._mesh = None  # made on the first device batch: opening a sweep needs no GPU
@@ -335,10 +340,10 @@ class SweepRun:
     self._verified.add(k)
     return True
 
-  def _read_verified(self, k: int) -> tuple[str, EpisodeMetrics]:
+  def _read_verified(self, k: int) -> tuple[str, EpisodeMetrics | TerrainMetrics]:
     """Batch k's checksum and metrics, its identity checked against this sweep's."""
     path = store.batch_path(self.dir, k)
-    identity, metrics = store.read_batch(path)
+    identity, metrics = store.read_batch(path, self.exp.metrics_type)
     recorded = {key: identity.get(key) for key in ("sweep_id", "backend", "batch_size")}
     expected = {"sweep_id": self.manifest["sweep_id"], "backend": self.backend,
                 "batch_size": self.batch_size}
@@ -357,19 +362,20 @@ class SweepRun:
     first = k * self.batch_size
     return np.minimum(np.arange(first, first + self.batch_size), self.n_episodes - 1)
 
-  def metrics(self, episodes: np.ndarray) -> EpisodeMetrics:
+  def metrics(self, episodes: np.ndarray) -> EpisodeMetrics | TerrainMetrics:
     """Per-episode metrics (numpy) of `batch_size` episode indices, through the batch function
     (decided episodes stopped where the manifest says so, `Experiment.run`)."""
     stop = self.manifest["stop_decided"]
+    gait, ic, physical = self.inputs.take(episodes)
     if backends.get(self.backend).on_device:
       if self._mesh is None:
         self._mesh = self._device_mesh()
       sharding = NamedSharding(self._mesh, PartitionSpec(BATCH_AXIS))
-      put = lambda a: jax.device_put(a[episodes], sharding)  # noqa: E731
+      put = lambda a: jax.device_put(a, sharding)  # noqa: E731
       try:
-        return self.exp.run(jax.tree.map(put, self.gait), jax.tree.map(put, self.ic),
-                            self.backend, self.horizon, jax.tree.map(put, self.physical),
-                            stop_decided=stop, mesh=self._mesh)
+        return self.exp.run(jax.tree.map(put, gait), jax.tree.map(put, ic), self.backend,
+                            self.horizon, jax.tree.map(put, physical), stop_decided=stop,
+                            mesh=self._mesh)
       except jax.errors.JaxRuntimeError as err:
         if "RESOURCE_EXHAUSTED" not in str(err):
           raise
@@ -379,12 +385,9 @@ class SweepRun:
             f"into a new --out directory with a smaller --batch-size, e.g. "
             f"{max(self.n_devices, self.batch_size // 4 // self.n_devices * self.n_devices)} "
             f"({self.dir} keeps the batch size it was started with)") from err
-    take = lambda a: jnp.asarray(a[episodes])  # noqa: E731
     # Physical values stay float64 numpy: CPU MuJoCo's per-episode models take them exactly.
-    return self.exp.run(jax.tree.map(take, self.gait), jax.tree.map(take, self.ic),
-                        self.backend, self.horizon,
-                        jax.tree.map(lambda a: a[episodes], self.physical),
-                        stop_decided=stop)
+    return self.exp.run(jax.tree.map(jnp.asarray, gait), jax.tree.map(jnp.asarray, ic),
+                        self.backend, self.horizon, physical, stop_decided=stop)
 
   def _count(self, k: int) -> int:
     return min(self.batch_size, self.n_episodes - k * self.batch_size)
@@ -437,19 +440,21 @@ class SweepRun:
     return ds
 
   # --- results ----------------------------------------------------------------
-  def _load_batches(self) -> tuple[EpisodeMetrics, str]:
+  def _load_batches(self) -> tuple[EpisodeMetrics | TerrainMetrics, str]:
     """Every batch's metrics, concatenated, and a checksum of the batch files' checksums."""
     parts, digest = [], hashlib.sha256()
     for k in range(self.n_batches):
       checksum, metrics = self._read_verified(k)
       digest.update(checksum.encode())
       parts.append(metrics)
-    return EpisodeMetrics(*(np.concatenate(x) for x in zip(*parts))), digest.hexdigest()
+    return (self.exp.metrics_type(*(np.concatenate(x) for x in zip(*parts))),
+            digest.hexdigest())
 
   def dataset(self) -> xr.Dataset:
     """The labeled results of a finished sweep (every batch on disk)."""
     metrics, checksum = self._load_batches()
-    return build_dataset(self.sweep, self.manifest, metrics, draws=self.draws,
+    return build_dataset(self.sweep, self.manifest, metrics, experiment=self.exp,
+                         draws=self.draws,
                          travel=self.travel, omega=self.omega, horizon=self.horizon,
                          n_modules=self.sim.robot.n_modules, batches_checksum=checksum)
 
@@ -537,11 +542,12 @@ def open_sweep(out_dir) -> tuple[SweepRun, xr.Dataset]:
   return run, run.results()
 
 
-def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray) -> EpisodeMetrics:
+def saved_metrics(run: SweepRun, ds: xr.Dataset, episodes: np.ndarray
+                  ) -> EpisodeMetrics | TerrainMetrics:
   """The dataset's per-episode metrics of the given episode indices (cell-major, then IC)."""
-  order = (*run.sweep.dim_names, "ic")
+  order = (*run.sweep.dim_names, IC_DIM)
   out = []
-  for name in EpisodeMetrics._fields:
+  for name in run.exp.metrics_type._fields:
     x = ds[name].transpose(*order, ...).values
     out.append(x.reshape(run.n_episodes, *x.shape[len(order):])[episodes])
-  return EpisodeMetrics(*out)
+  return run.exp.metrics_type(*out)

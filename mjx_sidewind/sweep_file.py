@@ -1,9 +1,10 @@
 """Sweep files (TOML): a grid of gait, scene and physical parameters times initial conditions.
 
     description = "..."            # free text, becomes the dataset's title
-    terrain = "posts"              # "flat" or "posts"
+    terrain = "posts"              # "flat", "posts" or a terrain family (terrain.FAMILIES)
     n_cycles = 10                  # gait cycles per episode
-    work = "absolute"              # optional: cable work in the cost of transport
+    work = "absolute"              # optional, flat and posts: cable work in the cost of
+                                   # transport (terrain bands measure absolute work)
     dt = 0.002                     # optional: physics and control step, s (default SimConfig's)
     profile = "uncalibrated"       # optional: physical values not named below (physics.PROFILES;
                                    # default physics.DEFAULT_PROFILE)
@@ -20,19 +21,25 @@
     spacing = 0.70                 # m
     omega = 0.06                   # Hz; default: the smallest trackable over the sweep's gaits
     ground_friction = 0.5          # any physical parameter (physics.PARAMETERS); default: profile
+    density = 4.0                  # a terrain family's values (terrain.FAMILY_PARAMETERS);
+                                   # default: terrain.TerrainParams's
 
     [grid]                         # one dimension per key, in file order
     G = [0.0, 0.5, 1.0]            # a list, or {start, stop, step} with stop included
     wave = {amp_h_deg = [82.5, 75], xi_h = [1.1, 1.0]}  # a table zips parameters: one dim
     stop = {yaw_limit_deg = [50, 60], stop_timeconst = [0.01, 0.02]}  # physical ones too
 
-Parameters (PARAMS: gait and scene, and the physical ones of physics.PARAMETERS, in their
-units and allowed ranges) may appear in [fixed] or [grid] (once); `spacing` only for
-posts. The command line may replace initial_conditions.n (--n-ic), the time step (--dt),
-the profile (--profile) and fixed physical values (--set NAME=VALUE, not of a parameter in
-[grid]);
-`Sweep.overrides` records them. A derived omega uses the profile's values (reel
-speed, anchors), whatever [fixed], [grid] or --set give: one horizon per sweep.
+Parameters (PARAMS: gait and scene, the terrain families' values and the physical ones of
+physics.PARAMETERS, in their units and allowed ranges) may appear in [fixed] or [grid]
+(once); `spacing` only for posts, a terrain value only for a family that reads it
+(`terrain.check_used`), and every cell's terrain values are checked together
+(`terrain.validate`: packing, the height field's limits). A terrain family's episodes start
+0.45-0.6 m before its band unless initial_conditions.distance says otherwise
+(`terrain_params.START_DISTANCE`). The command line may replace initial_conditions.n
+(--n-ic), the time step (--dt), the profile (--profile) and fixed physical values (--set
+NAME=VALUE, not of a parameter in [grid]); `Sweep.overrides` records them. A derived omega
+uses the profile's values (reel speed, anchors), whatever [fixed], [grid] or --set give:
+one horizon per sweep.
 Every error names the offending key.
 """
 
@@ -49,25 +56,31 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mjx_sidewind import physics
+from mjx_sidewind import physics, terrain_params
 from mjx_sidewind.files import read_text
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, GAIT_PARAMETERS, MAX_DT, SCENE_PARAMETERS,
                                   SWEPT_GAIT, RobotParams, SimConfig)
 from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.schema import CYCLE_DIM, JOINT_DIM, MODULE_DIM, SAMPLE_DIM, XY_DIM
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import ExperimentConfig, InitialConditionRanges
 
-__all__ = ["PARAMS", "PHYSICAL", "OMEGA_KEY", "RESERVED_DIMS", "MAX_CELLS", "MAX_IC", "Dim",
-           "Sweep", "parameter_value", "grid_values", "parse_sweep", "parse_recorded", "load_sweep"]
+__all__ = ["SCENES", "TERRAINS", "PARAMS", "PHYSICAL", "OMEGA_KEY", "RESERVED_DIMS", "MAX_CELLS",
+           "MAX_IC", "Dim", "Sweep", "parameter_value", "grid_values", "parse_sweep",
+           "parse_recorded", "load_sweep"]
 
+SCENES = ("flat", "posts")  # `experiments`' scenes; the other terrains are bands (families)
+TERRAINS = (*SCENES, *terrain_params.FAMILIES)
 # Every parameter a sweep file may name (`params.Parameter` rows): the gait's but omega
-# (OMEGA_KEY), the scene's and the physical ones; a physical parameter's default (None) is
-# the sweep's profile's value.
+# (OMEGA_KEY), the scene's, the terrain families' and the physical ones; a physical
+# parameter's default (None) is the sweep's profile's value, a terrain value's
+# `terrain.TerrainParams`'.
 PARAMS = {**{k: GAIT_PARAMETERS[k] for k in SWEPT_GAIT}, **SCENE_PARAMETERS,
-          **physics.PARAMETERS}
+          **terrain_params.PARAMETERS, **physics.PARAMETERS}
 PHYSICAL = tuple(physics.PARAMETERS)  # the physical parameters among PARAMS
 OMEGA_KEY = "omega"  # Hz, [fixed] only: every episode of a sweep shares one horizon
-RESERVED_DIMS = ("ic", "cycle")
+# The dataset's own dimensions (the episode's, and those of its metrics, `schema`).
+RESERVED_DIMS = ("ic", CYCLE_DIM, MODULE_DIM, JOINT_DIM, SAMPLE_DIM, XY_DIM)
 _TOP = ("description", "terrain", "n_cycles", "work", "dt", "profile", "initial_conditions", "fixed",
         "grid")
 _RANGES = tuple(f.name for f in dataclasses.fields(InitialConditionRanges))
@@ -136,6 +149,16 @@ class Sweep:
         v = np.asarray(d.values[name], np.float64).reshape(along)
         return np.broadcast_to(v, self.shape).reshape(-1).copy()
     return np.full(math.prod(self.shape), self.fixed[name], np.float64)
+
+  def terrain_values(self) -> terrain_params.TerrainParams:
+    """Every cell's terrain values (`terrain.TerrainParams`, its units): host float64 arrays
+    of shape (n_cells,), in the order of `cells`; those the family does not read (and all,
+    on flat ground and at the post row) at their defaults."""
+    used = terrain_params.FAMILY_PARAMETERS.get(self.terrain, ())
+    n = math.prod(self.shape)
+    return terrain_params.TerrainParams(**{
+        name: self.values(name) if name in used else np.full(n, default, np.float64)
+        for name, default in terrain_params.TerrainParams._field_defaults.items()})
 
   def sim_config(self) -> SimConfig:
     """The numerics the sweep runs with: SimConfig's defaults at the sweep's time step."""
@@ -239,13 +262,31 @@ def _grid(grid: dict, terrain: str) -> tuple[Dim, ...]:
     for p in dim.values:
       if p in seen:
         raise ValueError(f"grid.{key}: parameter '{p}' is swept twice")
-      if p == "spacing" and terrain != "posts":
-        raise ValueError(f"grid.{key}: 'spacing' applies to terrain 'posts' only")
+      _check_applies(f"grid.{key}" if key == p else f"grid.{key}.{p}", p, terrain)
       seen.add(p)
     dims.append(dim)
   size = math.prod(len(d) for d in dims)
   check_int_range("grid (number of cells)", size, 1, MAX_CELLS)
   return tuple(dims)
+
+
+def _applies(name: str, terrain: str) -> bool:
+  """Whether `terrain` reads parameter `name`: the post spacing only at the post row, a
+  terrain value only in a family that reads it (`terrain.FAMILY_PARAMETERS`)."""
+  if name == "spacing":
+    return terrain == "posts"
+  if name in terrain_params.PARAMETERS:
+    return name in terrain_params.FAMILY_PARAMETERS.get(terrain, ())
+  return True
+
+
+def _check_applies(key: str, name: str, terrain: str) -> None:
+  """Refuses parameter `name`, named in the file at `key`, where `terrain` does not read it."""
+  if _applies(name, terrain):
+    return
+  if name == "spacing":
+    raise ValueError(f"{key}: 'spacing' applies to terrain 'posts' only")
+  terrain_params.check_used(terrain, [name], prefix=key.removesuffix(name))
 
 
 def _grid_key(dims: tuple[Dim, ...], name: str) -> str:
@@ -267,6 +308,20 @@ def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[st
   return out
 
 
+def _experiment(raw: dict) -> tuple[str, int, str]:
+  """The file's (terrain, n_cycles, work), checked by `ExperimentConfig`'s rules; a terrain
+  family takes no `work` (its bands measure absolute cable work)."""
+  terrain = check_choice("terrain", raw["terrain"], TERRAINS)
+  if terrain in SCENES:
+    cfg = ExperimentConfig(terrain=terrain, n_cycles=raw["n_cycles"],
+                           work=raw.get("work", "absolute"))
+    return cfg.terrain, cfg.n_cycles, cfg.work
+  if "work" in raw:
+    raise ValueError(f"work: terrain {terrain!r} measures absolute cable work "
+                     "(terrain_experiment); leave work out")
+  return terrain, ExperimentConfig(n_cycles=raw["n_cycles"]).n_cycles, "absolute"
+
+
 def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
                 physical: Mapping[str, float] | None = None, profile: str | None = None,
                 dt: float | None = None) -> Sweep:
@@ -282,7 +337,7 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
     _check_keys("", raw, _TOP)
     for key in ("initial_conditions", "fixed", "grid"):
       if not isinstance(raw.get(key, {}), dict):
-        raise ValueError(f"'{key}' must be a table")
+        raise ValueError(f"'{key}' must be a table, got {raw[key]!r}")
     ic, fixed = raw.get("initial_conditions", {}), raw.get("fixed", {})
     missing = [k for k in ("terrain", "n_cycles") if k not in raw]
     missing += ["initial_conditions.n"] if n_ic is None and "n" not in ic else []
@@ -290,16 +345,16 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
       raise ValueError(f"missing key '{missing[0]}'")
     _check_keys("initial_conditions.", ic, _IC)
     _check_keys("fixed.", fixed, (*PARAMS, OMEGA_KEY))
-    exp = ExperimentConfig(terrain=raw["terrain"], n_cycles=raw["n_cycles"],
-                           work=raw.get("work", "absolute"))
-    if "spacing" in fixed and exp.terrain != "posts":
-      raise ValueError("fixed.spacing: 'spacing' applies to terrain 'posts' only")
+    terrain, n_cycles, work = _experiment(raw)
+    for key in fixed:
+      if key in PARAMS:
+        _check_applies(f"fixed.{key}", key, terrain)
     if profile is None:
       name = check_choice("profile", raw.get("profile", physics.DEFAULT_PROFILE),
                           tuple(physics.PROFILES))
     else:
       name = check_choice("--profile", profile, tuple(physics.PROFILES))
-    dims = _grid(raw.get("grid", {}), exp.terrain)
+    dims = _grid(raw.get("grid", {}), terrain)
     set_values = _set_values(physical or {}, dims)
     overrides = {k: v for k, v in (("initial_conditions.n", n_ic), ("profile", profile),
                                    ("dt", dt)) if v is not None}
@@ -317,6 +372,8 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
           raise ValueError(f"initial_conditions.{key} must be [low, high], got {pair!r}")
         ranges[key] = tuple(_number(f"initial_conditions.{key}[{i}]", v)
                             for i, v in enumerate(pair))
+    if terrain in terrain_params.FAMILIES:
+      ranges.setdefault("distance", terrain_params.START_DISTANCE)
     try:
       ranges = InitialConditionRanges(**ranges)
     except ValueError as err:
@@ -327,12 +384,14 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
     for key, param in PARAMS.items():
       if key in fixed and key in swept:
         raise ValueError(f"fixed.{key}: '{key}' is also in [grid]")
-      if key in swept or (key == "spacing" and exp.terrain != "posts"):
+      if key in swept or not _applies(key, terrain):
         continue
       if key in set_values:
         values[key] = set_values[key]
       else:
-        default = getattr(base, key) if param.default is None else param.default
+        default = (param.default if param.default is not None else getattr(base, key)
+                   if key in physics.PARAMETERS
+                   else terrain_params.TerrainParams._field_defaults[key])
         values[key] = parameter_value(f"fixed.{key}", key, fixed.get(key, default))
     omega = fixed.get(OMEGA_KEY)
     if omega is not None:
@@ -341,12 +400,14 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
     description = raw.get("description", "")
     if not isinstance(description, str):
       raise ValueError(f"description must be a string, got {description!r}")
-    sweep = Sweep(source=source, text=text, description=description, terrain=exp.terrain,
-                  n_cycles=exp.n_cycles, work=exp.work, dt=step, profile=name, n_ic=n, seed=seed,
+    sweep = Sweep(source=source, text=text, description=description, terrain=terrain,
+                  n_cycles=n_cycles, work=work, dt=step, profile=name, n_ic=n, seed=seed,
                   ranges=ranges, fixed=values, omega=omega, dims=dims, overrides=overrides)
     # Ranges hold; what remains is geometry (anchors inside the module) and time constants
     # the step resolves, over every cell.
     physics.validate(sweep.physical(), RobotParams(), step)
+    if terrain in terrain_params.FAMILIES:  # packing and height limits, every cell
+      terrain_params.validate(sweep.terrain_values(), prefix="")
   except ValueError as err:
     raise ValueError(f"{source}: {err}") from None
   return sweep

@@ -3,35 +3,44 @@ every episode's gait, initial condition and physical values.
 
 Episodes are laid out in C order (cell-major, then IC). Their inputs depend only on
 (seed, cell index, IC index), never on batching: cell c draws its ICs with seed
-SeedSequence([seed, c]). Nothing here reads or writes a results directory; the one
-costly step, the post row's travel-direction calibration (`travel_offsets`), runs CPU
-MuJoCo and is recorded in the manifest so that it runs once per sweep.
+SeedSequence([seed, c]) (a terrain band its terrains too, `terrain.episode_seeds`). The
+experiment (`experiment_for`: flat ground, the post row or a terrain band) says how a
+cell's episodes are drawn and measured. Nothing here reads or writes a results directory;
+the one costly step, the travel-direction calibration of the post row and the bands
+(`travel_offsets`), runs CPU MuJoCo and is recorded in the manifest so that it runs once
+per sweep.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+import functools
+from collections.abc import Callable
 
+import jax
 import numpy as np
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
+from mjx_sidewind import terrain_experiment as te
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT, GaitParams,
                                   RobotParams, gait_from_values, validate_gait)
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype, step_progress
-from mjx_sidewind.sweep_file import OMEGA_KEY, Sweep
+from mjx_sidewind.sweep_file import OMEGA_KEY, SCENES, Sweep
 from mjx_sidewind.validate import check_range
 from mjx_sidewind.types import ExperimentConfig, InitialCondition
 
-__all__ = ["DRAWS", "TRAVEL_EPISODES", "TRAVEL_CYCLES", "SweepPlan", "plan_sweep", "derived_omega",
-           "travel_steps", "travel_offsets", "cell_seed", "EpisodeInputs", "episode_inputs"]
+__all__ = ["TRAVEL_EPISODES", "TRAVEL_CYCLES", "TERRAIN_CACHE_CELLS", "SweepPlan", "plan_sweep",
+           "experiment_for", "derived_omega", "travel_steps", "travel_offsets", "cell_seed",
+           "EpisodeInputs", "episode_inputs"]
 
-DRAWS = ("distance", "attack_angle_deg", "lattice_offset", "phase")  # sampled per episode
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).
 TRAVEL_EPISODES, TRAVEL_CYCLES = 4, 3
+# Cells whose terrains `EpisodeInputs.take` keeps generated: a batch runs through the cells
+# in order, so the last two hold the one it ends in and the next.
+TERRAIN_CACHE_CELLS = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,14 +73,23 @@ def plan_sweep(sweep: Sweep) -> SweepPlan:
   frequency (the file's `omega`, else `derived_omega`) and horizon."""
   simulator = Simulator(RobotParams(), sweep.sim_config(), sweep.terrain,
                         physics.profile(sweep.profile))
-  experiment = ex.Experiment(simulator, ExperimentConfig(
-      terrain=sweep.terrain, n_cycles=sweep.n_cycles, work=sweep.work))
+  experiment = experiment_for(simulator, sweep)
   cells = tuple(sweep.cells())
   every_cell = gait_from_values({k: sweep.values(k) for k in SWEPT_GAIT}, 1.0)
   validate_gait(every_cell)  # amplitudes first: the frequency divides by them
   omega = sweep.omega or derived_omega(sweep, simulator.physical, cells, every_cell)
   return SweepPlan(sweep, simulator, experiment, cells, sweep.physical(), omega,
                    experiment.horizon(gait_from_values(cells[0], omega)))
+
+
+def experiment_for(simulator: Simulator, sweep: Sweep) -> ex.Experiment:
+  """The sweep's experiment on `simulator`: flat ground or the post row
+  (`experiments.Experiment`), else a terrain band (`terrain_experiment.TerrainExperiment`)."""
+  if sweep.terrain in SCENES:
+    return ex.Experiment(simulator, ExperimentConfig(terrain=sweep.terrain,
+                                                     n_cycles=sweep.n_cycles, work=sweep.work))
+  return te.TerrainExperiment(simulator, te.TerrainExperimentConfig(family=sweep.terrain,
+                                                                    n_cycles=sweep.n_cycles))
 
 
 def derived_omega(sweep: Sweep, physical: PhysicalParams, cells, every_cell: GaitParams
@@ -98,17 +116,17 @@ def _travel_points(plan: SweepPlan) -> list[tuple[GaitParams, PhysicalParams]]:
 def travel_steps(plan: SweepPlan) -> int:
   """Environment-steps of the travel-direction calibration (`travel_offsets`): 0 on flat
   ground, else TRAVEL_EPISODES x TRAVEL_CYCLES cycles per distinct gait."""
-  if plan.sweep.terrain != "posts":
+  if not plan.experiment.aims_travel:
     return 0
   return (len(set(_travel_points(plan))) * TRAVEL_EPISODES * TRAVEL_CYCLES
           * ex.SAMPLES_PER_CYCLE * plan.horizon[1])
 
 
 def travel_offsets(plan: SweepPlan, quiet: bool = False) -> list[float]:
-  """Per cell: travel direction minus heading (rad), so post-row ICs head at the row;
-  measured on CPU MuJoCo once per distinct (gait, physical values) of the cells, with a
-  progress bar of its steps unless `quiet`. Zero on flat ground."""
-  if plan.sweep.terrain != "posts":
+  """Per cell: travel direction minus heading (rad), so that episodes head at the row or
+  the band; measured on CPU MuJoCo once per distinct (gait, physical values) of the cells,
+  with a progress bar of its steps unless `quiet`. Zero on flat ground."""
+  if not plan.experiment.aims_travel:
     return [0.0] * len(plan.cells)
   points = _travel_points(plan)
   with step_progress(f"travel direction of {len(set(points))} gaits (CPU MuJoCo)",
@@ -122,24 +140,41 @@ def cell_seed(seed: int, cell: int) -> int:
   return int(np.random.SeedSequence([seed, cell]).generate_state(1)[0])
 
 
-class EpisodeInputs(NamedTuple):
-  """Every episode's inputs (host arrays, leading episode axis)."""
+@dataclasses.dataclass(frozen=True)
+class EpisodeInputs:
+  """Every episode's inputs (host arrays, leading episode axis, cell-major), but a terrain
+  band's terrains, which `take` generates per cell as it needs them (a sweep of rough
+  ground would otherwise hold a height field per episode)."""
 
   gait: GaitParams  # JAX's default float
-  ic: InitialCondition
+  ic: InitialCondition  # a band's without its terrain arrays (`Experiment.cell_terrain`)
   physical: PhysicalParams  # float64: CPU MuJoCo's per-episode models take them exactly
-  draws: dict[str, np.ndarray]  # the sampled IC values (DRAWS), (cells, n_ic)
+  draws: dict[str, np.ndarray]  # the sampled IC values (`Experiment.draws`), (cells, n_ic)
+  cell_terrain: Callable[[int], dict[str, np.ndarray]]  # cell -> its episodes' terrain
+  n_ic: int
+
+  def take(self, episodes: np.ndarray) -> tuple[GaitParams, InitialCondition, PhysicalParams]:
+    """The inputs of the given episode indices (host arrays), terrains filled in."""
+    pick = lambda a: a[episodes]  # noqa: E731
+    gait, ic, physical = (jax.tree.map(pick, x) for x in (self.gait, self.ic, self.physical))
+    cells, rows = np.divmod(np.asarray(episodes), self.n_ic)
+    land = {}
+    for c in np.unique(cells):
+      here = cells == c
+      for name, x in self.cell_terrain(int(c)).items():
+        land.setdefault(name, np.empty((len(cells), *x.shape[1:]), x.dtype))[here] = x[rows[here]]
+    return gait, ic._replace(**land), physical
 
 
 def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
-  """Every episode's gait, IC and physical values, the ICs drawn per cell (`cell_seed`) and
-  headed by the cell's travel offset (`travel_offsets`, rad)."""
-  sweep, n = plan.sweep, plan.sweep.n_ic
+  """Every episode's gait, IC and physical values, the ICs drawn per cell (`cell_seed`,
+  `Experiment.sample_cell`) and headed by the cell's travel offset (`travel_offsets`, rad);
+  a band's terrains from the same seed (`Experiment.cell_terrain`)."""
+  sweep, n, experiment = plan.sweep, plan.sweep.n_ic, plan.experiment
   ics, phases, draws = [], [], []
   for c, cell in enumerate(plan.cells):
-    ic, phase0, draw = ex.sample_initial_conditions(
-        cell_seed(sweep.seed, c), n, cell.get("spacing", 1.0), plan.simulator.n_posts,
-        travel[c], ranges=sweep.ranges)
+    ic, phase0, draw = experiment.sample_cell(cell_seed(sweep.seed, c), n, cell, travel[c],
+                                              sweep.ranges)
     ics.append(ic), phases.append(phase0), draws.append(draw)
   ic = InitialCondition(*(None if getattr(ics[0], f) is None  # heights: terrain only
                           else np.concatenate([np.asarray(getattr(ic, f)) for ic in ics])
@@ -148,5 +183,13 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
   fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)
             for f in GaitParams._fields[:-1]}
   gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
+  values = sweep.terrain_values()
+
+  @functools.lru_cache(maxsize=TERRAIN_CACHE_CELLS)
+  def cell_terrain(c: int) -> dict[str, np.ndarray]:
+    return experiment.cell_terrain(cell_seed(sweep.seed, c), n,
+                                   type(values)(*(float(x[c]) for x in values)))
+
   return EpisodeInputs(gait, ic, PhysicalParams(*(np.repeat(x, n) for x in plan.physical)),
-                       {k: np.stack([d[k] for d in draws]) for k in DRAWS})
+                       {k: np.stack([d[k] for d in draws]) for k in experiment.draws},
+                       cell_terrain, n)

@@ -42,8 +42,8 @@ from mjx_sidewind import geometry
 # The families, their values and ranges and the layout live in `terrain_params` (no jax), and
 # are this module's names too.
 from mjx_sidewind.terrain_params import (  # noqa: F401
-    FAMILIES, FAMILY_PARAMETERS, GROUND_FAMILIES, PARAMETERS, POST_FAMILIES, TerrainLayout,
-    TerrainParams, check_used, validate)
+    FAMILIES, FAMILY_PARAMETERS, GROUND_FAMILIES, PARAMETERS, POST_FAMILIES, START_DISTANCE,
+    TerrainLayout, TerrainParams, check_used, validate)
 from mjx_sidewind.validate import check_choice, check_int_range
 
 __all__ = ["FAR_POST", "CANDIDATES_PER_POST", "random_field", "lattice", "grid_coordinates",

@@ -47,15 +47,15 @@ from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.params import GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype
-from mjx_sidewind.schema import TERRAIN_METRICS
+from mjx_sidewind.schema import CYCLE_DIM, JOINT_DIM, TERRAIN_METRICS
 from mjx_sidewind.stats import MIN_SPREAD_N, spread_text, wilson_interval
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
                                 TerrainMetrics, Trajectory)
 
 __all__ = ["SAMPLES_PER_CYCLE", "TerrainExperimentConfig", "START_RANGES", "TerrainMetrics",
-           "terrain_episode_metrics", "sample_initial_conditions", "TerrainExperiment",
-           "terrain_batch", "summarize", "format_summary"]
+           "terrain_episode_metrics", "terrain_arrays", "sample_initial_conditions",
+           "TerrainExperiment", "terrain_batch", "summarize", "format_summary"]
 
 SAMPLES_PER_CYCLE = ex.SAMPLES_PER_CYCLE
 
@@ -91,11 +91,8 @@ class TerrainExperimentConfig:
                 low_inclusive=False)
 
 
-# The start: 0.45-0.6 m before the band. At t = 0 a marker lies up to 0.40 m ahead of the
-# centre of geometry along +y (64 starts each at G = 0 and 1, attack angles +-30 deg),
-# and a module's skin 0.0375 m beyond it, so every start is off the band
-# (tests/test_terrain.py::test_start_is_clear_of_the_band).
-START_RANGES = InitialConditionRanges(distance=(0.45, 0.6))
+# The start: `terrain_params.START_DISTANCE` before the band.
+START_RANGES = InitialConditionRanges(distance=terrain_lib.START_DISTANCE)
 
 
 def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams,
@@ -158,34 +155,64 @@ def terrain_episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitPa
       slot_clearance_m=clearance, path_xy=cog)
 
 
+def terrain_arrays(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
+                   layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout()
+                   ) -> dict[str, np.ndarray]:
+  """`n` episodes' terrains of `family` from (seed, episode) (`terrain.episode_seeds`),
+  `params` host values (scalars or (n,)), as the `InitialCondition` field they fill:
+  {"post_xy": (n, max_posts, 2)} or {"heights": (n, hfield_cells, hfield_cells)}, m,
+  JAX's default float."""
+  land = terrain_lib.generate_batch(family, terrain_lib.episode_seeds(seed, n), params, layout)
+  dtype = real_dtype()
+  if family in terrain_lib.POST_FAMILIES:
+    return {"post_xy": np.asarray(land.post_xy, dtype)}
+  return {"heights": np.asarray(land.heights, dtype)}
+
+
 def sample_initial_conditions(seed: int, n: int, family: str, params: terrain_lib.TerrainParams,
                               travel_offset: float = 0.0, *,
                               layout: terrain_lib.TerrainLayout = terrain_lib.TerrainLayout(),
                               ranges: InitialConditionRanges = START_RANGES
                               ) -> tuple[InitialCondition, jax.Array]:
   """Reproducible episodes: start poses from `seed` (`experiments.sample_initial_conditions`)
-  and each episode's terrain from (seed, episode) (`terrain.episode_seeds`); `params` host
+  and each episode's terrain from (seed, episode) (`terrain_arrays`); `params` host
   terrain values, scalars or (n,). Returns (InitialCondition, phase0 (n,))."""
   ic, phase0, _ = ex.sample_initial_conditions(seed, n, 1.0, 0, travel_offset, ranges=ranges)
-  land = terrain_lib.generate_batch(family, terrain_lib.episode_seeds(seed, n), params, layout)
-  dtype = real_dtype()
-  if family in terrain_lib.POST_FAMILIES:
-    ic = ic._replace(post_xy=jnp.asarray(land.post_xy, dtype))
-  else:
-    ic = ic._replace(heights=jnp.asarray(land.heights, dtype))
-  return ic, phase0
+  land = terrain_arrays(seed, n, family, params, layout)
+  return ic._replace(**{k: jnp.asarray(v) for k, v in land.items()}), phase0
 
 
 class TerrainExperiment(ex.Experiment):
   """One terrain family on one simulator: `experiments.Experiment` (its batches on every
-  backend, its travel offset and horizon) with the terrain's per-episode metrics."""
+  backend, its travel offset and horizon) with the terrain's episodes, metrics and
+  summaries."""
 
   metrics_type = TerrainMetrics
+  metric_rows = TERRAIN_METRICS
+  draws = ("distance", "attack_angle_deg", "phase")
+  paired = ("mean_progress_m_per_cycle", "cycles_to_cross", "heading_deviation_deg")
+  summary_dims = {"compliance_share_per_joint": (JOINT_DIM,),
+                  "progress_m_per_cycle_mean": (CYCLE_DIM,)}
 
   def episode_reduce(self, traj: Trajectory, gait: GaitParams, ic: InitialCondition,
                      physical: PhysicalParams, template: jax.Array | None = None):
     """One episode's terrain metrics (the template is not needed)."""
     return terrain_episode_metrics(traj, ic, gait, self.sim, self.cfg, physical=physical)
+
+  def sample_cell(self, seed: int, n: int, cell: dict, travel_offset: float,
+                  ranges: InitialConditionRanges) -> tuple[InitialCondition, jax.Array, dict]:
+    """Start poses of a sweep cell's `n` episodes (their terrains: `cell_terrain`)."""
+    return ex.sample_initial_conditions(seed, n, 1.0, 0, travel_offset, ranges=ranges)
+
+  def cell_terrain(self, seed: int, n: int, values: terrain_lib.TerrainParams
+                   ) -> dict[str, np.ndarray]:
+    """The terrains of a sweep cell's `n` episodes (`terrain_arrays`; `values` the cell's
+    host terrain values)."""
+    return terrain_arrays(seed, n, self.cfg.family, values, self.sim.terrain_layout)
+
+  def summarize(self, m: TerrainMetrics) -> dict:
+    """Per-cell summary of host metrics (`summarize`)."""
+    return summarize(m)
 
 
 def terrain_batch(gait: GaitParams, family: str, values: terrain_lib.TerrainParams, *,

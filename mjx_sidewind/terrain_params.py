@@ -13,9 +13,9 @@ import numpy as np
 from mjx_sidewind.params import Parameter
 from mjx_sidewind.validate import check_int_range, check_range
 
-__all__ = ["POST_FAMILIES", "GROUND_FAMILIES", "FAMILIES", "MAX_PACKING_FRACTION", "TerrainLayout",
-           "MIN_CORRELATION_CELLS", "TerrainParams", "PARAMETERS", "FAMILY_PARAMETERS",
-           "check_used", "validate"]
+__all__ = ["POST_FAMILIES", "GROUND_FAMILIES", "FAMILIES", "MAX_PACKING_FRACTION",
+           "START_DISTANCE", "TerrainLayout", "MIN_CORRELATION_CELLS", "TerrainParams",
+           "PARAMETERS", "FAMILY_PARAMETERS", "check_used", "validate"]
 
 POST_FAMILIES = ("field", "square", "hex")
 GROUND_FAMILIES = ("rough", "step", "slope")
@@ -25,6 +25,11 @@ FAMILIES = POST_FAMILIES + GROUND_FAMILIES
 # adsorption jams at 0.547 (Feder 1980, J. Theor. Biol. 87, 237), and near it the
 # fixed candidate pool (`terrain.CANDIDATES_PER_POST`) runs dry before the target is reached.
 MAX_PACKING_FRACTION = 0.3
+# m, the range of an episode's start before the band (centre of geometry to y = 0). At t = 0
+# a marker lies up to 0.40 m ahead of the centre of geometry along +y (64 starts each at
+# G = 0 and 1, attack angles +-30 deg), and a module's skin 0.0375 m beyond it, so every
+# start is off the band (tests/test_terrain.py::test_start_is_clear_of_the_band).
+START_DISTANCE = (0.45, 0.6)
 
 
 @dataclasses.dataclass(frozen=True)

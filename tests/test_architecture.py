@@ -24,7 +24,7 @@ STAGES = (
     ("sweep_file", "tune", "calibrate", "terrain_experiment"),
     ("sweep_inputs", "store", "dataset"),
     ("sweep",),
-    ("cluster", "crosscheck", "vertical", "terrain_sweep"),
+    ("cluster", "crosscheck", "vertical"),
     ("show", "plots"),
     ("cli",),
 )

@@ -24,7 +24,7 @@ import pytest
 import xarray as xr
 
 from mjx_sidewind import (cli, crosscheck, experiments, resources, show, sweep,
-                          sweep_file, terrain_sweep, tune)
+                          sweep_file, tune)
 from mjx_sidewind import calibrate as calibrate_lib
 from mjx_sidewind.cli import plot as plot_command
 from mjx_sidewind import store as store_lib
@@ -607,22 +607,21 @@ n = 2
 [grid]
 G = [0.0, 1.0]
 """
-DRAW = terrain_sweep.plot  # the figures (`terrain_runs` draws none)
 
 
 @pytest.fixture
 def terrain_runs(monkeypatch, tmp_path):
-  """`mjx-sidewind terrain-sweep T.toml --out D --quiet` in tmp_path with each cell's
-  simulation replaced by canned metrics (the store around it is what is tested): an
-  episode's metrics follow from its gait's G and its index, so a swapped cell shows; the
-  flat-ground travel calibration is skipped; a cell of more than 64 episodes fails the
-  test before its terrains are drawn; figures are not drawn (`DRAW` draws them). Returns
+  """`mjx-sidewind terrain-sweep T.toml --out D --quiet` (the same as `sweep`) in tmp_path
+  with the simulation replaced by canned metrics (the store around it is what is tested):
+  an episode's metrics follow from its gait's G and its index in the batch, so a swapped
+  batch shows; the flat-ground travel calibration is skipped; a cell of more than 64
+  episodes fails the test before its terrains are drawn. Returns
   run(*flags, text=STEP, out=tmp_path / "D") -> exit status."""
-  draw = te.sample_initial_conditions
+  draw = te.TerrainExperiment.cell_terrain
 
-  def guarded(seed, n, *args, **kwargs):
+  def guarded(self, seed, n, values):
     assert n <= 64, "a huge terrain sweep was started"
-    return draw(seed, n, *args, **kwargs)
+    return draw(self, seed, n, values)
 
   def canned(self, gaits, ic, backend, horizon, *args, **kwargs):
     G = np.asarray(gaits.G, float)
@@ -639,20 +638,19 @@ def terrain_runs(monkeypatch, tmp_path):
         slot_miss=np.zeros(n, bool), slot_clearance_m=np.full(n, np.inf),
         path_xy=np.stack([np.zeros((n, samples)),
                           np.linspace(-0.5, 1.0, samples) * (1 + x[:, None])], axis=-1))
-  monkeypatch.setattr(te, "sample_initial_conditions", guarded)
+  monkeypatch.setattr(te.TerrainExperiment, "cell_terrain", guarded)
   monkeypatch.setattr(te.TerrainExperiment, "run", canned)
   monkeypatch.setattr(te.TerrainExperiment, "travel_offset", lambda self, *a, **k: 0.0)
-  monkeypatch.setattr(terrain_sweep, "plot", lambda ds, out_dir: [])
 
   def run(*flags, text=STEP, out=tmp_path / "D"):
     (tmp_path / "T.toml").write_text(text)
     return cli.main(["terrain-sweep", str(tmp_path / "T.toml"), "--out", str(out), "--quiet",
-                     *flags])
+                     "--backend", "mujoco", *flags])
   return run
 
 
-def _cells(out: Path) -> dict[str, bytes]:
-  return {p.name: p.read_bytes() for p in (out / "cells").iterdir()}
+def _batch_files(out: Path) -> dict[str, bytes]:
+  return {p.name: p.read_bytes() for p in (out / store_lib.BATCHES).iterdir()}
 
 
 def _assert_same_terrain_data(out: Path, original: xr.Dataset) -> None:
@@ -661,28 +659,30 @@ def _assert_same_terrain_data(out: Path, original: xr.Dataset) -> None:
     np.testing.assert_array_equal(ds[name].values, original[name].values, err_msg=name)
 
 
-def test_swapped_terrain_cell_files_are_named_and_rerun(terrain_runs, tmp_path):
+def test_swapped_terrain_batch_files_are_named_and_rerun(terrain_runs, tmp_path):
   out = tmp_path / "D"
-  assert terrain_runs() == 0
+  assert terrain_runs("--batch-size", "2") == 0  # one cell per batch
   clean = xr.load_dataset(out / "results.nc")
-  first, second = out / "cells" / "cell_0.npz", out / "cells" / "cell_1.npz"
+  first, second = store_lib.batch_path(out, 0), store_lib.batch_path(out, 1)
   swapped = first.read_bytes()
   first.write_bytes(second.read_bytes())
   second.write_bytes(swapped)
   with pytest.warns(UserWarning) as warned:
     assert terrain_runs() == 0
   assert [str(w.message) for w in warned] == [
-      f"{first}: holds cell 1, not cell 0: cell 0 counts as not done (re-run now)",
-      f"{second}: holds cell 0, not cell 1: cell 1 counts as not done (re-run now)"]
+      f"{first}: holds 2 episodes from 2, batch 0 is 2 from 0: batch 0 counts as not done "
+      "(the sweep command re-runs it)",
+      f"{second}: holds 2 episodes from 0, batch 1 is 2 from 2: batch 1 counts as not done "
+      "(the sweep command re-runs it)"]
   _assert_same_terrain_data(out, clean)
 
 
-def test_truncated_terrain_cell_file_is_named_and_rerun(terrain_runs, tmp_path):
+def test_truncated_terrain_batch_file_is_named_and_rerun(terrain_runs, tmp_path):
   out = tmp_path / "D"
-  assert terrain_runs() == 0
+  assert terrain_runs("--batch-size", "2") == 0
   clean = xr.load_dataset(out / "results.nc")
-  _truncate(out / "cells" / "cell_1.npz")
-  with pytest.warns(UserWarning, match=r"cell_1.npz: not a readable batch file .*re-run"):
+  _truncate(store_lib.batch_path(out, 1))
+  with pytest.warns(UserWarning, match=r"batch_000001.npz: not a readable batch file .*re-run"):
     assert terrain_runs() == 0
   _assert_same_terrain_data(out, clean)
 
@@ -692,15 +692,18 @@ def test_terrain_results_onto_a_full_disk_exit_3_naming_the_file(terrain_runs, t
   out = tmp_path / "D"
   assert terrain_runs() == 0
   assert (out / "results.nc").stat().st_size > 2 * PAGE  # the results cannot fit
-  pages = sum(-(-p.stat().st_size // PAGE) for p in (out / "cells").iterdir())
-  disk = _mount(tmp_path / "small", (pages + 2) * PAGE)
+  kept = [out / store_lib.MANIFEST, *(out / store_lib.BATCHES).iterdir()]
+  pages = sum(-(-p.stat().st_size // PAGE) for p in kept)
+  disk = _mount(tmp_path / "small", (pages + 3) * PAGE)
   try:
-    shutil.copytree(out / "cells", disk / "D" / "cells")
+    shutil.copytree(out / store_lib.BATCHES, disk / "D" / store_lib.BATCHES)
+    shutil.copy(out / store_lib.MANIFEST, disk / "D")
     capsys.readouterr()
     assert terrain_runs(out=disk / "D") == 3
     assert f"No space left on device: {disk / 'D' / 'results.nc'}\n" in capsys.readouterr().err
-    assert sorted(p.name for p in (disk / "D").iterdir()) == ["cells"]  # no results.nc.*.tmp
-    assert _cells(disk / "D") == _cells(out)
+    assert sorted(p.name for p in (disk / "D").iterdir()) == [store_lib.BATCHES,
+                                                               store_lib.MANIFEST]
+    assert _batch_files(disk / "D") == _batch_files(out)
   finally:
     subprocess.run(["umount", str(disk)], check=True)
 
@@ -710,27 +713,37 @@ def test_terrain_sweep_out_is_checked_before_any_work(terrain_runs, tmp_path, ca
   empty.mkdir()
   with _read_only(empty) as ro:
     assert terrain_runs(out=ro / "D") == 3
-  assert f"--out {ro / 'D' / 'cells'}: cannot write there" in capsys.readouterr().err
+  assert f"--out {ro / 'D' / store_lib.BATCHES}: cannot write there" in capsys.readouterr().err
 
 
-def test_terrain_sweep_of_one_ic_draws_its_figures(terrain_runs, tmp_path, monkeypatch):
-  monkeypatch.setattr(terrain_sweep, "plot", DRAW)
+def test_terrain_sweep_of_one_ic_draws_its_figures(terrain_runs, tmp_path, capsys):
   assert terrain_runs("--n-ic", "1") == 0
+  assert cli.main(["plot", str(tmp_path / "D")]) == 0
   for name in ("success_heatmap.png", "terrains.png"):
-    assert (tmp_path / "D" / name).stat().st_size > 10_000
+    assert (tmp_path / "D" / "figures" / name).stat().st_size > 10_000
+  assert "crossed  probability  95% Wilson" not in capsys.readouterr().out  # --quiet
 
 
-def test_terrain_sweep_figure_failure_keeps_the_results(terrain_runs, tmp_path, monkeypatch,
-                                                        capsys):
+def test_terrain_sweep_prints_its_cells_and_a_figure_failure_keeps_the_results(
+    terrain_runs, tmp_path, monkeypatch, capsys):
+  assert terrain_runs() == 0
+  (tmp_path / "T.toml").write_text(STEP)
+  capsys.readouterr()
+  assert cli.main(["terrain-sweep", str(tmp_path / "T.toml"), "--out", str(tmp_path / "D"),
+                   "--backend", "mujoco"]) == 0  # resumed: every batch on disk
+  out = capsys.readouterr().out
+  assert out.splitlines()[1:] == ["  G  crossed  probability  95% Wilson",
+                                  "  0  0/2      0.000        0.000-0.658",
+                                  "  1  2/2      1.000        0.342-1.000"]
+
   def full(ds, out_dir):
     raise OSError(errno.ENOSPC, "No space left on device", str(Path(out_dir) / "terrains.png"))
-  monkeypatch.setattr(terrain_sweep, "plot", full)
-  assert terrain_runs() == 3
-  printed = capsys.readouterr()
-  assert printed.out == "{'G': 0.0}: success 0/2\n{'G': 1.0}: success 2/2\n"
-  assert f"No space left on device: {tmp_path / 'D' / 'terrains.png'}" in printed.err
-  assert xr.load_dataset(tmp_path / "D" / "results.nc").sizes["ic"] == 2
-  assert json.loads((tmp_path / "D" / "summary.json").read_text())["cells"][1]["n_success"] == 2
+  monkeypatch.setattr("mjx_sidewind.plots.plot_sweep", full)
+  assert cli.main(["plot", str(tmp_path / "D")]) == 3
+  assert f"No space left on device: {tmp_path / 'D' / 'figures' / 'terrains.png'}" in (
+      capsys.readouterr().err)
+  assert xr.load_dataset(tmp_path / "D" / "results.nc")["cell_n_success"].values.tolist() == [
+      0, 2]
 
 
 def test_huge_terrain_sweep_is_sized_and_refused_without_force(terrain_runs, tmp_path, capsys):
@@ -739,6 +752,35 @@ def test_huge_terrain_sweep_is_sized_and_refused_without_force(terrain_runs, tmp
   err = capsys.readouterr().err
   assert "2000000 episodes x" in err and "steps started without --force" in err
   assert not (tmp_path / "D").exists()
+
+
+def test_terrain_sweep_shards_fill_the_directory_of_one_run(terrain_runs, tmp_path):
+  assert terrain_runs("--batch-size", "2") == 0
+  whole = xr.load_dataset(tmp_path / "D" / "results.nc")
+  shards = tmp_path / "S"
+  assert terrain_runs("--batch-size", "2", "--shard", "1/2", out=shards) == 0
+  assert not (shards / "results.nc").exists()  # batch 0 still to come
+  assert terrain_runs("--batch-size", "2", "--shard", "0/2", out=shards) == 0
+  _assert_same_terrain_data(shards, whole)
+  assert _batch_files(shards) == _batch_files(tmp_path / "D")
+
+
+def test_uneven_ground_on_warp_is_refused_before_any_work(terrain_runs, tmp_path, capsys):
+  assert terrain_runs("--backend", "warp", text=STEP) == 2
+  assert ("--backend warp: terrain 'step' (a per-episode height field) runs on backends "
+          "'mjx' and 'mujoco', not 'warp'") in capsys.readouterr().err
+  assert not (tmp_path / "D").exists()
+
+
+def test_terrain_sweep_crosscheck_pairs_the_bands_quantities(terrain_runs, tmp_path):
+  assert terrain_runs() == 0
+  result = crosscheck.crosscheck(tmp_path / "D", quiet=True)
+  assert list(result["paired"]) == list(te.TerrainExperiment.paired)
+  assert set(result["differences"]) == set(te.TerrainExperiment.paired)
+  assert result["outcomes"]["success_ref"] == result["outcomes"]["success_check"] == 2
+  assert {"mean_progress_m_per_cycle_ref", "cycles_to_cross_check"} <= set(
+      result["episodes"][0])
+  assert "cycles to cross (both succeeded)" in (tmp_path / "D" / "crosscheck.md").read_text()
 
 
 FIELD = STEP.replace('"step"', '"field"')
@@ -751,7 +793,11 @@ ROUGH = STEP.replace('"step"', '"rough"')
     (ROUGH.replace("G = [0.0, 1.0]", "G = [0.0]\ndensity = [1.0, 4.0]"),
      "grid.density: terrain 'rough' does not use it (it uses grid.roughness, "
      "grid.correlation_length)"),
-], ids=["roughness-on-field", "density-on-rough"])
+    (STEP.replace("n_cycles = 2", "n_cycles = 2\nwork = \"signed\""),
+     "work: terrain 'step' measures absolute cable work (terrain_experiment); leave work out"),
+    (STEP.replace('"step"', '"posts"').replace("[grid]", "[fixed]\ndensity = 2.0\n[grid]"),
+     "fixed.density: terrain 'posts' does not use it (it takes no terrain values)"),
+], ids=["roughness-on-field", "density-on-rough", "work-on-a-band", "density-at-the-row"])
 def test_terrain_value_the_family_ignores_is_refused(text, message, terrain_runs, tmp_path,
                                                      capsys):
   assert terrain_runs(text=text) == 2
@@ -794,10 +840,11 @@ def test_terrain_sweep_finds_packaged_names_and_names_a_missing_file(tmp_path, c
   assert cli.main(["terrain-sweep", "field_ci", "--out", str(tmp_path / "D"), "--n-ic",
                    "0"]) == 2
   assert "--n-ic = 0 is outside the allowed range" in capsys.readouterr().err  # found, read
-  assert cli.main(["terrain-sweep", "no_such.toml", "--out", str(tmp_path / "D")]) == 2
+  assert cli.main(["sweep", "no_such.toml", "--out", str(tmp_path / "D")]) == 2
   err = capsys.readouterr().err
-  assert "terrain sweep file 'no_such.toml' not found" in err and "field_ci" in err
-  assert resources.resolve_sweep("sweeps/terrain/field_ci.toml", terrain=True).is_file()
+  assert "sweep file 'no_such.toml' not found" in err and "field_ci" in err
+  assert resources.resolve_sweep("sweeps/terrain/field_ci.toml").is_file()
+  assert resources.resolve_sweep("field_ci") == resources.packaged_sweeps()["field_ci"]
 
 
 def test_malformed_terrain_sweep_file_names_the_file(terrain_runs, capsys):

@@ -27,8 +27,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_packaged_sweeps_are_the_checkout_sweeps():
   names = resources.packaged_sweeps()
-  assert set(names) == {p.stem for p in (ROOT / "sweeps").glob("*.toml")}
-  assert "posts_demo_ci" in names
+  assert set(names) == {p.stem for p in [*(ROOT / "sweeps").glob("*.toml"),
+                                         *(ROOT / "sweeps" / "terrain").glob("*.toml")]}
+  assert "posts_demo_ci" in names and "field_ci" in names
 
 
 def test_resolve_sweep_by_path_or_name(tmp_path, monkeypatch):

@@ -396,46 +396,57 @@ def test_run_command_prints_terrain_metrics():
 
 @pytest.mark.parametrize("name", ["field", "field_ci", "rough", "rough_ci"])
 def test_sweep_files_load(name):
-  from mjx_sidewind import terrain_sweep
+  from mjx_sidewind.sweep_file import load_sweep
 
-  sweep = terrain_sweep.load(f"sweeps/terrain/{name}.toml")
-  assert sweep["dims"][0] == "G" and len(sweep["cells"]) == np.prod(
-      [len(v) for v in sweep["values"].values()])
+  sweep = load_sweep(f"sweeps/terrain/{name}.toml")
+  assert sweep.dim_names[0] == "G" and len(sweep.cells()) == np.prod(sweep.shape)
+  assert sweep.ranges.distance == T.START_DISTANCE
   if not name.endswith("_ci"):
-    assert sweep["n_ic"] >= 32 and sweep["n_cycles"] == 10
+    assert sweep.n_ic >= 32 and sweep.n_cycles == 10
+
+
+HEAD = 'n_cycles = 3\n[initial_conditions]\nn = 2\n'
 
 
 @pytest.mark.parametrize("text,message", [
-    ('terrain = "field"\n[grid]\nG = [0.0]\nspacing = [0.5]', r"unknown key 'grid.spacing'"),
-    ('terrain = "field"\n[grid]\nG = [0.0, 4.0]', r"bad.toml: grid.G\[1\] = 4 is outside"),
-    ('terrain = "field"\n[fixed]\nmin_gap = 0.2\n[grid]\ndensity = [1.0, 20.0]',
-     r"cell 1: density = 20 posts/m\^2 with min_gap 0.2 m is outside"),
-    ('terrain = "lava"', r"terrain = 'lava' is not one of"),
-    ('terrain = "rough"\n[fixed]\nroughness = 0.01\n[grid]\nroughness = [0.02]',
-     r"roughness is in both \[fixed\] and \[grid\]"),
+    ('terrain = "field"\n' + HEAD + '[grid]\nG = [0.0]\nspacing = [0.5]',
+     r"grid.spacing: 'spacing' applies to terrain 'posts' only"),
+    ('terrain = "field"\n' + HEAD + '[grid]\nG = [0.0, 4.0]',
+     r"bad.toml: grid.G\[1\] = 4 is outside"),
+    ('terrain = "field"\n' + HEAD + '[fixed]\nmin_gap = 0.2\n[grid]\ndensity = [1.0, 20.0]',
+     r"bad.toml: density = 20 posts/m\^2 with min_gap 0.2 m is outside"),
+    ('terrain = "lava"\n' + HEAD, r"terrain = 'lava' is not one of"),
+    ('terrain = "rough"\n' + HEAD + '[fixed]\nroughness = 0.01\n[grid]\nroughness = [0.02]',
+     r"fixed.roughness: 'roughness' is also in \[grid\]"),
 ])
 def test_bad_sweep_files_are_refused(tmp_path, text, message):
-  from mjx_sidewind import terrain_sweep
+  from mjx_sidewind.sweep_file import load_sweep
 
   path = tmp_path / "bad.toml"
   path.write_text(text)
   with pytest.raises(ValueError, match=message):
-    terrain_sweep.load(path)
+    load_sweep(path)
 
 
 @pytest.mark.slow
-def test_ci_sweep_runs_resumes_and_plots(tmp_path):
-  from mjx_sidewind import terrain_sweep
+def test_ci_sweep_runs_resumes_plots_and_replays(tmp_path):
+  """A terrain band through the sweep pipeline on CPU MuJoCo: the dataset carries what
+  every sweep's does; a rerun reads it back from the batch files; a stored episode replays
+  bit for bit (`show`)."""
+  from mjx_sidewind import plots, show, sweep
 
-  sweep = terrain_sweep.load("sweeps/terrain/rough_ci.toml")
-  ds = terrain_sweep.run(sweep, tmp_path, "mujoco", quiet=True)
+  options = sweep.SweepOptions(backend="mujoco", quiet=True)
+  ds = sweep.run_sweep("sweeps/terrain/rough_ci.toml", tmp_path, options)
   assert ds["success"].dims == ("G", "roughness", "ic")
-  # What every sweep's dataset carries: the software that made it, and units (`schema`).
   assert ds.attrs["mujoco_version"] != "not installed" and "git_revision" in ds.attrs
   assert ds["progress_m_per_cycle"].attrs["units"] == "m"
+  assert ds["cell_mean_progress_m_per_cycle"].attrs["units"] == "m/cycle"
   assert (ds["roughness"].attrs["units"], ds["G"].attrs["long_name"]) == ("m", "compliance G")
-  terrain_sweep.plot(ds, tmp_path)
-  assert (tmp_path / "success_heatmap.png").stat().st_size > 0
-  assert (tmp_path / "terrains.png").stat().st_size > 0
-  again = terrain_sweep.run(sweep, tmp_path, "mujoco", quiet=True)  # from the cell files
+  assert ds["cell_compliance_share_per_joint"].dims == ("G", "roughness", "joint")
+  names = {p.name for p in plots.plot_sweep(ds, tmp_path / "figures")}
+  assert {"success_heatmap.png", "terrains.png"} <= names
+  again = sweep.run_sweep("sweeps/terrain/rough_ci.toml", tmp_path, options)  # from batches
   np.testing.assert_array_equal(again["path_xy"].values, ds["path_xy"].values)
+  episode = show.from_sweep(tmp_path, "G=1,roughness=0.03", 1)
+  _, replayed = show.simulate(episode)
+  assert show.metrics_equal(episode.stored, replayed)

@@ -69,6 +69,9 @@ class Backend(Protocol):
   def device_description(self) -> str:
     """The devices it runs on in this process, as manifests and reports record them."""
 
+  def refuses(self, terrain: str) -> str | None:
+    """Why it cannot run episodes on `terrain` (a scene or terrain family), or None."""
+
   def run(self, sim, gaits, ics, n_samples: int, sample_every: int, physical,
           *, decided_at=None, check_every: int = 1, reduce=None, mesh=None) -> Any:
     """A batch of episodes from their initial conditions, n_samples samples of
@@ -109,12 +112,14 @@ def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physic
   return jax.tree.map(np.asarray, out)
 
 
-def auto() -> str:
-  """The fastest backend here for sweeps (docs/backends.md): MuJoCo Warp on an NVIDIA GPU
-  (7.8x MJX on the post scene, H100), MJX on other accelerators, CPU MuJoCo on CPUs."""
+def auto(terrain: str | None = None) -> str:
+  """The fastest backend here for sweeps (docs/backends.md) that runs `terrain` (any
+  where None): MuJoCo Warp on an NVIDIA GPU (7.8x MJX on the post scene, H100), MJX on
+  other accelerators (and on a GPU for what Warp refuses), CPU MuJoCo on CPUs."""
   import jax  # noqa: PLC0415
 
-  if _has_cuda() and get("warp").available():
+  if _has_cuda() and get("warp").available() and (
+      terrain is None or get("warp").refuses(terrain) is None):
     return "warp"
   return "mjx" if jax.default_backend() in ("gpu", "cuda", "rocm", "tpu") else "mujoco"
 

@@ -29,7 +29,8 @@ from mjx_sidewind.rollout import (Simulator, advance_step_progress, cable_work_s
 from mjx_sidewind.types import Trajectory
 
 __all__ = ["BACKEND", "CHUNK_STEPS", "MAX_EPISODES_PER_CALL", "PER_THREAD", "CpuMujoco",
-           "host_reduce", "mujoco_initial_states", "mujoco_rollout_inputs", "rollout"]
+           "episode_models", "host_reduce", "mujoco_initial_states", "mujoco_rollout_inputs",
+           "rollout"]
 
 CHUNK_STEPS, MAX_EPISODES_PER_CALL = 2000, 256
 # Episodes per thread when the batch size is not given: each thread gets a few.
@@ -55,6 +56,10 @@ class CpuMujoco:
     horizon for the host-jitted controller, initial state and metrics (a CI post-row
     sweep's batch of 8 took 16.2 s, 4.5 s of it stepping, at a load of 3)."""
     return Estimate("mujoco", 4e4, STARTUP_CPU_S, 12.0)
+
+  def refuses(self, terrain: str) -> str | None:
+    """None: every scene and terrain family runs here."""
+    return None
 
   def default_batch_size(self, n_episodes: int) -> int:
     """PER_THREAD episodes per CPU thread, no more than n_episodes."""
@@ -108,6 +113,19 @@ def rollout(sim: Simulator, gaits, ics, n_samples: int, sample_every: int, *,
   return Trajectory(*(np.concatenate(x) for x in zip(*parts)))
 
 
+def episode_models(sim: Simulator, ic, physical) -> list[mujoco.MjModel]:
+  """Each episode's MjModel: its physical values (host float64, leading episode axis) and,
+  on uneven ground, its heights (every episode its own height field)."""
+  models = physics.mj_models_with(sim.mj_model, sim.physical, sim.index, physical)
+  if sim.uses_hfield:
+    data = np.asarray(terrain_lib.hfield_data(jnp.asarray(ic.heights), sim.terrain_layout),
+                      np.float64)
+    models = [copy.copy(mm) for mm in models]
+    for mm, row in zip(models, data):
+      mm.hfield_data[:] = row
+  return models
+
+
 def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical,
           decided_at, check_every) -> Trajectory:
   """`rollout` of at most MAX_EPISODES_PER_CALL episodes."""
@@ -119,13 +137,7 @@ def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical
   template = sim.host_templates(gait)
   qpos, mocap, spool0 = (np.asarray(x, dtype=np.float64)
                          for x in _host_initial_state(sim, gait, ic, physical, template))
-  models = physics.mj_models_with(sim.mj_model, sim.physical, sim.index, physical)
-  if sim.uses_hfield:  # every episode its own heights, so its own model
-    data = np.asarray(terrain_lib.hfield_data(jnp.asarray(ic.heights), sim.terrain_layout),
-                      np.float64)
-    models = [copy.copy(mm) for mm in models]
-    for mm, row in zip(models, data):
-      mm.hfield_data[:] = row
+  models = episode_models(sim, ic, physical)
   m = sim.mj_model
   datas = [mujoco.MjData(m) for _ in range(n_threads)]
   state = mujoco_initial_states(m, qpos)

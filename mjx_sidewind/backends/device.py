@@ -61,6 +61,10 @@ class DeviceBackend:
     n_worlds episodes."""
     return DeviceModel(self.model(sim))
 
+  def refuses(self, terrain: str) -> str | None:
+    """None: every scene and terrain family runs here (Warp overrides it)."""
+    return None
+
   def default_batch_size(self, n_episodes: int) -> int:
     """Episodes per batch: CPU_PER_DEVICE or `per_accelerator` per device, whole devices,
     no more than n_episodes need."""

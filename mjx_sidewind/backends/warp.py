@@ -13,6 +13,7 @@ import functools
 import jax
 from mujoco import mjx
 
+from mjx_sidewind import terrain_params
 from mjx_sidewind.backends import Estimate
 from mjx_sidewind.backends.device import DeviceBackend
 from mjx_sidewind.rollout import DeviceModel, Simulator
@@ -49,6 +50,15 @@ class Warp(DeviceBackend):
 
     warp.config.log_level = warp.LOG_WARNING
 
+  def refuses(self, terrain: str) -> str | None:
+    """Uneven ground: MJX passes MuJoCo Warp one hfield_data for every world and drops a
+    batched geom_dataid (docs/terrain.md, "What each backend supports for height fields"),
+    so per-episode heights cannot reach it."""
+    if terrain in terrain_params.GROUND_FAMILIES:
+      return (f"terrain {terrain!r} (a per-episode height field) runs on backends 'mjx' and "
+              "'mujoco', not 'warp'")
+    return None
+
   def estimate(self) -> Estimate:
     """On an H100 (batches of 16384, docs/performance.md): 5.6e6 steps/s, start-up 5.7 s +
     2.7 s (startup_H100.json), 15 s per compiled rollout with its metrics (8-19 s, its
@@ -83,12 +93,9 @@ def buffer_sizes(sim: Simulator, n_worlds: int) -> dict:
 @functools.lru_cache(maxsize=None)
 def _model(sim: Simulator) -> mjx.Model:
   BACKEND.require()
-  if sim.uses_hfield:
-    # MJX passes MuJoCo Warp one hfield_data for every world and drops a batched
-    # geom_dataid (docs/terrain.md, "What each backend supports for height fields"):
-    # per-episode heights cannot reach it.
-    raise ValueError(f"terrain {sim.terrain!r} (a per-episode height field) runs on "
-                     "backends 'mjx' and 'mujoco', not 'warp'")
+  reason = BACKEND.refuses(sim.terrain)
+  if reason:
+    raise ValueError(reason)
   m = mjx.put_model(sim.traced_friction_model(), impl="warp")
   # Warp prints a line per step and world when the solver stops at sim.iterations (as
   # designed, like MJX and C MuJoCo) or a buffer overflows; overflows are reported

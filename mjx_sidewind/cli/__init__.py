@@ -2,8 +2,8 @@
 a terrain family), `sweep` (a sweep file into a results directory), `plot` (figures from
 one), `crosscheck` (a sample of one re-run on the other backend), `tune` (gradient-based
 tuning of the gait), `calibrate` (the unknown physical parameters from the source's
-flat-ground data), `show` (one episode as a video, its trajectory and model) and
-`terrain-sweep` (a terrain sweep file into a results directory).
+flat-ground data) and `show` (one episode as a video, its trajectory and model);
+`terrain-sweep` is another name of `sweep` (terrain families run through it).
 
 Exit status (docs/cli.md "Exit codes"): 0 done; 1 a check ran and failed (crosscheck
 disagreement, calibration misfit); 2 bad input (a flag, a sweep file, a directory or file
@@ -19,7 +19,7 @@ import importlib
 import sys
 import traceback
 
-from mjx_sidewind.cli.common import (COMMANDS, EXIT_BAD_INPUT, EXIT_BUG, EXIT_ENVIRONMENT,
+from mjx_sidewind.cli.common import (ALIASES, COMMANDS, EXIT_BAD_INPUT, EXIT_BUG, EXIT_ENVIRONMENT,
                                      EXIT_INTERRUPTED)
 
 __all__ = ["main", "version"]
@@ -79,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
   # The command is the first word that is not an option; --help and --version before it
   # (or no command) need none of the simulator's modules.
   command = next((a for a in argv if not a.startswith("-")), None)
+  if command in ALIASES:
+    argv[argv.index(command)] = command = ALIASES[command]
   args = _parser(command if command in COMMANDS else None).parse_args(argv)
   handler = _command(args.command).execute
   try:

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["COMMANDS", "EXIT_OK", "EXIT_CHECK_FAILED", "EXIT_BAD_INPUT", "EXIT_ENVIRONMENT",
-           "EXIT_BUG", "EXIT_INTERRUPTED", "add_physical_arguments", "physical_values",
-           "json_text"]
+__all__ = ["COMMANDS", "ALIASES", "EXIT_OK", "EXIT_CHECK_FAILED", "EXIT_BAD_INPUT",
+           "EXIT_ENVIRONMENT", "EXIT_BUG", "EXIT_INTERRUPTED", "add_physical_arguments",
+           "physical_values", "json_text"]
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_BUG = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130
@@ -22,8 +22,10 @@ COMMANDS = {
     "tune": "tune gait parameters by gradient ascent through the simulation",
     "calibrate": "identify the unknown physical parameters from the source's flat-ground data",
     "show": "one episode as a video, its trajectory and model",
-    "terrain-sweep": "run a terrain sweep file (docs/terrain.md)",
+    "terrain-sweep": "the same as sweep (a terrain family's sweep file is a sweep file)",
 }
+# Commands that are another's other name: the command line runs the other one, flags and all.
+ALIASES = {"terrain-sweep": "sweep"}
 
 
 def add_physical_arguments(p) -> None:

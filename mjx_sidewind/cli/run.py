@@ -199,7 +199,7 @@ def episode_batch(args):
                 "--omega to choose one), Hz", omega, 0.0, GAIT_PARAMETERS["omega"].high,
                 low_inclusive=False)
     gait = gait._replace(omega=omega)
-  backend = backends.auto() if args.backend == "auto" else args.backend
+  backend = backends.auto(args.terrain) if args.backend == "auto" else args.backend
   # The post row's travel direction is calibrated here (CPU MuJoCo, its steps counted).
   with step_progress("travel direction (CPU MuJoCo)", disable=args.terrain != "posts"):
     if family:

@@ -114,8 +114,8 @@ def execute(args) -> int:
     write_text(args.mjcf, show.model_xml(ep))
     result["mjcf"] = args.mjcf
   if args.out:
-    posts = show.post_positions(ep)
-    camera = args.camera if args.camera != "auto" else ("row" if len(posts) else "follow")
+    posts = show.frame_posts(ep, traj)
+    camera = args.camera if args.camera != "auto" else ("row" if posts.shape[1] else "follow")
     frames = show.render_frames(show.episode_model(ep), traj.qpos, posts, traj.markers,
                                 traj.time, platform=platform, size=size, every=args.every,
                                 camera=camera)

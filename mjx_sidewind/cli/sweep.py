@@ -17,10 +17,13 @@ def add_parser(sub) -> None:
   from mjx_sidewind.params import MAX_DT
   p = sub.add_parser("sweep", help=COMMANDS["sweep"],
                      description="Runs a sweep file's grid x initial conditions in fixed-size "
-                     "batches into DIR (results.nc); rerun the same command to resume.")
-  p.add_argument("file", nargs="+", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml, "
-                 "or the name of a packaged one, e.g. posts_demo_ci (docs/sweeps.md lists "
-                 "them); several run one after another in this process (one start-up)")
+                     "batches into DIR (results.nc); rerun the same command to resume. "
+                     "Flat ground, the post row and the terrain families alike; "
+                     "`mjx-sidewind plot DIR` draws the figures.")
+  p.add_argument("file", nargs="+", help="sweep file (TOML), e.g. sweeps/posts_G_spacing.toml "
+                 "or sweeps/terrain/field.toml, or the name of a packaged one, e.g. "
+                 "posts_demo_ci or field_ci (docs/sweeps.md lists them); several run one "
+                 "after another in this process (one start-up)")
   p.add_argument("--out", required=True, help="results directory; with several files, "
                  "DIR/<file name without .toml> for each")
   p.add_argument("--backend", default="auto", choices=("auto", *NAMES),
