@@ -15,21 +15,18 @@ import xarray as xr
 from mjx_sidewind import experiments as ex
 from mjx_sidewind.params import REEL_SPEED_MARGIN
 from mjx_sidewind.provenance import invocation
-from mjx_sidewind.schema import CYCLE_DIM, EPISODE_METRICS, MODULE_DIM
+from mjx_sidewind.schema import CYCLE_DIM, MODULE_DIM
 from mjx_sidewind.stats import spread_text
 from mjx_sidewind.sweep_file import PARAMS, PHYSICAL, Sweep
 from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
-__all__ = ["IC_DIM", "METRIC_DIMS", "VARIABLES", "cell_attrs",
-           "dataset_attrs", "build_dataset", "cell_table", "load_results"]
+__all__ = ["IC_DIM", "VARIABLES", "cell_attrs", "dataset_attrs", "build_dataset", "cell_table",
+           "load_results"]
 
 IC_DIM = "ic"
-# Each per-episode metric's dimensions beyond (grid..., ic) (`schema`).
-METRIC_DIMS = {m.name: m.dims for m in EPISODE_METRICS}
-# variable: (long name, units); flags have units "1": the metrics' (`schema`), the sampled
-# initial conditions' and the travel offset's
+# The variables beside the metrics (whose long names and units are their `schema` rows):
+# variable: (long name, units) of the sampled initial conditions and the travel offset.
 VARIABLES = {
-    **{m.name: (m.long_name, m.units) for m in EPISODE_METRICS},
     "ic_distance": ("initial distance from the row line", "m"),
     "ic_attack_angle_deg": ("initial attack angle", "deg"),
     "ic_lattice_offset": ("post-lattice offset", "fraction of spacing"),
@@ -136,7 +133,7 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics | Terrai
   ds = xr.Dataset(data, coords=coords, attrs=dict(
       dataset_attrs(manifest, sweep, omega, horizon), batches_checksum=batches_checksum))
   for name, (long_name, units) in VARIABLES.items():
-    if name in ds and name not in rows:
+    if name in ds:
       ds[name].attrs.update(long_name=long_name, units=units)
   for name in ("cycles_to_traverse", "reorientation_deg"):
     if "failure" in ds:

@@ -343,7 +343,7 @@ def test_failed_atomic_write_removes_its_temporary_file(tmp_path):
 @pytest.mark.parametrize("damage, message", [
     (lambda p: p.write_bytes(p.read_bytes()[:1000]), "not a readable netCDF dataset"),
     (lambda p: xr.Dataset({"x": ("t", [1.0])}).to_netcdf(p, engine="h5netcdf"),
-     "not a sweep dataset (no speed_m_per_cycle, success, terrain, n_ic, sweep_file)"),
+     "not a sweep dataset (no success, cell_n_episodes, terrain, n_ic, sweep_file)"),
 ], ids=["truncated", "foreign"])
 def test_damaged_results_are_named_by_plot_and_crosscheck(damage, message, copy, capsys):
   _, out = copy

@@ -162,9 +162,10 @@ def test_every_figure_renders_with_no_successes_one_ic_and_one_g(tmp_path):
                       reorientation=0.0)
   written = plots.plot_sweep(ds, tmp_path)
   names = {f.stem for f in written}
-  assert names == set(plots.FIGURES)
+  post_row = {name for name, (_, _, applies) in plots.FIGURES.items() if applies(ds)}
+  assert names == post_row == set(plots.FIGURES) - {"success_heatmap", "terrains"}
   assert all(f.stat().st_size > 1000 for f in written)
-  for name in plots.FIGURES:
+  for name in post_row:
     fig = plots.sweep_figure(ds, name)
     fig.canvas.draw()
     for ax in _panels(fig):

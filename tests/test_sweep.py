@@ -22,12 +22,14 @@ import pytest
 import xarray as xr
 
 from conftest import EXECUTABLE_EVENTS
-from mjx_sidewind import cli, dataset, provenance, store, sweep
+from mjx_sidewind import cli, provenance, store, sweep
 from mjx_sidewind.sweep_file import load_sweep, parse_sweep
+from mjx_sidewind.schema import EPISODE_METRICS
 from mjx_sidewind.types import EpisodeMetrics
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 POSTS_CI = SWEEPS / "posts_G_spacing_ci.toml"
+DIMS = {row.name: row.dims for row in EPISODE_METRICS}  # beyond (grid..., ic)
 CI_BATCH = "3"  # 8 episodes: batches of 3, 3 and 2 (+1 padding)
 MJX_SWEEP = """
 description = "flat ground, a 2 Hz gait: a tiny MJX horizon"
@@ -189,7 +191,7 @@ def test_end_to_end_dataset_and_figures(posts_run, capsys):
   np.testing.assert_array_equal(ds["spacing"], [0.6, 0.8])
   np.testing.assert_array_equal(ds["cycle"], [2, 3])
   for name in EpisodeMetrics._fields:
-    assert ds[name].dims == ("G", "spacing", "ic", *dataset.METRIC_DIMS[name])
+    assert ds[name].dims == ("G", "spacing", "ic", *DIMS[name])
     assert "units" in ds[name].attrs
   for name in ("ic_distance", "ic_attack_angle_deg", "ic_lattice_offset", "ic_phase"):
     assert ds[name].dims == ("G", "spacing", "ic")
