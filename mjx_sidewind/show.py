@@ -214,6 +214,20 @@ def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: EpisodeMetrics
   return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def _set_heights(spec: mujoco.MjSpec, data: np.ndarray) -> None:
+  """The spec's height field "ground" with normalized heights `data` (`terrain.hfield_data`:
+  0 and 1 the lowest and highest allowed). MuJoCo rescales a height field's data to [0, 1]
+  when it compiles one, so the field's elevation and its geom's height take the data's
+  range instead: the compiled surface stands where the episode's did."""
+  low, high = float(np.min(data)), float(np.max(data))
+  field, geom = spec.hfields[0], spec.geom("ground")
+  elevation = float(field.size[2])
+  field.userdata = np.asarray(data, np.float64).tolist()
+  geom.pos = [geom.pos[0], geom.pos[1], geom.pos[2] + elevation * low]
+  if high > low:  # all of one height: MuJoCo compiles it to 0, the elevation is moot
+    field.size = [field.size[0], field.size[1], elevation * (high - low), field.size[3]]
+
+
 def model_xml(ep: Episode) -> str:
   """MJCF of the episode's model: its physical values, posts in place, keyframe "initial"."""
   sim = ep.sim
@@ -224,7 +238,7 @@ def model_xml(ep: Episode) -> str:
   for p in range(sim.n_posts):
     spec.body(model_lib.post_name(p)).pos = posts[p].tolist()
   if sim.uses_hfield:  # the episode's heights, as its model had them
-    spec.hfields[0].userdata = episode_model(ep).hfield_data.tolist()
+    _set_heights(spec, episode_model(ep).hfield_data)
   one = lambda a: a[0]  # noqa: E731
   gait, ic = jax.tree.map(one, ep.gait), jax.tree.map(one, ep.ic)
   qpos = np.asarray(jax.jit(sim.initial_qpos)(gait, ic, host), dtype=np.float64)

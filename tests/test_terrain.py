@@ -450,3 +450,10 @@ def test_ci_sweep_runs_resumes_plots_and_replays(tmp_path):
   episode = show.from_sweep(tmp_path, "G=1,roughness=0.03", 1)
   _, replayed = show.simulate(episode)
   assert show.metrics_equal(episode.stored, replayed)
+  # The episode's MJCF holds its ground where the episode had it (MuJoCo rescales a height
+  # field's data to [0, 1] when it compiles: `show._set_heights`).
+  m = mujoco.MjModel.from_xml_string(show.model_xml(episode))
+  ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+  surface = m.geom_pos[ground, 2] + m.hfield_data * m.hfield_size[0, 2]
+  np.testing.assert_allclose(surface, np.asarray(episode.ic.heights[0]).reshape(-1),
+                             atol=1e-6)
