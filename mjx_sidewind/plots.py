@@ -341,24 +341,23 @@ def success_heatmap(grid: _Grid, fig: Figure) -> None:
 
 def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
   """Sampled terrains of the sweep's first and last cells (two episodes each, or the one),
-  generated again from the sweep's seeds (`sweep_inputs.EpisodeInputs`: no simulation),
-  each with its episode's path of the centre of geometry: green where it crossed."""
+  generated again from the sweep's seeds as its episodes had them
+  (`sweep_inputs.cell_terrain`: no simulation), each with its episode's path of the centre
+  of geometry: green where it crossed."""
   from mjx_sidewind import terrain as terrain_lib  # noqa: PLC0415
-  from mjx_sidewind import terrain_experiment as te  # noqa: PLC0415
   from mjx_sidewind.sweep_file import parse_recorded  # noqa: PLC0415
-  from mjx_sidewind.sweep_inputs import cell_seed  # noqa: PLC0415
+  from mjx_sidewind.sweep_inputs import cell_terrain, plan_sweep  # noqa: PLC0415
 
   ds = grid.ds
-  sweep = parse_recorded(ds.attrs["sweep_file"], ds.attrs["sweep_source"],
-                         json.loads(ds.attrs["overrides"]))
-  family, layout, values = sweep.terrain, terrain_lib.TerrainLayout(), sweep.terrain_values()
+  plan = plan_sweep(parse_recorded(ds.attrs["sweep_file"], ds.attrs["sweep_source"],
+                                   json.loads(ds.attrs["overrides"])))
+  sweep, layout = plan.sweep, plan.simulator.terrain_layout
   n_ic, dims = sweep.n_ic, sweep.dim_names
   ends = [0, len(sweep.cells()) - 1]
   axes = fig.subplots(1, n_panels)
   for a, ax in enumerate(axes):
     c, e = ends[a * len(ends) // n_panels], a % min(2, n_ic)
-    land = te.terrain_arrays(cell_seed(sweep.seed, c), n_ic, family,
-                             type(values)(*(float(x[c]) for x in values)), layout)
+    land = cell_terrain(plan, c)
     extra = {d: 0 for d in ds["success"].dims if d not in (*dims, "ic")}  # _Grid's own G
     where = dict(zip(dims, map(int, np.unravel_index(c, sweep.shape))), ic=e, **extra)
     path_xy = ds["path_xy"].isel(where).values

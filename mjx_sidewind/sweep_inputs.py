@@ -34,7 +34,7 @@ from mjx_sidewind.types import ExperimentConfig, InitialCondition
 
 __all__ = ["TRAVEL_EPISODES", "TRAVEL_CYCLES", "TERRAIN_CACHE_CELLS", "SweepPlan", "plan_sweep",
            "experiment_for", "derived_omega", "travel_steps", "travel_offsets", "cell_seed",
-           "EpisodeInputs", "episode_inputs"]
+           "EpisodeInputs", "episode_inputs", "cell_terrain"]
 
 # The travel-direction calibration per gait: episodes and cycles (`Experiment.travel_offset`).
 TRAVEL_EPISODES, TRAVEL_CYCLES = 4, 3
@@ -183,13 +183,15 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
   fields = {f: np.repeat(np.array([getattr(g, f) for g in gaits], real_dtype()), n)
             for f in GaitParams._fields[:-1]}
   gait = GaitParams(**fields, phase0=np.concatenate([np.asarray(p) for p in phases]))
-  values = sweep.terrain_values()
-
-  @functools.lru_cache(maxsize=TERRAIN_CACHE_CELLS)
-  def cell_terrain(c: int) -> dict[str, np.ndarray]:
-    return experiment.cell_terrain(cell_seed(sweep.seed, c), n,
-                                   type(values)(*(float(x[c]) for x in values)))
-
   return EpisodeInputs(gait, ic, PhysicalParams(*(np.repeat(x, n) for x in plan.physical)),
                        {k: np.stack([d[k] for d in draws]) for k in experiment.draws},
-                       cell_terrain, n)
+                       functools.lru_cache(maxsize=TERRAIN_CACHE_CELLS)(
+                           functools.partial(cell_terrain, plan)), n)
+
+
+def cell_terrain(plan: SweepPlan, c: int) -> dict[str, np.ndarray]:
+  """The terrain arrays of cell c's episodes, from the cell's seed (`cell_seed`) and its
+  terrain values (`Experiment.cell_terrain`: none on flat ground and at the post row)."""
+  values = plan.sweep.terrain_values()
+  return plan.experiment.cell_terrain(cell_seed(plan.sweep.seed, c), plan.sweep.n_ic,
+                                      type(values)(*(float(x[c]) for x in values)))
