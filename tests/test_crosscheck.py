@@ -33,15 +33,19 @@ G = [0.0, 1.0]
 spacing = [0.60, 0.80]
 """
 # Ground friction 0.3 instead of 0.7 on the C MuJoCo side: both G = 1 episodes jam between
-# posts (measured: outcome agreement 0.5).
+# posts (measured on calibrated_v1: outcome agreement 0.5). On the identified default no
+# episode of TINY traverses on either side, friction 0.3 or not, so the negative control
+# could not fail there: the MJX sweep runs on calibrated_v1, as the machinery tests of
+# test_tune do.
 PERTURBATION = "ground_friction=0.3"
+MACHINERY_PROFILE = "calibrated_v1"
 
 
 @pytest.fixture(scope="module")
 def mjx_sweep(tmp_path_factory):
   """TINY on MJX (about 190 s of MJX compiling and stepping the post row on 2 CPU cores)."""
   out = tmp_path_factory.mktemp("cc") / "tiny"
-  sweep.open_run(parse_sweep(TINY, "tiny.toml"), out,
+  sweep.open_run(parse_sweep(TINY, "tiny.toml", profile=MACHINERY_PROFILE), out,
                  sweep.SweepOptions(backend="mjx", batch_size=4, quiet=True)).run()
   return out
 
