@@ -353,12 +353,12 @@ def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
                                    json.loads(ds.attrs["overrides"])))
   sweep, layout = plan.sweep, plan.simulator.terrain_layout
   n_ic, dims = sweep.n_ic, sweep.dim_names
-  ends = [0, len(sweep.cells()) - 1]
+  ends = [0, len(plan.cells) - 1]
+  extra = {d: 0 for d in ds["success"].dims if d not in (*dims, "ic")}  # _Grid's own G
   axes = fig.subplots(1, n_panels)
   for a, ax in enumerate(axes):
     c, e = ends[a * len(ends) // n_panels], a % min(2, n_ic)
     land = cell_terrain(plan, c)
-    extra = {d: 0 for d in ds["success"].dims if d not in (*dims, "ic")}  # _Grid's own G
     where = dict(zip(dims, map(int, np.unravel_index(c, sweep.shape))), ic=e, **extra)
     path_xy = ds["path_xy"].isel(where).values
     ok = bool(ds["success"].isel(where).values)
@@ -380,7 +380,7 @@ def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
     ax.set_xlim(lo[0], max(hi[0], lo[0] + 1.5))
     ax.set_ylim(min(lo[1], -0.8), max(hi[1], layout.band_depth + 0.5))
     ax.set_aspect("equal")
-    swept = {p: sweep.cells()[c][p] for d in sweep.dims for p in d.values}
+    swept = {p: plan.cells[c][p] for d in sweep.dims for p in d.values}
     ax.set_title(", ".join(f"{k} {v:g}" for k, v in swept.items()) + f"\nepisode {e}: "
                  + ("crossed" if ok else "did not cross"), fontsize=8)
     ax.set_xlabel("x (m)")

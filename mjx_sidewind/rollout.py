@@ -283,6 +283,11 @@ class Simulator:
     h = jnp.full((self.n_posts, 1), self.robot.post_height / 2, dtype=ic.post_xy.dtype)
     return jnp.concatenate([ic.post_xy, h], axis=1)
 
+  def start_mocap_pos(self, ic: InitialCondition, qpos: jax.Array) -> jax.Array:
+    """`mocap_pos` at an episode's start, the body at `qpos` (a post terrain's slots are
+    placed around it)."""
+    return self.mocap_pos(ic, self.markers_at(qpos) if self.uses_slots else None)
+
   def markers_at(self, qpos: jax.Array) -> jax.Array:
     """Marker positions (n_markers, 3) of the body at `qpos`, m."""
     m = self.mjx_model
@@ -306,8 +311,7 @@ class Simulator:
     template = self.template(gait) if template is None else template
     d = device.make_data(device.model)
     qpos = self.initial_qpos(gait, ic, physical)
-    markers = self.markers_at(qpos) if self.uses_slots else None
-    d = d.replace(qpos=qpos, mocap_pos=self.mocap_pos(ic, markers),
+    d = d.replace(qpos=qpos, mocap_pos=self.start_mocap_pos(ic, qpos),
                   ctrl=self.cable_targets(0.0, gait, physical, template))
     return mjx.forward(device.model, d)
 

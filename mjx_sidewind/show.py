@@ -149,7 +149,7 @@ def post_positions(ep: Episode, markers: np.ndarray | None = None) -> np.ndarray
   if markers is None:
     qpos = sim.initial_qpos(jax.tree.map(lambda a: a[0], ep.gait), one,
                             PhysicalParams(*(float(x[0]) for x in ep.physical)))
-    return np.asarray(sim.mocap_pos(one, sim.markers_at(qpos)), dtype=np.float64)
+    return np.asarray(sim.start_mocap_pos(one, qpos), dtype=np.float64)
   slots = jax.vmap(lambda m: sim.mocap_pos(one, m))(jnp.asarray(markers, real_dtype()))
   return np.asarray(slots, dtype=np.float64)
 

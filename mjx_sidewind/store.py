@@ -30,10 +30,9 @@ from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["RESULTS", "MANIFEST", "BATCHES", "MANIFEST_FORMAT", "MANIFEST_KEYS", "CHECKSUMS",
            "IDENTITY", "physics_record", "metrics_type", "check_writable", "flags_of",
-           "read_manifest",
-           "seal_manifest", "results_dir", "sweep_identity", "checksum", "BatchFileError",
-           "read_batch", "batch_path", "write_batch", "episodes_on_disk", "check_manifest",
-           "orphan_batches"]
+           "read_manifest", "seal_manifest", "results_dir", "sweep_identity", "checksum",
+           "BatchFileError", "read_batch", "batch_path", "write_batch", "episodes_on_disk",
+           "check_manifest", "orphan_batches"]
 
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 # 2: records the device count; 3: the model and solver settings; 4: the sweep identity

@@ -454,9 +454,9 @@ class SweepRun:
     """The labeled results of a finished sweep (every batch on disk)."""
     metrics, checksum = self._load_batches()
     return build_dataset(self.sweep, self.manifest, metrics, experiment=self.exp,
-                         draws=self.draws,
-                         travel=self.travel, omega=self.omega, horizon=self.horizon,
-                         n_modules=self.sim.robot.n_modules, batches_checksum=checksum)
+                         draws=self.draws, travel=self.travel, omega=self.omega,
+                         horizon=self.horizon, n_modules=self.sim.robot.n_modules,
+                         batches_checksum=checksum)
 
   def results(self) -> xr.Dataset:
     """results.nc of a finished sweep, once every batch file verifies and the dataset holds

@@ -308,6 +308,16 @@ def _set_values(physical: Mapping[str, float], dims: tuple[Dim, ...]) -> dict[st
   return out
 
 
+def _default(key: str, param, profile: PhysicalParams) -> float:
+  """A parameter's value where the file names none: its table's default, else a physical
+  one's `profile` value or a terrain value's `terrain.TerrainParams` default."""
+  if param.default is not None:
+    return param.default
+  if key in physics.PARAMETERS:
+    return getattr(profile, key)
+  return terrain_params.TerrainParams._field_defaults[key]
+
+
 def _experiment(raw: dict) -> tuple[str, int, str]:
   """The file's (terrain, n_cycles, work), checked by `ExperimentConfig`'s rules; a terrain
   family takes no `work` (its bands measure absolute cable work)."""
@@ -389,10 +399,8 @@ def parse_sweep(text: str, source: str = "<sweep>", *, n_ic: int | None = None,
       if key in set_values:
         values[key] = set_values[key]
       else:
-        default = (param.default if param.default is not None else getattr(base, key)
-                   if key in physics.PARAMETERS
-                   else terrain_params.TerrainParams._field_defaults[key])
-        values[key] = parameter_value(f"fixed.{key}", key, fixed.get(key, default))
+        values[key] = parameter_value(f"fixed.{key}", key,
+                                      fixed.get(key, _default(key, param, base)))
     omega = fixed.get(OMEGA_KEY)
     if omega is not None:
       omega = check_range(f"fixed.{OMEGA_KEY}", omega, 0.0, FREQUENCY_MAX_HZ,

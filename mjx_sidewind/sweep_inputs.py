@@ -29,6 +29,7 @@ from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, real_dtype, step_progress
 from mjx_sidewind.sweep_file import OMEGA_KEY, SCENES, Sweep
+from mjx_sidewind.terrain_params import TerrainParams
 from mjx_sidewind.validate import check_range
 from mjx_sidewind.types import ExperimentConfig, InitialCondition
 
@@ -191,7 +192,8 @@ def episode_inputs(plan: SweepPlan, travel: list[float]) -> EpisodeInputs:
 
 def cell_terrain(plan: SweepPlan, c: int) -> dict[str, np.ndarray]:
   """The terrain arrays of cell c's episodes, from the cell's seed (`cell_seed`) and its
-  terrain values (`Experiment.cell_terrain`: none on flat ground and at the post row)."""
-  values = plan.sweep.terrain_values()
-  return plan.experiment.cell_terrain(cell_seed(plan.sweep.seed, c), plan.sweep.n_ic,
-                                      type(values)(*(float(x[c]) for x in values)))
+  terrain values (`Experiment.cell_terrain`: none on flat ground and at the post row; the
+  values the cell does not hold, a family's unused ones, at `TerrainParams`' defaults)."""
+  values = TerrainParams(**{k: v for k, v in plan.cells[c].items()
+                            if k in TerrainParams._fields})
+  return plan.experiment.cell_terrain(cell_seed(plan.sweep.seed, c), plan.sweep.n_ic, values)

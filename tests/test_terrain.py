@@ -408,6 +408,18 @@ def test_sweep_files_load(name):
 HEAD = 'n_cycles = 3\n[initial_conditions]\nn = 2\n'
 
 
+def test_store_reads_the_record_each_scene_measures():
+  """`store.metrics_type` (which must load no simulator) names the record the sweep's
+  experiment writes, on every scene and terrain family."""
+  from mjx_sidewind import store
+  from mjx_sidewind.sweep_file import TERRAINS, parse_sweep
+  from mjx_sidewind.sweep_inputs import plan_sweep
+
+  for terrain in TERRAINS:
+    sweep = parse_sweep(f'terrain = "{terrain}"\n' + HEAD, f"{terrain}.toml")
+    assert store.metrics_type(sweep) is plan_sweep(sweep).experiment.metrics_type, terrain
+
+
 @pytest.mark.parametrize("text,message", [
     ('terrain = "field"\n' + HEAD + '[grid]\nG = [0.0]\nspacing = [0.5]',
      r"grid.spacing: 'spacing' applies to terrain 'posts' only"),

@@ -222,8 +222,7 @@ def _host_initial_state(sim: Simulator, gaits, ics, physical, templates):
   """The CPU path's initial qpos, mocap positions and t = 0 controls, per episode."""
   def one(g, c, p, tm):
     qpos = sim.initial_qpos(g, c, p)
-    markers = sim.markers_at(qpos) if sim.uses_slots else None
-    return qpos, sim.mocap_pos(c, markers), sim.cable_targets(0.0, g, p, tm)
+    return qpos, sim.start_mocap_pos(c, qpos), sim.cable_targets(0.0, g, p, tm)
   return per_episode(one, gaits, ics, physical, templates)
 
 

@@ -19,8 +19,8 @@ import importlib
 import sys
 import traceback
 
-from mjx_sidewind.cli.common import (ALIASES, COMMANDS, EXIT_BAD_INPUT, EXIT_BUG, EXIT_ENVIRONMENT,
-                                     EXIT_INTERRUPTED)
+from mjx_sidewind.cli.common import (ALIASES, COMMANDS, EXIT_BAD_INPUT, EXIT_BUG,
+                                     EXIT_ENVIRONMENT, EXIT_INTERRUPTED)
 
 __all__ = ["main", "version"]
 
