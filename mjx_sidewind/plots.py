@@ -343,7 +343,8 @@ def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
   """Sampled terrains of the sweep's first and last cells (two episodes each, or the one),
   generated again from the sweep's seeds as its episodes had them
   (`sweep_inputs.cell_terrain`: no simulation), each with its episode's path of the centre
-  of geometry: green where it crossed."""
+  of geometry (green where it crossed, red where not) from its start (the dot); uneven
+  ground with its height scale."""
   from mjx_sidewind import terrain as terrain_lib  # noqa: PLC0415
   from mjx_sidewind.sweep_file import parse_recorded  # noqa: PLC0415
   from mjx_sidewind.sweep_inputs import cell_terrain, plan_sweep  # noqa: PLC0415
@@ -369,8 +370,8 @@ def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
     else:
       gx, gy = terrain_lib.grid_coordinates(layout)
       top = terrain_lib.PARAMETERS["roughness"].high  # one colour scale, m, every panel
-      ax.pcolormesh(gx, gy, land["heights"][e], cmap="terrain", shading="auto", vmin=-top,
-                    vmax=top)
+      ground = ax.pcolormesh(gx, gy, land["heights"][e], cmap="terrain", shading="auto",
+                             vmin=-top, vmax=top)
     ax.axhspan(0, layout.band_depth, color="tab:orange", alpha=0.08)
     ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:green" if ok else "tab:red", lw=1.5)
     ax.plot(*path_xy[0], "o", color="k", ms=3)
@@ -385,6 +386,8 @@ def terrains(grid: _Grid, fig: Figure, n_panels: int = 4) -> None:
                  + ("crossed" if ok else "did not cross"), fontsize=8)
     ax.set_xlabel("x (m)")
   axes[0].set_ylabel("y (m), band shaded")
+  if "heights" in land:  # one colour scale for every panel
+    fig.colorbar(ground, ax=list(axes), label="ground height (m)", shrink=0.8)
 
 
 def _posts(ds: xr.Dataset) -> bool:
