@@ -17,6 +17,11 @@
 #   bash benchmarks/gpu_session.sh protocol N [ARGS]  # model §5.2 + §5.3 at N ICs per cell on
 #                                               # Warp in one process (`sweep A B`), decided
 #                                               # episodes stopped, ARGS e.g. --dt 0.003
+#   bash benchmarks/gpu_session.sh agreement BACKEND N [ARGS]  # model §5.2 + §5.3 at N ICs
+#                                               # per cell on BACKEND (`sweep A B`, decided
+#                                               # episodes stopped; ARGS e.g. --dt 0.003), then
+#                                               # `crosscheck --samples 384` on CPU MuJoCo:
+#                                               # $OUT/crosscheck_protocol_<card>_<backend>_*.json
 #   bash benchmarks/gpu_session.sh lane         # the GPU test lane (pytest -m gpu)
 #   bash benchmarks/gpu_session.sh terrain N    # sweeps/terrain/field (Warp) + rough
 #                                               # (MJX: no per-episode hfield on Warp) at N
@@ -97,6 +102,26 @@ case "${1:-}" in
       | grep -v '^$' | tail -6
     echo "protocol $n_ic $* $start $(date +%s.%N)" | tee -a "$OUT/protocol_wall.txt"
     tar czf "$OUT/protocol.tgz" -C "$RUNS" protocol ;;
+  agreement)
+    backend=${2:?usage: agreement BACKEND N [ARGS]}; n_ic=${3:-1024}
+    shift $(( $# < 3 ? $# : 3 ))
+    card=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | awk '{print $2}')
+    tag="${card}_${backend}_default$(echo "$*" | tr -d ' -' | sed 's/^./_&/')"
+    start=$(date +%s.%N)
+    python3 -m mjx_sidewind.cli sweep sweeps/posts_G_spacing.toml sweeps/posts_G_wavelength.toml \
+      --backend "$backend" --n-ic "$n_ic" --out "$RUNS/agreement_$tag" --quiet "$@" 2>&1 | tail -4
+    echo "sweep $backend $n_ic $* $start $(date +%s.%N)" | tee -a "$OUT/agreement_wall.txt"
+    python3 - "$RUNS/agreement_$tag" <<'PY' | tee "$OUT/unstable_$tag.txt"
+import sys, xarray as xr
+ds = xr.open_dataset(sys.argv[1] + "/results.nc")
+print("episodes", int(ds["success"].size), "unstable", int(ds["unstable"].sum()),
+      "success", int(ds["success"].sum()), "device", ds.attrs.get("device"))
+PY
+    python3 -m mjx_sidewind.cli crosscheck "$RUNS/agreement_$tag" --samples 384 --quiet \
+      | head -30
+    cp "$RUNS/agreement_$tag/crosscheck.json" "$OUT/crosscheck_protocol_$tag.json"
+    cp "$RUNS/agreement_$tag/results.nc" "$OUT/results_protocol_$tag.nc"
+    echo "crosscheck $start $(date +%s.%N)" >> "$OUT/agreement_wall.txt" ;;
   lane)
     python3 -m pytest -m gpu tests/test_gpu.py -v -rA -p no:cacheprovider 2>&1 \
       | tee "$OUT/gpu_lane.txt" | tail -60 ;;
@@ -110,6 +135,6 @@ case "${1:-}" in
     python3 benchmarks/terrain_throughput.py --backends mjx warp --batch 4096 --repeats 1 \
       --out "$OUT/terrain_throughput_gpu.json" ;;
   *) echo "usage: $0 throughput | sweep21 [N_IC] | gradient | startup OLD | calibrate | predict N" \
-          "| vertical N | terrain N | protocol N [ARGS] | lane" >&2
+          "| vertical N | terrain N | protocol N [ARGS] | agreement BACKEND N [ARGS] | lane" >&2
      exit 2 ;;
 esac

@@ -189,13 +189,13 @@ def main():
   parser.add_argument("--dts", type=float, nargs="+", default=[0.001, 0.002, 0.003, 0.004])
   parser.add_argument("--integrators", nargs="+", default=["implicitfast", "implicit", "euler"],
                       choices=tuple(MJ_INTEGRATORS))
-  parser.add_argument("--iterations", type=int, nargs="+", default=[4, 2])
+  parser.add_argument("--iterations", type=int, nargs="+", default=[8, 4])
   parser.add_argument("--flat-G", type=float, nargs="+", default=[0.0, 0.5, 1.0])
   parser.add_argument("--flat-cycles", type=int, default=3)
   parser.add_argument("--posts-G", type=float, nargs="+", default=[0.0, 1.0])
   parser.add_argument("--posts-integrators", nargs="*", default=["implicitfast", "implicit"],
                       choices=tuple(MJ_INTEGRATORS), help="post rows only for these")
-  parser.add_argument("--posts-iterations", type=int, nargs="*", default=[4])
+  parser.add_argument("--posts-iterations", type=int, nargs="*", default=[8])
   parser.add_argument("--n-ic", type=int, default=16)
   parser.add_argument("--n-cycles", type=int, default=10)
   parser.add_argument("--spacing", type=float, default=0.7)

@@ -9,15 +9,23 @@ joints turn about local z, pitch joints about local y. For each joint the
 "left" direction is `axis x x_hat` (+y for yaw, -z for pitch): the cable on
 that side lengthens as the joint angle grows, as model §3's Lgeo_left does.
 
-Cables are spatial tendons through two sites: one on the parent at axial
-offset +L2 from the hinge, one on the child at -L2, both at lateral offset L1
-on their side. The tendon length is therefore the straight-line distance of
-model §3 by construction (tests/test_model.py checks it).
-
-Each cable is driven by a position actuator on its tendon whose force is
-limited to [-T_max, 0]: it pulls when stretched past its commanded (spool)
-length and never pushes. docs/model_values.md ("Cable model") says why this and not a
-dead-band tendon spring.
+Cables. A cable's free span is a spatial tendon through two sites: one on the parent at
+axial offset +L2 from the hinge, one on the child at -L2, both at lateral offset L1 on
+their side, so its length is the straight-line distance of model §3 by construction
+(tests/test_model.py checks it). The line is inextensible (model §1) and wound on a spool:
+each cable has a spool of its own, a body with one slide joint whose coordinate is the
+length of line let out (`spool_name`), and the tendon runs on past a pulley into a
+second branch whose length is SPOOL_LINE_M less that coordinate. The tendon's upper
+length limit, SPOOL_LINE_M, is the line: the span can never be longer than the line let
+out, and it pulls only (a one-sided MuJoCo constraint that the solver holds as stiffly as
+MuJoCo resolves at the step: `physics.line_impedance`). The spool is driven by the servo (model §1): a
+position loop on the spool joint (the actuator, stiffness `cable_stiffness`, its force
+clamped at the stall tension `max_tension`), the motor's back-EMF as the joint's damping
+(`physics.back_emf_damping`: the motor's speed-torque line ends at the no-load speed),
+and the rotor's inertia seen at the line as the joint's armature (`spool_inertia`). The
+spools stand apart from the robot, below the ground, each a tree of its own: nothing but
+the line connects them to it. docs/model_values.md ("Cable model") says why this and not a
+stiff spring.
 """
 
 from __future__ import annotations
@@ -34,7 +42,10 @@ from mjx_sidewind.params import HORIZONTAL, VERTICAL, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.terrain import TerrainLayout
 
-__all__ = ["SIDES", "N_MARKERS_DEFAULT", "module_name", "joint_name", "cable_name", "post_name",
+__all__ = ["SIDES", "N_MARKERS_DEFAULT", "SPOOL_LINE_M",
+           "module_name", "joint_name", "cable_name", "spool_name", "post_name", "line_solref",
+           "set_lines",
+           "cable_tensions",
            "joint_axis", "left_direction", "SELF_CONTACT_MARGIN_DEG", "self_contact_limits",
            "capsule_clearance", "capsules_can_touch", "self_contact_pairs",
            "self_contact_bend_bound", "build_spec", "SensorLayout", "sensor_layout", "build_model",
@@ -61,8 +72,26 @@ def cable_name(k: int, side: str) -> str:
   return f"cable_{k}_{side}"
 
 
+def spool_name(k: int, side: str) -> str:
+  """The spool body and its slide joint of cable (k, side)."""
+  return f"spool_{k}_{side}"
+
+
 def post_name(p: int) -> str:
   return f"post_{p}"
+
+
+# Line on the spool's side of the pulley when none is let out, m: the spool joint's
+# coordinate (line let out) stays far below it (commanded lengths stay under 0.4 m).
+SPOOL_LINE_M = 1.0
+_SPOOL_DEPTH_M = 2.0  # spools hang this far below the ground, out of every view
+
+
+def line_solref(dt: float) -> list[float]:
+  """The line's constraint time constant and damping ratio (MuJoCo solref): 2 dt, the
+  stiffest the step resolves (MuJoCo itself raises a smaller time constant to 2 dt), and
+  critical damping."""
+  return [2.0 * dt, 1.0]
 
 
 def joint_axis(plane: str) -> np.ndarray:
@@ -252,23 +281,43 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
   L1, L2 = float(phys.cable_lateral_offset), float(phys.cable_axial_offset)
   for k in range(1, robot.n_modules):
     side_dir = left_direction(robot.joint_planes[k - 1])
-    for side, sign in zip(SIDES, (1.0, -1.0)):
+    for s_i, (side, sign) in enumerate(zip(SIDES, (1.0, -1.0))):
+      name = cable_name(k, side)
       offset = sign * L1 * side_dir
-      p_site = modules[k - 1].add_site(name=f"{cable_name(k, side)}_parent",
+      p_site = modules[k - 1].add_site(name=f"{name}_parent",
                                        pos=(np.array([-robot.pitch / 2 + L2, 0, 0]) + offset).tolist(),
                                        size=[0.003, 0, 0])
-      c_site = modules[k].add_site(name=f"{cable_name(k, side)}_child",
+      c_site = modules[k].add_site(name=f"{name}_child",
                                    pos=(np.array([robot.pitch / 2 - L2, 0, 0]) + offset).tolist(),
                                    size=[0.003, 0, 0])
-      tendon = spec.add_tendon(name=cable_name(k, side), width=0.001)
+      # The spool: line let out is its coordinate q, and the second branch runs from a
+      # fixed site to the spool's, SPOOL_LINE_M - q long (the joint's axis points back; at
+      # qpos0, q = 0, every line is let out by nothing: episodes start from their own qpos).
+      anchor = np.array([0.2 * k, 0.2 * s_i, -_SPOOL_DEPTH_M])
+      spool_site = world.add_site(name=f"{name}_spool_anchor", pos=anchor.tolist(),
+                                  size=[0.003, 0, 0], group=5)
+      spool = world.add_body(name=spool_name(k, side),
+                             pos=(anchor + [SPOOL_LINE_M, 0, 0]).tolist())
+      # Its body's mass on a geom that touches nothing (MJCF keeps a geom's mass; MuJoCo's
+      # writer drops an explicit inertial of a body without geoms).
+      spool.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.005, 0, 0],
+                     mass=physics.SPOOL_BODY_MASS_KG, contype=0, conaffinity=0, group=5)
+      spool.add_joint(name=spool_name(k, side), type=mujoco.mjtJoint.mjJNT_SLIDE,
+                      axis=[-1.0, 0.0, 0.0], armature=float(phys.spool_inertia),
+                      damping=float(physics.back_emf_damping(phys)))
+      end_site = spool.add_site(name=f"{name}_spool", pos=[0, 0, 0], size=[0.003, 0, 0], group=5)
+      tendon = spec.add_tendon(name=name, width=0.001, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                               range=[0.0, SPOOL_LINE_M], solref_limit=line_solref(sim.dt))
       tendon.wrap_site(p_site.name)
       tendon.wrap_site(c_site.name)
-      act = spec.add_actuator(name=cable_name(k, side), trntype=mujoco.mjtTrn.mjTRN_TENDON,
-                              target=cable_name(k, side))
-      act.set_to_position(kp=float(phys.cable_stiffness),
-                          dampratio=float(phys.cable_dampratio))
+      tendon.wrap_pulley(1.0)
+      tendon.wrap_site(spool_site.name)
+      tendon.wrap_site(end_site.name)
+      act = spec.add_actuator(name=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                              target=spool_name(k, side))
+      act.set_to_position(kp=float(phys.cable_stiffness))
       act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-      act.forcerange = [-float(phys.max_tension), 0.0]
+      act.forcerange = [-float(phys.max_tension), float(phys.max_tension)]
       act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
   for p in range(n_posts):
@@ -296,11 +345,32 @@ def build_spec(robot: RobotParams, sim: SimConfig, n_posts: int = 0,
   for k in range(1, robot.n_modules):
     spec.add_sensor(name=joint_name(k), type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                     objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint_name(k))
-  for k in range(1, robot.n_modules):
-    for side in SIDES:
-      spec.add_sensor(name=f"{cable_name(k, side)}_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
-                      objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=cable_name(k, side))
+  set_lines(spec, robot, sim, phys)
+  for kind, suffix in ((mujoco.mjtSensor.mjSENS_ACTUATORFRC, "force"),
+                       (mujoco.mjtSensor.mjSENS_JOINTPOS, "spool"),
+                       (mujoco.mjtSensor.mjSENS_JOINTVEL, "spool_speed")):
+    objtype = (mujoco.mjtObj.mjOBJ_ACTUATOR if kind == mujoco.mjtSensor.mjSENS_ACTUATORFRC
+               else mujoco.mjtObj.mjOBJ_JOINT)
+    for k in range(1, robot.n_modules):
+      for side in SIDES:
+        target = cable_name(k, side) if objtype == mujoco.mjtObj.mjOBJ_ACTUATOR else spool_name(k, side)
+        spec.add_sensor(name=f"{cable_name(k, side)}_{suffix}", type=kind, objtype=objtype,
+                        objname=target)
   return spec
+
+
+def set_lines(spec: mujoco.MjSpec, robot: RobotParams, sim: SimConfig,
+               phys: PhysicalParams) -> None:
+  """Sets each line's impedance and its servo's gain (`physics.line_impedance`,
+  `servo_gain`) from the lines' mobility at qpos0 in `spec` as it stands (`build_spec`
+  calls it; call it again after changing what the lines move, e.g. fixing the head)."""
+  invweight = spec.compile().tendon_invweight0
+  compliance = physics.line_compliance(invweight, sim.dt)
+  impedance = physics.line_impedance(invweight, sim.dt)
+  gain = physics.servo_gain(float(phys.cable_stiffness), compliance)
+  for i, (k, side) in enumerate((k, side) for k in range(1, robot.n_modules) for side in SIDES):
+    spec.tendon(cable_name(k, side)).solimp_limit = physics.line_solimp(impedance[i]).tolist()
+    spec.actuator(cable_name(k, side)).set_to_position(kp=float(gain[i]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -309,14 +379,32 @@ class SensorLayout:
 
   markers: slice  # (n_markers*3,) world positions, m
   joint_angles: slice  # (n_joints,) rad
-  cable_forces: slice  # (2*n_joints,) actuator force, N (<= 0: pulling)
+  cable_forces: slice  # (2*n_joints,) the servo loop's force on each spool, N (<= 0: reeling in)
+  spool_lengths: slice  # (2*n_joints,) line let out, m
+  spool_speeds: slice  # (2*n_joints,) rate of line let out, m/s
 
 
 def sensor_layout(robot: RobotParams) -> SensorLayout:
   n_mark, n_j = robot.n_modules + 1, robot.n_joints
+  first = 3 * n_mark + n_j
   return SensorLayout(markers=slice(0, 3 * n_mark),
-                      joint_angles=slice(3 * n_mark, 3 * n_mark + n_j),
-                      cable_forces=slice(3 * n_mark + n_j, 3 * n_mark + 3 * n_j))
+                      joint_angles=slice(3 * n_mark, first),
+                      cable_forces=slice(first, first + 2 * n_j),
+                      spool_lengths=slice(first + 2 * n_j, first + 4 * n_j),
+                      spool_speeds=slice(first + 4 * n_j, first + 6 * n_j))
+
+
+def cable_tensions(sensordata, speed_after, layout: SensorLayout, inertia, damping, dt: float):
+  """Tension of each line over a step, N (>= 0 to the solver's tolerance), numpy or jax with
+  any leading axes: the spool's equation of motion as implicitfast integrates it,
+  (inertia + dt damping) (v' - v) / dt = T + drive - damping v, solved for T. `sensordata`
+  is the step's (MuJoCo's sensors read the state before the step: the drive and the speed
+  v), `speed_after` the spools' speeds after it (v', qvel); `inertia` (kg: the spool's
+  armature and body) and `damping` (`physics.back_emf_damping`, N s/m) are the episode's,
+  broadcast against the leading axes with a trailing one."""
+  speed = sensordata[..., layout.spool_speeds]
+  drive = sensordata[..., layout.cable_forces]
+  return (inertia + dt * damping) * (speed_after - speed) / dt - drive + damping * speed
 
 
 def _add_height_field(spec: mujoco.MjSpec, layout: TerrainLayout) -> None:
@@ -354,6 +442,11 @@ def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> 
   yaw = np.array([p == HORIZONTAL for p in planes])
   hinge_dof = np.zeros(m.nv, bool)
   hinge_dof[m.jnt_dofadr[hinge]] = True
+  spool_dof, spool_body = np.zeros(m.nv, bool), np.zeros(m.nbody, bool)
+  for k in range(1, robot.n_modules):
+    for side in SIDES:
+      spool_dof[m.jnt_dofadr[m.joint(spool_name(k, side)).id]] = True
+      spool_body[m.body(spool_name(k, side)).id] = True
   module_body = np.zeros(m.nbody, bool)
   for i in range(robot.n_modules):
     module_body[m.body(module_name(i)).id] = True
@@ -372,8 +465,9 @@ def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> 
         site_centre[s] = m.site_pos[s] - l2 * axial[s] - l1 * lateral[s]
   return physics.ModelIndex(base={f: np.array(getattr(m, f)) for f in physics.FIELDS},
                     base_mass=float(base.module_mass), base_l1=l1,
-                    base_stiffness=float(base.cable_stiffness),
-                    base_dampratio=float(base.cable_dampratio), ground_pair=ground,
+                    base_spool_inertia=float(base.spool_inertia), dt=float(m.opt.timestep),
+                    ground_pair=ground,
                     post_pair=post, hinge_jnt=hinge, yaw_jnt=yaw, hinge_dof=hinge_dof,
-                    module_body=module_body, site_centre=site_centre, site_axial=axial,
-                    site_lateral=lateral, cable_site=cable_site)
+                    spool_dof=spool_dof, module_body=module_body, spool_body=spool_body,
+                    site_centre=site_centre, site_axial=axial, site_lateral=lateral,
+                    cable_site=cable_site)

@@ -26,9 +26,9 @@ import numpy as np
 
 from mjx_sidewind.validate import check_choice, check_int_range, check_range
 
-__all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG",
+__all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG", "SERVO_GEAR_RATIO",
            "PULLEY_INNER_DIAMETER_M", "HORIZONTAL", "VERTICAL", "PHASE_REFERENCES", "CONE_TYPES",
-           "INTEGRATORS", "SOLVERS", "RobotParams", "MAX_DT", "SimConfig", "GaitParams",
+           "INTEGRATORS", "SOLVERS", "RobotParams", "MIN_ITERATIONS", "MAX_DT", "SimConfig", "GaitParams",
            "REFERENCE_AMP_H_DEG", "REFERENCE_XI_H", "REFERENCE_AMP_V_DEG", "REFERENCE_XI_V",
            "REEL_SPEED_MARGIN", "G_MAX", "DROOP_RATIO_MAX", "FREQUENCY_MAX_HZ",
            "ASYMMETRIC_DROOP_RATIO", "AMP_MAX_DEG", "Parameter", "GAIT_PARAMETERS", "SWEPT_GAIT",
@@ -39,6 +39,7 @@ __all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG",
 SERVO_STALL_TORQUE_NM = 1.4
 SERVO_NO_LOAD_SPEED_RPM = 57.0
 SERVO_MASS_KG = 0.0982  # the dual unit, both axes
+SERVO_GEAR_RATIO = 257.4
 PULLEY_INNER_DIAMETER_M = 0.0095  # model §1
 
 HORIZONTAL, VERTICAL = "yaw", "pitch"
@@ -115,10 +116,17 @@ class RobotParams:
     return np.array([i for i, p in enumerate(self.joint_planes) if p == plane], dtype=np.int32)
 
 
-# Largest time step a sweep or `run` may take, s: with implicitfast and the default profile, 5
-# ms keeps the flat-ground speed within 4.2 % of 1 ms's and 26 of 32 post-row outcomes; 8 ms
-# blows up (benchmarks/results/stability.json, docs/numerics.md).
-MAX_DT = 0.005
+# Fewest Newton iterations SimConfig takes: with 1 or 2 every flat-ground episode of the
+# reference gait went unstable at dt 2 ms (CPU MuJoCo, G 0-1.5), with 3 none did but the speed
+# was 8-23 % off a converged solve (docs/numerics.md). So MJX's one-iteration solver, the only
+# one `jax.grad` passes (its iterations loop otherwise), is not offered: reverse mode does
+# not run on this model; forward mode does.
+MIN_ITERATIONS = 4
+# Largest time step a sweep or `run` may take, s: against dt 0.25 ms on the default profile
+# (CPU MuJoCo, benchmarks/results/cable_formulation_servo_spool.json), 2 and 3 ms keep the
+# flat-ground speed within 2.4 % and post-row traversals within 0.44 cycles on average; 4 ms
+# stays stable, but traversals move by 0.76 cycles, three times the cross-check's margin.
+MAX_DT = 0.003
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,7 +140,10 @@ class SimConfig:
   dt: float = 0.002  # s, physics and control step
   integrator: str = "implicitfast"
   solver: str = "newton"
-  iterations: int = 4
+  # 8 Newton iterations at most (the solver stops earlier once converged): the cables' lines
+  # are stiff constraints, and 4 left the flat-ground speed 2-3 % from a converged solve at
+  # 2 ms (CPU MuJoCo; 8 and 16 agree to 0.1 %); fewer than MIN_ITERATIONS are refused.
+  iterations: int = 8
   # 4 line-search steps: on 4096 settled post-row states qacc equals a converged solve's
   # (p95 relative error 0.0, as with 8) and the H200 step takes 8.4 instead of 9.8 ms
   # (benchmarks/results/profile_NVIDIA_H200_posts.json).
@@ -159,7 +170,7 @@ class SimConfig:
     check_range("dt", self.dt, 0.0, 0.05, low_inclusive=False)
     check_choice("integrator", self.integrator, INTEGRATORS)
     check_choice("solver", self.solver, SOLVERS)
-    check_int_range("iterations", self.iterations, 1, 100)
+    check_int_range("iterations", self.iterations, MIN_ITERATIONS, 100)
     check_int_range("ls_iterations", self.ls_iterations, 1, 100)
     check_choice("cone", self.cone, CONE_TYPES)
     check_int_range("n_posts", self.n_posts, 0, 64)

@@ -1,8 +1,8 @@
 """Physical parameters as traced values: what varies per episode without recompiling.
 
 `PhysicalParams` holds every physical value that does not change the model's
-structure (friction, bend limits, stop, joint friction and stiffness, cable
-stiffness, damping and tension limit, anchor geometry, loosening rate, mass,
+structure (friction, bend limits, stop, joint friction and stiffness, the servo's
+position loop, tension limit and rotor inertia, anchor geometry, loosening rate, mass,
 contact softness, reel speed). Like `GaitParams` it is a NamedTuple of scalars
 or arrays: batch it along a leading axis, differentiate through it. What does
 change the structure (module count, pitch joints, contact pairs, posts,
@@ -13,8 +13,8 @@ serves both backends: on MJX it writes an `mjx.Model` per episode under
 `vmap` (`mjx_model_with`, as MJX and Playground vary models per environment
 with `tree_replace`), on CPU MuJoCo it writes per-episode `MjModel` copies that
 run in the same `mujoco.rollout` call (`mj_models_with`). MuJoCo derives some
-constants when it compiles (actuator damping from `dampratio`, inverse weights
-from the masses); `model_fields` rescales them exactly as a model compiled with
+constants when it compiles (inverse weights from the masses and the spools' inertia);
+`model_fields` rescales them exactly as a model compiled with
 the new values would have them (tests/test_physical.py compares both).
 
 `PARAMETERS` is the table of names, units, allowed ranges and sources; the
@@ -36,14 +36,18 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_sidewind.params import (PULLEY_INNER_DIAMETER_M, SERVO_MASS_KG, Parameter,
-                                  SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM, RobotParams)
+from mjx_sidewind.params import (PULLEY_INNER_DIAMETER_M, SERVO_GEAR_RATIO, SERVO_MASS_KG,
+                                  Parameter, SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM,
+                                  RobotParams)
 from mjx_sidewind.validate import check_choice, check_range
 
-__all__ = ["PhysicalParams", "UNCALIBRATED_CABLE_STIFFNESS", "STALL_TENSION_N",
+__all__ = ["PhysicalParams", "UNCALIBRATED_CABLE_STIFFNESS", "UNCALIBRATED_SPOOL_INERTIA",
+           "STALL_TENSION_N",
            "NO_LOAD_REEL_SPEED", "LOOSENING_RATE_M_PER_RAD", "parts_module_mass", "PARAMETERS",
            "UNCALIBRATED", "CALIBRATED_V1", "CALIBRATED", "PROFILES", "DEFAULT_PROFILE", "profile",
-           "validate", "with_values", "parse_assignments", "as_dict", "batch", "stack", "FIELDS",
+           "SERVO_RESOLUTION", "validate", "SPOOL_BODY_MASS_KG", "LINE_COMPLIANCE_M_PER_N",
+           "LINE_IMPEDANCE_MIN", "LINE_IMPEDANCE_MAX", "line_solimp", "line_impedance", "line_compliance",
+           "servo_gain", "back_emf_damping", "with_values", "parse_assignments", "as_dict", "batch", "stack", "FIELDS",
            "ModelIndex", "model_fields", "FRICTION_FLOOR", "mjx_model_with", "mj_models_with"]
 
 
@@ -59,8 +63,8 @@ class PhysicalParams(NamedTuple):
   joint_friction: float | np.ndarray  # dry friction of each hinge, N m
   joint_damping: float | np.ndarray  # viscous damping of each hinge, N m s/rad
   joint_stiffness: float | np.ndarray  # bending stiffness of the skin over a hinge, N m/rad
-  cable_stiffness: float | np.ndarray  # axial stiffness of a cable (servo loop + line), N/m
-  cable_dampratio: float | np.ndarray  # damping of the cable-servo pair, ratio to critical
+  cable_stiffness: float | np.ndarray  # the servo's position loop at the line, N/m
+  spool_inertia: float | np.ndarray  # the servo rotor's inertia seen at the line, kg
   max_tension: float | np.ndarray  # largest cable tension the servo holds, N
   anchor_angle_deg: float | np.ndarray  # phi = atan(L1 / L2), deg (model §3)
   anchor_radius: float | np.ndarray  # r = hypot(L1, L2), m (model §3)
@@ -104,6 +108,11 @@ _PULLEY_RADIUS_M = PULLEY_INNER_DIAMETER_M / 2
 _SERVO_STIFFNESS_NM_PER_RAD = SERVO_STALL_TORQUE_NM / (177 * 2 * math.pi / 4096)
 # With an inextensible ("non-elastic", model §1) line the cable is the servo loop alone.
 UNCALIBRATED_CABLE_STIFFNESS = _SERVO_STIFFNESS_NM_PER_RAD / _PULLEY_RADIUS_M**2  # 228.5 kN/m
+# The rotor's inertia seen at the line, J N^2 / r^2: the datasheet gives no rotor inertia;
+# J = 5e-8 kg m^2 is an estimate for the cored DC motor of a servo this size (its mechanical
+# time constant with the back-EMF damping of `model.back_emf_damping` is then 14 ms).
+_ROTOR_INERTIA_KG_M2 = 5e-8
+UNCALIBRATED_SPOOL_INERTIA = _ROTOR_INERTIA_KG_M2 * SERVO_GEAR_RATIO**2 / _PULLEY_RADIUS_M**2
 STALL_TENSION_N = SERVO_STALL_TORQUE_NM / _PULLEY_RADIUS_M  # 294.7 N
 NO_LOAD_REEL_SPEED = SERVO_NO_LOAD_SPEED_RPM * 2 * math.pi / 60 * _PULLEY_RADIUS_M  # 28.35 mm/s
 LOOSENING_RATE_M_PER_RAD = 0.0418  # l0, model §4: a fixed design constant
@@ -135,10 +144,10 @@ PARAMETERS: dict[str, Parameter] = {
     "joint_stiffness": Parameter("N m/rad", 0.0, 10.0, "assumption: the skin does not resist "
                                  "bending"),
     "cable_stiffness": Parameter("N/m", 1e3, 1e7, "datasheet-derived: XL430 default position "
-                                 "gain (640; full PWM at 177 ticks) over the 4.75 mm pulley, "
-                                 "inextensible line"),
-    "cable_dampratio": Parameter("1", 0.01, 100.0, "assumption: critical damping stands for "
-                                 "the servo's derivative action and line hysteresis"),
+                                 "gain (640; full PWM at 177 ticks) over the 4.75 mm pulley; "
+                                 "the line itself is inextensible"),
+    "spool_inertia": Parameter("kg", 1.0, 2000.0, "estimate: a 5e-8 kg m^2 rotor through the "
+                               "257.4:1 gears at the 4.75 mm pulley (J N^2 / r^2)"),
     "max_tension": Parameter("N", 1.0, 1000.0, "datasheet: stall torque 1.4 N m / pulley "
                              "radius 4.75 mm"),
     "anchor_angle_deg": Parameter("deg", 41.25, 48.75, "derived within model §3's bounds "
@@ -163,7 +172,8 @@ assert tuple(PARAMETERS) == PhysicalParams._fields
 UNCALIBRATED = PhysicalParams(
     ground_friction=0.7, post_friction=0.7, yaw_limit_deg=83.0, pitch_limit_deg=83.0,
     stop_timeconst=0.005, stop_dampratio=1.0, joint_friction=0.0, joint_damping=0.0,
-    joint_stiffness=0.0, cable_stiffness=UNCALIBRATED_CABLE_STIFFNESS, cable_dampratio=1.0,
+    joint_stiffness=0.0, cable_stiffness=UNCALIBRATED_CABLE_STIFFNESS,
+    spool_inertia=UNCALIBRATED_SPOOL_INERTIA,
     max_tension=STALL_TENSION_N, anchor_angle_deg=48.0, anchor_radius=LOOSENING_RATE_M_PER_RAD,
     loosening_rate=LOOSENING_RATE_M_PER_RAD, module_mass=parts_module_mass(),
     contact_timeconst=0.02, contact_dampratio=1.0, reel_speed=NO_LOAD_REEL_SPEED)
@@ -219,6 +229,11 @@ def profile(name: str | None = None) -> PhysicalParams:
   return PROFILES[name]
 
 
+# Largest sqrt(cable_stiffness / spool_inertia) x dt that `validate` accepts: the servo loop's
+# period is then at least 4 pi steps (the defaults run at 0.1 at 2 ms).
+SERVO_RESOLUTION = 0.5
+
+
 def validate(p: PhysicalParams, robot: RobotParams = RobotParams(), dt: float | None = None
              ) -> PhysicalParams:
   """Checks concrete (host) values, scalars or arrays, against PARAMETERS and the geometry;
@@ -246,6 +261,15 @@ def validate(p: PhysicalParams, robot: RobotParams = RobotParams(), dt: float | 
       if np.any(np.asarray(getattr(p, name)) < 2 * dt):
         raise ValueError(f"{name} = {float(np.min(getattr(p, name))):g} s must be at least "
                          f"2 * dt = {2 * dt:g} s for MuJoCo to resolve it")
+    # The servo loop acts on the spool's inertia alone while its line is slack: its natural
+    # frequency sqrt(kp / m) must be resolved by the step.
+    omega_dt = np.sqrt(np.asarray(p.cable_stiffness) / np.asarray(p.spool_inertia)) * dt
+    if np.any(omega_dt > SERVO_RESOLUTION):
+      worst = int(np.argmax(np.broadcast_to(omega_dt, np.broadcast(omega_dt).shape).ravel()))
+      kp = float(np.ravel(np.broadcast_to(p.cable_stiffness, np.shape(omega_dt)))[worst])
+      raise ValueError(f"spool_inertia must be at least cable_stiffness x (dt / "
+                       f"{SERVO_RESOLUTION:g})^2 = {kp * (dt / SERVO_RESOLUTION) ** 2:.4g} kg at "
+                       f"dt = {dt:g} s, for the step to resolve the servo loop on its spool")
   return p
 
 
@@ -296,11 +320,69 @@ def stack(items: list[PhysicalParams], dtype=np.float64) -> PhysicalParams:
                           for f in PhysicalParams._fields))
 
 
+# --- the servo's spool ------------------------------------------------------------------
+# Mass of a spool body, kg: a slide joint needs a body of positive mass; the spool's inertia
+# at the line is its joint's armature (`spool_inertia`), and this is negligible beside it.
+SPOOL_BODY_MASS_KG = 1e-3
+
+
+# The line is inextensible (model §1); MuJoCo holds it as a one-sided tendon-length constraint
+# whose time constant is the step's resolvable limit (`model.line_solref`, 2 dt) and whose
+# static compliance is then (1 - d) d (2 dt)^2 w, N per m of stretch: d its impedance (solimp),
+# w the constraint's mobility at qpos0 (tendon_invweight0, 1/kg; MuJoCo's regularizer is
+# (1 - d) / d w, its stiffness 1 / (d 2 dt)^2). Each line gets the impedance that makes this
+# compliance LINE_COMPLIANCE_M_PER_N, a line four times stiffer than the datasheet's servo
+# loop, and the servo's gain on the spool is raised by it (`servo_gain`), so the cable, servo
+# and line in series, is as stiff as `cable_stiffness` at every step. Impedances stay in
+# [LINE_IMPEDANCE_MIN, LINE_IMPEDANCE_MAX]: MuJoCo's default upper value, at which a heavy
+# joint's line is already stiffer, and MuJoCo's largest.
+LINE_COMPLIANCE_M_PER_N = 0.25 / UNCALIBRATED_CABLE_STIFFNESS
+LINE_IMPEDANCE_MIN, LINE_IMPEDANCE_MAX = 0.95, 0.9999
+# A line's solimp beyond its impedance: MuJoCo's defaults (width 1 mm, midpoint 0.5, power 2),
+# with dmin = dmax the impedance is the same at every stretch.
+_LINE_SOLIMP_TAIL = (0.001, 0.5, 2.0)
+
+
+def line_solimp(d):
+  """The solimp rows (..., 5) of lines of impedance d (numpy or jax)."""
+  xp = _namespace(d)
+  tail = [xp.full_like(d, x) for x in _LINE_SOLIMP_TAIL]
+  return xp.stack([d, d, *tail], axis=-1)
+
+
+def line_impedance(invweight, dt: float):
+  """The impedance d of each line (numpy or jax): the root near 1 of (1 - d) d (2 dt)^2
+  invweight = LINE_COMPLIANCE_M_PER_N, within the bounds above."""
+  xp = _namespace(invweight)
+  x = LINE_COMPLIANCE_M_PER_N / ((2 * dt) ** 2 * invweight)
+  root = (1 + xp.sqrt(xp.maximum(1 - 4 * x, 0.0))) / 2
+  return xp.clip(root, LINE_IMPEDANCE_MIN, LINE_IMPEDANCE_MAX)
+
+
+def line_compliance(invweight, dt: float):
+  """Each line's static compliance at its `line_impedance`, m/N (numpy or jax)."""
+  d = line_impedance(invweight, dt)
+  return (1 - d) * d * (2 * dt) ** 2 * invweight
+
+
+def servo_gain(cable_stiffness, compliance):
+  """The servo loop's gain on the spool, N/m, that puts the cable (servo and line in
+  series) at `cable_stiffness` over a line of `compliance` (m/N)."""
+  return 1 / (1 / cable_stiffness - compliance)
+
+
+def back_emf_damping(p: PhysicalParams):
+  """The motor's back-EMF seen at the line, N s/m: the slope of its speed-torque line, from
+  the tension limit at rest to no force at the no-load reel speed (numpy or jax)."""
+  return p.max_tension / p.reel_speed
+
+
 # --- the map onto MuJoCo's model fields -------------------------------------------------
 FIELDS = ("pair_friction", "pair_solref", "jnt_range", "jnt_solref", "jnt_stiffness",
-          "dof_frictionloss", "dof_damping", "site_pos", "actuator_gainprm",
+          "dof_frictionloss", "dof_damping", "dof_armature", "site_pos", "actuator_gainprm",
           "actuator_biasprm", "actuator_forcerange", "body_mass", "body_inertia",
-          "body_subtreemass", "body_invweight0", "dof_invweight0", "tendon_invweight0")
+          "body_subtreemass", "body_invweight0", "dof_invweight0", "tendon_invweight0",
+          "tendon_solimp_lim")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,14 +392,16 @@ class ModelIndex:
   base: dict  # FIELDS -> the compiled model's arrays
   base_mass: float  # module mass the model was compiled with, kg
   base_l1: float  # L1 the model was compiled with, m
-  base_stiffness: float  # cable stiffness the model was compiled with, N/m
-  base_dampratio: float  # cable damping ratio the model was compiled with
+  base_spool_inertia: float  # spool inertia the model was compiled with, kg
+  dt: float  # the model's time step, s
   ground_pair: np.ndarray  # (npair,) bool
   post_pair: np.ndarray
   hinge_jnt: np.ndarray  # (njnt,) bool
   yaw_jnt: np.ndarray  # (njnt,) bool
   hinge_dof: np.ndarray  # (nv,) bool
+  spool_dof: np.ndarray  # (nv,) bool
   module_body: np.ndarray  # (nbody,) bool
+  spool_body: np.ndarray  # (nbody,) bool
   site_centre: np.ndarray  # (nsite, 3): cable site position without its L1, L2 offsets
   site_axial: np.ndarray  # (nsite, 3): unit direction of the L2 offset (0 for other sites)
   site_lateral: np.ndarray  # (nsite, 3): unit direction of the L1 offset
@@ -329,9 +413,9 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
 
   `xp` is numpy (CPU MuJoCo models) or jax.numpy (MJX, traced and batched under vmap).
   Derived constants follow MuJoCo's compiler: inverse weights scale as 1 / mass (masses
-  and inertias scale together), a tendon's as L1^2 / mass, and the cable damping
-  2 dampratio sqrt(kp m_eff) with m_eff = 1 / (L1^2 dof_invweight0) of the cable's joint.
-  Every derived value is the compiled one times ratios of new to compiled values.
+  and inertias scale together) and as 1 / (body mass + armature) for a spool, a cable's
+  as L1^2 / mass for its span plus its spool's. Every derived value is the compiled one
+  times ratios of new to compiled values, so unchanged values reproduce it bit for bit.
   """
   b = idx.base
   f = lambda x: xp.asarray(x, dtype=xp.asarray(p.module_mass).dtype)  # noqa: E731
@@ -351,39 +435,50 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
   out["jnt_solref"] = xp.where(idx.hinge_jnt[:, None], stop, f(b["jnt_solref"]))
   out["jnt_stiffness"] = xp.where(idx.hinge_jnt, p.joint_stiffness, f(b["jnt_stiffness"]))
   out["dof_frictionloss"] = xp.where(idx.hinge_dof, p.joint_friction, f(b["dof_frictionloss"]))
-  out["dof_damping"] = xp.where(idx.hinge_dof, p.joint_damping, f(b["dof_damping"]))
+  out["dof_damping"] = xp.where(idx.hinge_dof, p.joint_damping,
+                                xp.where(idx.spool_dof, back_emf_damping(p), f(b["dof_damping"])))
+  out["dof_armature"] = xp.where(idx.spool_dof, p.spool_inertia, f(b["dof_armature"]))
   l1, l2 = p.cable_lateral_offset, p.cable_axial_offset
   cable = f(idx.site_centre) + l2 * f(idx.site_axial) + l1 * f(idx.site_lateral)
   out["site_pos"] = xp.where(idx.cable_site[:, None], cable, f(b["site_pos"]))
 
+  limit_n = p.max_tension * xp.ones(b["actuator_forcerange"].shape[0])
+  out["actuator_forcerange"] = xp.stack([-limit_n, limit_n], axis=-1)
+
   mass_ratio = p.module_mass / idx.base_mass
   l1_ratio2 = (l1 / idx.base_l1) ** 2
-  kp = p.cable_stiffness * xp.ones(b["actuator_gainprm"].shape[0])
-  gain, bias = f(b["actuator_gainprm"]), f(b["actuator_biasprm"])
-  # MuJoCo compiled kv = 2 dampratio sqrt(kp m_eff), m_eff = 1 / (L1^2 dof_invweight0) and
-  # dof_invweight0 ~ 1 / mass: scale the compiled value by ratios, so that unchanged
-  # values reproduce it bit for bit.
-  kv = -bias[:, 2] * (p.cable_dampratio / idx.base_dampratio) * xp.sqrt(
-      (p.cable_stiffness / idx.base_stiffness) * mass_ratio / l1_ratio2)
-  out["actuator_gainprm"] = xp.concatenate([kp[:, None], gain[:, 1:]], axis=-1)
-  out["actuator_biasprm"] = xp.concatenate([bias[:, :1], -kp[:, None], -kv[:, None],
-                                            bias[:, 3:]], axis=-1)
-  force = f(b["actuator_forcerange"])
-  out["actuator_forcerange"] = xp.stack([-p.max_tension * xp.ones(force.shape[0]),
-                                         force[:, 1]], axis=-1)
+  # A spool's mobility: 1 / (its body's mass + armature), compiled and new.
+  spool_ratio = (SPOOL_BODY_MASS_KG + idx.base_spool_inertia) / (SPOOL_BODY_MASS_KG
+                                                                   + p.spool_inertia)
   out["body_mass"] = xp.where(idx.module_body, p.module_mass, f(b["body_mass"]))
   out["body_inertia"] = f(b["body_inertia"]) * xp.where(idx.module_body, mass_ratio, 1.0)[:, None]
-  # The world's subtree holds the robot and the (unchanged) posts; a module's, modules.
+  # The world's subtree holds the robot, the spools and the (unchanged) posts; a module's,
+  # modules.
   subtree = f(b["body_subtreemass"])
   robot_mass = float(np.sum(b["body_mass"][idx.module_body]))
   world = xp.arange(subtree.shape[0]) == 0
   out["body_subtreemass"] = xp.where(idx.module_body, subtree * mass_ratio,
                                      xp.where(world, subtree + robot_mass * (mass_ratio - 1),
                                               subtree))
-  out["body_invweight0"] = f(b["body_invweight0"]) / xp.where(idx.module_body, mass_ratio,
-                                                               1.0)[:, None]
-  out["dof_invweight0"] = f(b["dof_invweight0"]) / mass_ratio
-  out["tendon_invweight0"] = f(b["tendon_invweight0"]) * l1_ratio2 / mass_ratio
+  body_scale = xp.where(idx.module_body, 1.0 / mass_ratio,
+                        xp.where(idx.spool_body, spool_ratio, 1.0))
+  out["body_invweight0"] = f(b["body_invweight0"]) * body_scale[:, None]
+  out["dof_invweight0"] = f(b["dof_invweight0"]) * xp.where(idx.spool_dof, spool_ratio,
+                                                             1.0 / mass_ratio)
+  # A cable's J M^-1 J^T at qpos0: its span's (through the robot) plus its spool's (a tree
+  # of its own, unit lever arm).
+  spool_part = 1.0 / (SPOOL_BODY_MASS_KG + idx.base_spool_inertia)
+  invweight = ((f(b["tendon_invweight0"]) - spool_part) * l1_ratio2 / mass_ratio
+               + spool_part * spool_ratio)
+  out["tendon_invweight0"] = invweight
+  # Each line's impedance and the servo gain that leaves the cable at cable_stiffness (the
+  # tendons and the actuators share one order: cable (k, side)).
+  d = line_impedance(invweight, idx.dt)
+  out["tendon_solimp_lim"] = line_solimp(d)
+  kp = servo_gain(p.cable_stiffness, line_compliance(invweight, idx.dt))
+  gain, bias = f(b["actuator_gainprm"]), f(b["actuator_biasprm"])
+  out["actuator_gainprm"] = xp.concatenate([kp[:, None], gain[:, 1:]], axis=-1)
+  out["actuator_biasprm"] = xp.concatenate([bias[:, :1], -kp[:, None], bias[:, 2:]], axis=-1)
   return out
 
 

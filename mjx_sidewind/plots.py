@@ -600,7 +600,7 @@ def qpos_from_trajectory(sim: Simulator, markers: np.ndarray, joint_angles: np.n
   for s, (world, angles) in enumerate(zip(np.asarray(markers, float), joint_angles)):
     d.qpos[:] = m.qpos0
     d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]
-    d.qpos[7:] = angles
+    d.qpos[sim.hinge_qpos] = angles
     mujoco.mj_kinematics(m, d)
     local = d.site_xpos[sites]
     lc, wc = local.mean(axis=0), world.mean(axis=0)
@@ -608,7 +608,8 @@ def qpos_from_trajectory(sim: Simulator, markers: np.ndarray, joint_angles: np.n
     rot = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.reshape(-1))
-    out[s] = np.concatenate([wc - rot @ lc, quat, angles])
+    d.qpos[:3], d.qpos[3:7] = wc - rot @ lc, quat
+    out[s] = d.qpos  # the spools at qpos0: the markers do not record them
   return out
 
 

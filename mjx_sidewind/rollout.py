@@ -177,6 +177,19 @@ class Simulator:
     self._half_cyl = self.mj_model.geom_size[self._module_geoms, 1]
     self._marker_sites = np.array([self.mj_model.site(f"marker_{k}").id
                                    for k in range(robot.n_modules + 1)])
+    m = self.mj_model
+    hinges = [m.jnt_qposadr[m.joint(model_lib.joint_name(k)).id] for k in range(1, robot.n_modules)]
+    spools = [m.jnt_qposadr[m.joint(model_lib.spool_name(k, side)).id]
+              for k in range(1, robot.n_modules) for side in model_lib.SIDES]
+    # The hinges' and the spools' coordinates, each a run of qpos in actuator order, and the
+    # spools' velocities, a run of qvel.
+    self.hinge_qpos = slice(hinges[0], hinges[-1] + 1)
+    self.spool_qpos = slice(spools[0], spools[-1] + 1)
+    assert list(range(m.nq))[self.hinge_qpos] == hinges
+    assert list(range(m.nq))[self.spool_qpos] == spools
+    spool_dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+    self.spool_qvel = slice(spool_dofs[0], spool_dofs[-1] + 1)
+    assert list(range(m.nv))[self.spool_qvel] == list(spool_dofs)
 
   def traced_friction_model(self) -> mujoco.MjModel:
     """The model with hinge friction of at least `physics.FRICTION_FLOOR`, so that MJX
@@ -195,6 +208,11 @@ class Simulator:
   # --- controller ---------------------------------------------------------
   def _physical(self, physical: PhysicalParams | None) -> PhysicalParams:
     return self.physical if physical is None else physical
+
+  @staticmethod
+  def spool_mass(physical: PhysicalParams):
+    """A spool's inertia at the line, kg: its joint's armature and its body (numpy or jax)."""
+    return physical.spool_inertia + physics.SPOOL_BODY_MASS_KG
 
   def episode_physical(self, physical: PhysicalParams | None, n: int) -> PhysicalParams:
     """Per-episode physical values of a batch of n: `physical`, or the simulator's for
@@ -250,18 +268,30 @@ class Simulator:
     return seq
 
   # --- initial state ------------------------------------------------------
+  def initial_spools(self, alpha: jax.Array, gait: GaitParams, physical: PhysicalParams | None,
+                     template: jax.Array) -> jax.Array:
+    """Line let out at t = 0, m, in actuator order, with the joints at `alpha` (rad): each
+    spool at its command, or where the span at `alpha` is longer (a joint its bend limit
+    keeps from its commanded angle), there: every line starts taut or slack, never
+    stretched, and the servo loop pulls by its position error from the first step."""
+    span = gait_lib.geometric_lengths(alpha, self._physical(physical)).reshape(-1)
+    return jnp.maximum(self.cable_targets(0.0, gait, physical, template), span)
+
   def initial_qpos(self, gait: GaitParams, ic: InitialCondition,
-                   physical: PhysicalParams | None = None) -> jax.Array:
+                   physical: PhysicalParams | None = None,
+                   template: jax.Array | None = None) -> jax.Array:
     """Body in its commanded shape at t = 0 (each joint inside its bend limit), resting
-    just above the ground, placed by `ic`."""
+    just above the ground, placed by `ic`; the spools as `initial_spools` lets them out."""
     m = self.mjx_model
     physical = self._physical(physical)
+    template = self.template(gait) if template is None else template
     alpha0 = gait_lib.commanded_angles(0.0, gait, self.robot, self.sim.phase_reference)
     limit = jnp.radians(jnp.asarray([
         physical.yaw_limit_deg if plane == HORIZONTAL else physical.pitch_limit_deg
         for plane in self.robot.joint_planes], dtype=alpha0.dtype))
     alpha0 = jnp.clip(alpha0, -limit, limit)
-    qpos = jnp.asarray(self.mj_model.qpos0, dtype=alpha0.dtype).at[7:].set(alpha0)
+    qpos = (jnp.asarray(self.mj_model.qpos0, dtype=alpha0.dtype).at[self.hinge_qpos].set(alpha0)
+            .at[self.spool_qpos].set(self.initial_spools(alpha0, gait, physical, template)))
     d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
     markers = d.site_xpos[self._marker_sites]
     centre = markers[:, :2].mean(axis=0)
@@ -310,9 +340,9 @@ class Simulator:
     device = self._device(device)
     template = self.template(gait) if template is None else template
     d = device.make_data(device.model)
-    qpos = self.initial_qpos(gait, ic, physical)
-    d = d.replace(qpos=qpos, mocap_pos=self.start_mocap_pos(ic, qpos),
+    d = d.replace(qpos=self.initial_qpos(gait, ic, physical, template),
                   ctrl=self.cable_targets(0.0, gait, physical, template))
+    d = d.replace(mocap_pos=self.start_mocap_pos(ic, d.qpos))
     return mjx.forward(device.model, d)
 
   # --- MJX rollout ----------------------------------------------------------
@@ -358,16 +388,22 @@ class Simulator:
     # make_data), so the scan's carry keeps its type; the step reads none of those fields.
     d = jax.tree.map(lambda x, like: x.astype(like.dtype), d, jax.eval_shape(mjx.step, m, d))
 
+    dt = self.sim.dt
+
+    def tensions(d):  # the lines' over the step just taken
+      return model_lib.cable_tensions(d.sensordata, d.qvel[self.spool_qvel], lay,
+                                      self.spool_mass(physical),
+                                      physics.back_emf_damping(physical), dt)
+
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
       new_spool = self.spool_update(spool, step, gait, physical, template)
       d = mjx.step(m, d.replace(ctrl=new_spool))
-      step_abs, step_signed = cable_work_step(-d.sensordata[lay.cable_forces],
-                                              new_spool - spool)
+      step_abs, step_signed = cable_work_step(tensions(d), d.qvel[self.spool_qvel] * dt)
       work_abs, work_signed = work_abs + step_abs, work_signed + step_signed
       vmax2 = jnp.maximum(vmax2, speed_squared(d.qvel[:3]))
       bad = (bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
-             | device.overflow(d) | jnp.any(jnp.abs(d.qpos[7:]) > self.bend_bound))
+             | device.overflow(d) | jnp.any(jnp.abs(d.qpos[self.hinge_qpos]) > self.bend_bound))
       return (d, new_spool, work_abs, work_signed, vmax2, bad), None
 
     def sample(carry, first_step):
@@ -380,7 +416,7 @@ class Simulator:
       markers = s[lay.markers].reshape(-1, 3)
       spool, work_abs, work_signed, vmax2, bad = rest
       obs = (d.time - self.sim.dt, markers, s[lay.joint_angles],
-             -s[lay.cable_forces].reshape(nj, 2), work_abs, work_signed, jnp.sqrt(vmax2), bad,
+             tensions(d).reshape(nj, 2), work_abs, work_signed, jnp.sqrt(vmax2), bad,
              d.qpos)
       return (d, markers, *rest), obs
 
@@ -441,7 +477,9 @@ def host_float(traj: Trajectory) -> Trajectory:
 def cable_work_step(tension, spool_step):
   """The spools' work over one physics step, (|work|, signed work), J: the sums over the
   cables (last axis) of |T x dspool| and of -T x dspool (reeling in, dspool < 0, under
-  tension T > 0 is positive work). Both backends' per-step bookkeeping (numpy or jax)."""
+  tension T > 0 is positive work), T the line's tension over the step and dspool the line
+  let out (the spool's speed after the step times dt, as the integrator moves it). Both
+  backends' per-step bookkeeping (numpy or jax)."""
   return (tension * abs(spool_step)).sum(-1), -(tension * spool_step).sum(-1)
 
 

@@ -165,13 +165,15 @@ def frame_posts(ep: Episode, traj: Trajectory) -> np.ndarray:
 
 
 def cable_lengths(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
-  """Tendon (cable) lengths (S, n_cables) of each qpos (S, nq), m, in actuator order."""
+  """Cable span lengths (S, n_cables) of each qpos (S, nq), m, in actuator order: each
+  tendon's length less its spool branch (`model.SPOOL_LINE_M` less the line let out)."""
   d = mujoco.MjData(m)
+  spools = m.jnt_qposadr[m.actuator_trnid[:, 0]]
   out = np.zeros((len(qpos), m.ntendon))
   for s, q in enumerate(qpos):
     d.qpos[:] = q
     mujoco.mj_fwdPosition(m, d)
-    out[s] = d.ten_length
+    out[s] = d.ten_length - (model_lib.SPOOL_LINE_M - q[spools])
   return out
 
 
@@ -190,9 +192,9 @@ def trajectory_dataset(ep: Episode, traj: Trajectory, metrics: EpisodeMetrics
       "markers": (("sample", "marker", "xyz"), traj.markers, {"units": "m"}),
       "joint_angles": (("sample", "joint"), traj.joint_angles, {"units": "rad"}),
       "cable_length": (("sample", "cable"), cable_lengths(m, traj.qpos),
-                       {"long_name": "cable (tendon) length at qpos", "units": "m"}),
+                       {"long_name": "cable span length at qpos", "units": "m"}),
       "tension": (("sample", "cable"), traj.tensions.reshape(-1, 2 * nj),
-                  {"long_name": "cable tension", "units": "N"}),
+                  {"long_name": "cable (line) tension", "units": "N"}),
       "cable_work_abs": (("sample",), traj.cable_work_abs, {"units": "J"}),
       "cable_work_signed": (("sample",), traj.cable_work_signed, {"units": "J"}),
       "post_xyz": ((("sample",) if ep.sim.uses_slots else ()) + ("post", "xyz"),

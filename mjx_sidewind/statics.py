@@ -38,10 +38,6 @@ from mjx_sidewind.physics import PhysicalParams
 __all__ = ["Hold", "hold", "lateral_force", "servo_deflection"]
 
 SETTLE_S = 6.0  # s of simulated time to come to rest (measured: joint speeds under 1e-4 rad/s)
-# Time step of the static solve, s. Statics do not depend on it; with no ground to drain
-# energy, the 2 ms step of the episodes lets a one-sided cable at 228.5 kN/m chatter
-# (measured: joint speeds grow from 1e-4 to 0.16 rad/s over 4 s at rest), 0.5 ms does not.
-STATIC_DT = 0.0005
 # Hinge damping of the static solve, N m s/rad: a joint free to yield (G >= 0.5) swings
 # without it for longer than SETTLE_S; damping does not move the rest pose.
 STATIC_DAMPING = 0.5
@@ -61,14 +57,16 @@ class Hold(NamedTuple):
 
 @functools.lru_cache(maxsize=8)
 def _held_model(robot: RobotParams, sim: SimConfig, physical: PhysicalParams):
-  """The robot welded at its head, without gravity or contact (compiled once per values)."""
+  """The robot welded at its head, without gravity or contact, at the episodes' step (its
+  lines' impedances for the fixed head: `model.set_lines`); compiled once per values."""
   spec = model_lib.build_spec(robot, sim, 0, physical)
-  spec.option.timestep = STATIC_DT
   spec.option.gravity = [0.0, 0.0, 0.0]
   spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
   spec.delete(spec.joint("root"))  # the head fixed to the world (a weld would be soft)
+  model_lib.set_lines(spec, robot, sim, physical)
   m = spec.compile()
-  m.dof_damping[:] += STATIC_DAMPING
+  hinge = m.jnt_dofadr[m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE]
+  m.dof_damping[hinge] += STATIC_DAMPING
   m.dof_frictionloss[:] = 0.0
   return m
 
@@ -83,13 +81,26 @@ def _commands(gait: GaitParams, physical: PhysicalParams, robot: RobotParams,
                                      template=table))
 
 
+def _hinges(m: mujoco.MjModel, robot: RobotParams) -> np.ndarray:
+  """Joint ids of hinges 1..n_joints (their qpos and dof addresses are these ids' too: the
+  head is fixed, so the hinges lead every array)."""
+  ids = np.array([m.joint(model_lib.joint_name(k)).id for k in range(1, robot.n_modules)])
+  assert np.array_equal(m.jnt_qposadr[ids], ids) and np.array_equal(m.jnt_dofadr[ids], ids)
+  return ids
+
+
 def _pose(m: mujoco.MjModel, gait: GaitParams, robot: RobotParams, sim: SimConfig,
           physical: PhysicalParams) -> tuple[mujoco.MjData, np.ndarray, np.ndarray]:
   """Data in the template pose with spools at their commanded lengths; (data, angles, ctrl)."""
   alpha, ctrl = _commands(gait, physical, robot, sim.phase_reference)
   alpha, ctrl = np.asarray(alpha, np.float64), np.asarray(ctrl, np.float64).reshape(-1)
   d = mujoco.MjData(m)
-  d.qpos[:] = np.clip(alpha, m.jnt_range[:, 0], m.jnt_range[:, 1])  # no snap off a stop
+  hinges, spools = _hinges(m, robot), m.jnt_qposadr[m.actuator_trnid[:, 0]]
+  d.qpos[hinges] = np.clip(alpha, m.jnt_range[hinges, 0], m.jnt_range[hinges, 1])  # no snap off a stop
+  # The spools let out as much line as the commands, or the span where a stop holds a joint
+  # short of its command (`rollout.Simulator.initial_spools`).
+  span = np.asarray(gait_lib.geometric_lengths(d.qpos[hinges], physical), np.float64).reshape(-1)
+  d.qpos[spools] = np.maximum(ctrl, span)
   d.ctrl[:] = ctrl
   mujoco.mj_forward(m, d)
   return d, alpha, ctrl
@@ -119,17 +130,18 @@ def hold(G: float, force: float, module: int = 6, phase: float = 0.0, *,
   steps = int(round(SETTLE_S / m.opt.timestep))
   for _ in range(steps):  # at rest without the force first
     mujoco.mj_step(m, d)
-  held = d.qpos.copy()
+  hinges = _hinges(m, robot)
+  held = d.qpos[hinges].copy()
   f = lateral_force(m, d, module, force)
   body = m.body(model_lib.module_name(module)).id
   # Joints 1..module lie between the fixed head and the force; the others carry none.
   torque = np.array([np.cross(d.xipos[body] - d.xanchor[j], f) @ d.xaxis[j]
-                     if j < module else 0.0 for j in range(m.njnt)])
+                     if j < module else 0.0 for j in range(robot.n_joints)])
   d.xfrc_applied[body, :3] = f
   for _ in range(steps):
     mujoco.mj_step(m, d)
-  return Hold(commanded=alpha, held=held, deflection=d.qpos - held, torque=torque,
-              lengths=ctrl.reshape(-1, 2), residual_speed=float(np.max(np.abs(d.qvel))))
+  return Hold(commanded=alpha, held=held, deflection=d.qpos[hinges] - held, torque=torque,
+              lengths=ctrl.reshape(-1, 2), residual_speed=float(np.max(np.abs(d.qvel[hinges]))))
 
 
 def _cable_torque(beta: float, lengths: np.ndarray, physical: PhysicalParams) -> float:

@@ -1,5 +1,6 @@
 """The statistics of episode outcomes: binomial intervals, circular means of angles, exact
-tests of paired and per-cell outcomes, and how a mean and its spread read in a table.
+tests of paired and per-cell outcomes, equivalence intervals (paired proportions, medians),
+and how a mean and its spread read in a table.
 
 Plain numpy (scipy imported on first use, which keeps the command line's start fast); no
 simulator imports.
@@ -13,8 +14,8 @@ import numpy as np
 
 from mjx_sidewind.validate import check_range
 
-__all__ = ["MIN_SPREAD_N", "circular_mean_sd", "fisher_exact", "mcnemar_exact", "spread_text",
-           "wilson_interval"]
+__all__ = ["MIN_SPREAD_N", "circular_mean_sd", "equivalence", "fisher_exact", "mcnemar_exact",
+           "median_interval", "paired_difference_interval", "spread_text", "wilson_interval"]
 
 MIN_SPREAD_N = 3  # a spread (standard deviation) is reported from this many episodes on
 
@@ -67,6 +68,54 @@ def mcnemar_exact(b: int, c: int) -> float:
   from scipy import stats  # noqa: PLC0415
 
   return 1.0 if b + c == 0 else float(stats.binomtest(b, b + c, 0.5).pvalue)
+
+
+def paired_difference_interval(check_only: int, ref_only: int, n: int, confidence: float
+                               ) -> tuple[float, float]:
+  """Confidence interval of the difference of two paired proportions, check minus
+  reference, (low, high): of the b = check_only and c = ref_only discordant pairs among n,
+  the difference (b - c) / n = (b + c) / n (2 pi - 1) with pi = b / (b + c), pi's Wilson
+  interval carried through (conditional on the discordant count, as McNemar's test is);
+  (0, 0) without discordant pairs."""
+  discordant = check_only + ref_only
+  if discordant == 0:
+    return 0.0, 0.0
+  low, high = wilson_interval(check_only, discordant, confidence)
+  scale = discordant / n
+  return float(scale * (2 * low - 1)), float(scale * (2 * high - 1))
+
+
+def median_interval(x, confidence: float) -> tuple[float, float]:
+  """Distribution-free confidence interval of the median of x (finite values), (low, high):
+  the order statistics k and n + 1 - k with k the largest whose binomial tail
+  P(Binom(n, 1/2) < k) stays within (1 - confidence) / 2 (the sign test's interval);
+  (-inf, inf) where no k >= 1 does (too few values for that confidence)."""
+  from scipy import stats  # noqa: PLC0415
+
+  check_range("confidence", confidence, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+  x = np.sort(np.asarray(x, float)[np.isfinite(x)])
+  n = x.size
+  if n == 0:
+    return -math.inf, math.inf
+  tail = (1 - confidence) / 2
+  k = int(stats.binom.ppf(tail, n, 0.5)) + 1  # the smallest k with P(B <= k) >= tail, plus 1
+  while k >= 1 and stats.binom.cdf(k - 1, n, 0.5) > tail * (1 + 1e-12):
+    k -= 1
+  if k < 1:
+    return -math.inf, math.inf
+  return float(x[k - 1]), float(x[n - k])
+
+
+def equivalence(interval: tuple[float, float], margin: float) -> str:
+  """The two one-sided tests' verdict on a (1 - 2 alpha) interval against +-margin: "pass"
+  (inside: equivalent within the margin), "fail" (entirely outside: a difference beyond the
+  margin) or "unresolved" (it straddles a margin: the sample cannot tell)."""
+  low, high = interval
+  if -margin <= low and high <= margin:
+    return "pass"
+  if low > margin or high < -margin:
+    return "fail"
+  return "unresolved"
 
 
 def spread_text(mean: float, sd: float, digits: int, unit: str = "") -> str:

@@ -49,7 +49,8 @@ class Trajectory(NamedTuple):
   time: jax.Array  # (S,) s
   markers: jax.Array  # (S, n_markers, 3) world positions, m
   joint_angles: jax.Array  # (S, n_joints) rad
-  tensions: jax.Array  # (S, n_joints, 2) cable tension (left, right), N >= 0
+  tensions: jax.Array  # (S, n_joints, 2) line tension (left, right), N >= 0
+  # (`model.cable_tensions`, over the sample's last step)
   cable_work_abs: jax.Array  # (S,) J so far, sum of |tension x spool displacement|
   cable_work_signed: jax.Array  # (S,) J so far, done by the spools (reeling in under tension > 0)
   max_speed: jax.Array  # (S,) m/s, largest speed of the root module so far

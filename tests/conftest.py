@@ -151,3 +151,18 @@ def post_through_the_body(sim, gaits):
   post_xy = np.array(far.post_xy)
   post_xy[:, 0] = start[:, 6, :2]
   return far, far._replace(post_xy=jax.numpy.asarray(post_xy))
+
+
+# Step sizes of the central differences a forward-mode derivative is checked against.
+DIFFERENCE_STEPS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+
+
+def agrees_with_differences(derivative: float, differences: dict, rtol: float) -> bool:
+  """Whether a derivative matches central differences of a contact-rich rollout: within
+  `rtol` of two consecutive step sizes' estimates (a plateau). A contact or a line engaging a
+  step earlier or later makes the rollout jump (MuJoCo's constraint force starts with the
+  damping of the approach speed), and a difference whose interval holds such a jump is off
+  by jump / (2 step) however smooth the rest: those step sizes miss, a plateau agrees."""
+  steps = sorted(differences, key=float, reverse=True)
+  close = [abs(differences[h] - derivative) <= rtol * abs(derivative) for h in steps]
+  return any(a and b for a, b in zip(close, close[1:]))

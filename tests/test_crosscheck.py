@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mjx_sidewind import cli, crosscheck, store, sweep
-from mjx_sidewind.stats import fisher_exact, mcnemar_exact
+from mjx_sidewind import cli, crosscheck, physics, store, sweep
+from mjx_sidewind.stats import (equivalence, fisher_exact, mcnemar_exact, median_interval,
+                                 paired_difference_interval, wilson_interval)
 from mjx_sidewind.sweep_file import parse_sweep
 from mjx_sidewind.types import EpisodeMetrics
 
@@ -32,13 +33,11 @@ distance = [0.3, 0.35]
 G = [0.0, 1.0]
 spacing = [0.60, 0.80]
 """
-# Ground friction 0.3 instead of 0.7 on the C MuJoCo side: both G = 1 episodes jam between
-# posts (measured on calibrated_v1: outcome agreement 0.5). On the identified default no
-# episode of TINY traverses on either side, friction 0.3 or not, so the negative control
-# could not fail there: the MJX sweep runs on calibrated_v1, as the machinery tests of
-# test_tune do.
+# Ground friction 0.3 instead of 0.7 on the C MuJoCo side, a negative control.
 PERTURBATION = "ground_friction=0.3"
-MACHINERY_PROFILE = "calibrated_v1"
+# The MJX sweep runs the default profile: MJX on CPU against CPU MuJoCo on the model it
+# ships, as far as four episodes tell (the GPU lane cross-checks 128: tests/test_gpu.py).
+MACHINERY_PROFILE = "calibrated"
 
 
 @pytest.fixture(scope="module")
@@ -107,59 +106,108 @@ def test_sign_test_is_fast_at_large_n():
   assert p == pytest.approx(0.20495, abs=1e-5)
 
 
+def _verdicts(result):
+  return {c["name"]: c["verdict"] for c in result["checks"]}
+
+
+def test_equivalence_intervals_known_values():
+  """The median's sign-test interval: order statistics 2 and 9 of 10 at 97.9 % (P(B <= 1) =
+  11/1024 each side), none at 99.9 %; the paired difference's interval is Wilson's carried
+  through, and (0, 0) without discordant pairs."""
+  x = np.arange(10.0)
+  assert median_interval(x, 1 - 2 * 11 / 1024) == (1.0, 8.0)
+  assert median_interval(x, 0.999) == (-np.inf, np.inf)
+  assert paired_difference_interval(0, 0, 100, 0.9) == (0.0, 0.0)
+  low, high = wilson_interval(30, 50, 0.9)
+  assert paired_difference_interval(30, 20, 400, 0.9) == pytest.approx(
+      (50 / 400 * (2 * low - 1), 50 / 400 * (2 * high - 1)))
+  assert equivalence((-0.01, 0.02), 0.05) == "pass"
+  assert equivalence((-0.01, 0.06), 0.05) == "unresolved"
+  assert equivalence((0.06, 0.09), 0.05) == "fail"
+
+
 def test_compare_on_hand_made_metrics():
   rng = np.random.default_rng(0)
-  success = rng.random(40) < 0.5
-  speed = rng.uniform(0.1, 0.3, 40)
-  cells = np.repeat(np.arange(4), 10)
+  n = 400
+  success = rng.random(n) < 0.5
+  speed = rng.uniform(0.1, 0.3, n)
+  cells = np.repeat(np.arange(4), n // 4)
   labels = [f"cell {c}" for c in range(4)]
   same = crosscheck.compare(_metrics(success, speed), _metrics(success, speed), cells, labels)
-  assert same["passed"] and same["outcomes"]["agreement"] == 1.0
-  # Noise on speed in both directions passes; 20 % faster everywhere fails the sign test.
-  noisy = _metrics(success, speed * rng.uniform(0.7, 1.3, 40))
+  assert same["passed"] and same["verdict"] == "pass" and same["outcomes"]["agreement"] == 1.0
+  # Noise of 1 % on speed both ways passes; 20 % faster everywhere fails its margin.
+  noisy = _metrics(success, speed * rng.uniform(0.99, 1.01, n))
   assert crosscheck.compare(_metrics(success, speed), noisy, cells, labels)["passed"]
   faster = crosscheck.compare(_metrics(success, speed), _metrics(success, speed * 1.2), cells,
                               labels)
-  assert not faster["passed"]
-  assert [c["name"] for c in faster["checks"] if not c["passed"]] == [
-      "sign test p, speed m per cycle"]
-  # One flip in ten passes; every success lost fails agreement, McNemar and Fisher.
+  assert faster["verdict"] == "fail"
+  assert [k for k, v in _verdicts(faster).items() if v != "pass"] == [
+      "median difference, speed m per cycle"]
+  # Noise of 30 % both ways on 40 pairs: the median's interval is wider than 2 %, so the
+  # sample cannot tell (unresolved), where 20 % faster on the same 40 still fails.
+  few = slice(0, 40)
+  wide = crosscheck.compare(_metrics(success[few], speed[few]),
+                            _metrics(success[few], speed[few] * rng.uniform(0.7, 1.3, 40)),
+                            cells[few] * 0, labels[:1])
+  assert wide["verdict"] == "unresolved"
+  assert _verdicts(wide)["median difference, speed m per cycle"] == "unresolved"
+  # One flip in ten, as many each way: the pooled difference's interval stays within 0.05,
+  # and McNemar sees no side more successful.
   flipped = success.copy()
   flipped[::10] = ~flipped[::10]
-  assert crosscheck.compare(_metrics(success, speed), _metrics(flipped, speed), cells,
-                            labels)["passed"]
-  lost = crosscheck.compare(_metrics(success, speed), _metrics(np.zeros(40, bool), speed), cells,
-                            labels)
-  failed = {c["name"] for c in lost["checks"] if not c["passed"]}
-  assert {"outcome agreement", "McNemar p, success (paired)"} <= failed
-  blown_up = _metrics(success, speed, unstable=np.arange(40) < 10)
+  one_in_ten = crosscheck.compare(_metrics(success, speed), _metrics(flipped, speed), cells,
+                                  labels)
+  assert _verdicts(one_in_ten)["pooled success difference"] == "pass"
+  assert _verdicts(one_in_ten)["McNemar p, success (paired)"] == "pass"
+  assert one_in_ten["outcomes"]["agreement"] == pytest.approx(0.9)
+  # Every success lost fails the pooled margin, every cell's and McNemar.
+  lost = crosscheck.compare(_metrics(success, speed), _metrics(np.zeros(n, bool), speed),
+                            cells, labels)
+  assert lost["verdict"] == "fail"
+  assert {k for k, v in _verdicts(lost).items() if v == "fail"} >= {
+      "pooled success difference", "per-cell success differences",
+      "McNemar p, success (paired)"}
+  # A cell of 10 episodes cannot show 0.05: its margin is what 10 resolve, and it says so.
+  small = crosscheck.compare(_metrics(success[:40], speed[:40]),
+                             _metrics(flipped[:40], speed[:40]), np.repeat(np.arange(4), 10),
+                             labels)
+  assert all(c["margin"] > 0.05 for c in small["cells"])
+  blown_up = _metrics(success, speed, unstable=np.arange(n) < n // 4)
   unstable = crosscheck.compare(_metrics(success, speed), blown_up, cells, labels)
-  assert unstable["outcomes"]["unstable_agreement"] == 0.75 and not unstable["passed"]
+  assert unstable["outcomes"]["unstable_agreement"] == 0.75
 
 
 @pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
-def test_crosscheck_passes_on_tiny_mjx_sweep(mjx_sweep, capsys):
-  assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--json", "--quiet"]) == 0
+def test_crosscheck_of_tiny_mjx_sweep_cannot_fail_nor_pass(mjx_sweep, capsys):
+  """Four episodes show no disagreement and cannot show agreement within the margins either
+  (four pairs give no 98 % interval of a median): exit 1, INCONCLUSIVE, no check failed."""
+  assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--json", "--quiet"]) == 1
   out = json.loads(capsys.readouterr().out)
   assert out["reference_backend"] == "mjx" and out["check_backend"] == "mujoco"
-  assert out["passed"] and out["n_samples"] == 4 and out["overrides"] == {}
+  assert out["verdict"] == "unresolved" and not out["passed"]
+  assert not [c for c in out["checks"] if c["verdict"] == "fail"]
+  assert out["n_samples"] == 4 and out["overrides"] == {} and out["profile"] == MACHINERY_PROFILE
+  assert out["physical_values"]["cable_stiffness"] == physics.profile(
+      MACHINERY_PROFILE).cable_stiffness
   assert len(out["cells"]) == 4 and "episodes" not in out
-  assert out["outcomes"]["agreement"] >= crosscheck.Thresholds().min_outcome_agreement
   saved = json.loads((mjx_sweep / "crosscheck.json").read_text())
   assert len(saved["episodes"]) == 4 and saved["checks"] == out["checks"]
   report = (mjx_sweep / "crosscheck.md").read_text()
-  assert report.startswith("# Cross-check of") and "PASS" in report and "Fisher" in report
+  assert report.startswith("# Cross-check of") and "INCONCLUSIVE" in report
 
 
 @pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
-def test_crosscheck_fails_when_cpu_side_is_perturbed(mjx_sweep, capsys):
+def test_crosscheck_carries_an_override_to_the_rerun(mjx_sweep, capsys):
+  """The negative control reaches the re-run: with the C MuJoCo side's ground friction at 0.3
+  the G = 1 episodes jam (measured on calibrated_v1 before the servo-spool cable: agreement
+  0.5), the report flags the change and the verdict is not a pass."""
   assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--override", PERTURBATION,
                    "--quiet"]) == 1
   report = capsys.readouterr().out
-  assert "FAIL" in report and "ground_friction = 0.3" in report
+  assert "ground_friction = 0.3" in report and "PASS" not in report
   saved = json.loads((mjx_sweep / f"crosscheck_{PERTURBATION}.json").read_text())
   assert saved["overrides"] == {"ground_friction": 0.3} and not saved["passed"]
-  assert saved["outcomes"]["agreement"] < crosscheck.Thresholds().min_outcome_agreement
+  assert saved["outcomes"]["agreement"] < 1.0
 
 
 @pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
@@ -210,4 +258,6 @@ def test_cpu_sweep_is_checked_against_mjx(tmp_path):
   result = crosscheck.crosscheck(tmp_path, quiet=True)
   assert result["reference_backend"] == "mujoco" and result["check_backend"] == "mjx"
   assert "reverse" in result["direction"] and result["n_samples"] == 4
-  assert result["passed"], result["checks"]
+  # Four flat episodes resolve no median (nothing fails); success is never on flat ground.
+  assert result["verdict"] == "unresolved", result["checks"]
+  assert not [c for c in result["checks"] if c["verdict"] == "fail"]

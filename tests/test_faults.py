@@ -872,14 +872,16 @@ def test_sweep_grid_range_too_long_or_not_finite_names_the_key(grid, message, tm
 
 def test_run_dt_is_named_and_its_help_gives_the_range_that_runs(capsys):
   assert cli.main(["run", "--backend", "mujoco", "--dt", "0.05"]) == 2
-  assert "--dt = 0.05 is outside the allowed range (0, 0.005]" in capsys.readouterr().err
-  assert cli.main(["run", "--backend", "mujoco", "--dt", "0.004", "--profile",
+  assert "--dt = 0.05 is outside the allowed range (0, 0.003]" in capsys.readouterr().err
+  assert cli.main(["run", "--backend", "mujoco", "--dt", "0"]) == 2
+  assert "--dt = 0 is outside the allowed range (0, 0.003]" in capsys.readouterr().err
+  assert cli.main(["run", "--backend", "mujoco", "--dt", "0.003", "--profile",
                    "uncalibrated"]) == 2
-  assert ("--dt 0.004 is too large for these physical values: stop_timeconst = 0.005 s"
+  assert ("--dt 0.003 is too large for these physical values: stop_timeconst = 0.005 s"
           in capsys.readouterr().err)
   with pytest.raises(SystemExit):
     cli.main(["run", "--help"])
-  assert "time step, s, in (0, 0.005]" in " ".join(capsys.readouterr().out.split())
+  assert "time step, s, in (0, 0.003]" in " ".join(capsys.readouterr().out.split())
 
 
 def test_sweep_parses_every_file_before_running_any(copy, capsys):

@@ -1,9 +1,11 @@
 """The GPU lane (`pytest -m gpu`; skipped where JAX sees no GPU): a GPU install end to end.
 
 The backends a GPU install should have are there (JAX on CUDA, MuJoCo Warp through MJX,
-"auto" choosing Warp), and a small post-row sweep on each device backend agrees with CPU
-MuJoCo by the cross-check's statistics: every sampled episode re-run on CPU MuJoCo
-(`crosscheck.Thresholds`: outcome agreement, McNemar, per-cell Fisher, sign tests).
+"auto" choosing Warp), and a small post-row sweep on the default profile on each device
+backend, 128 episodes, every one re-run on CPU MuJoCo, shows no disagreement by the
+cross-check's checks (`crosscheck.Thresholds`: equivalence of the pooled and per-cell
+traverse probability and of the paired speed, cycles and reorientation, McNemar) and no
+unstable episode; the report, printed, says which checks 128 episodes resolve.
 
 Run it against the installed package, not a checkout (docs/backends.md "GPU"):
   pytest -m gpu tests/test_gpu.py -v
@@ -12,12 +14,13 @@ Run it against the installed package, not a checkout (docs/backends.md "GPU"):
 import jax
 import pytest
 
-from mjx_sidewind import backends, crosscheck, resources, sweep
+from mjx_sidewind import backends, crosscheck, physics, resources, sweep
 
 pytestmark = pytest.mark.gpu
 
-# 2 G x 2 spacings x N_IC episodes, 3 cycles, starting 0.30-0.35 m from the row.
-SWEEP, N_IC = "posts_G_spacing_ci", 16
+# 2 G x 2 spacings x N_IC episodes, 3 cycles, starting 0.30-0.35 m from the row, on the
+# default profile (the file names none).
+SWEEP, N_IC = "posts_G_spacing_ci", 32
 
 
 def test_gpu_backends_are_there():
@@ -37,8 +40,11 @@ def test_small_sweep_agrees_with_cpu_mujoco(backend, tmp_path):
                        sweep.SweepOptions(backend=backend, quiet=True), n_ic=N_IC)
   assert ds.attrs["backend"] == backend and int(ds["unstable"].sum()) == 0
   n = ds["success"].size
+  assert n >= 128
   result = crosscheck.crosscheck(out, samples=n, quiet=True)
   print(crosscheck.report(result))  # the table, for the run's log (pytest -s or -rA)
   assert result["check_backend"] == "mujoco" and result["n_samples"] == n
-  failed = [c for c in result["checks"] if not c["passed"]]
+  assert result["profile"] == physics.DEFAULT_PROFILE
+  failed = [c for c in result["checks"] if c["verdict"] == "fail"]
   assert not failed, f"{backend} vs CPU MuJoCo: {failed}"
+  assert result["outcomes"]["unstable_check"] == 0

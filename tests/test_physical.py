@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import mjx_sidewind as ms
-from conftest import PLAIN_RUN, count_compiles
+from conftest import PLAIN_RUN, DIFFERENCE_STEPS, agrees_with_differences, count_compiles
 from mjx_sidewind import backends
 from mjx_sidewind import cli, physics
 from mjx_sidewind import experiments as ex
@@ -40,7 +40,7 @@ MIXED = physics.with_values(BASE, {
 EVERY_FIELD = physics.with_values(BASE, {
     "ground_friction": 0.5, "post_friction": 0.3, "yaw_limit_deg": 60.0, "pitch_limit_deg": 50.0,
     "stop_timeconst": 0.01, "stop_dampratio": 0.7, "joint_friction": 0.1, "joint_damping": 0.05,
-    "joint_stiffness": 0.2, "cable_stiffness": 1e5, "cable_dampratio": 0.5, "max_tension": 150.0,
+    "joint_stiffness": 0.2, "cable_stiffness": 1e5, "spool_inertia": 60.0, "max_tension": 150.0,
     "anchor_angle_deg": 43.0, "anchor_radius": 0.04, "loosening_rate": 0.05, "module_mass": 0.25,
     "contact_timeconst": 0.01, "contact_dampratio": 0.8, "reel_speed": 0.05, "cable_slack": 0.005})
 assert all(a != b for a, b in zip(EVERY_FIELD, BASE))
@@ -68,14 +68,12 @@ def max_diff(a, b):
 
 # --- the float64 gradient check, in a subprocess ---------------------------------------------
 # d(mean marker x after 100 steps) / d(each of four physical values) by forward mode through
-# Simulator.rollout with the values traced, against central differences (relative step 1e-4),
-# both from one jitted jvp (its primal gives the differences). SMALL robot, MJX, float64, on
-# the calibrated_v1 profile: on the default the anchor angle's derivative parts 2.8 % from
-# the differences (measured; the others by 2e-4 and less): the default's 100 steps are less
-# smooth in it (hinge friction 0.13 N m, a servo loop 8.5x stiffer; the cause not isolated),
-# which says nothing of the derivative code this checks.
+# Simulator.episode_advance with the values traced, against central differences at the
+# relative steps DIFFERENCE_STEPS. SMALL robot, MJX, float64, the default profile, from the
+# state after 1 s.
 GRADIENT_CHECK = r"""
 import json, sys
+STEPS = %r
 import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp, numpy as np
@@ -83,29 +81,36 @@ import mjx_sidewind as ms
 from mjx_sidewind.rollout import flat_initial_conditions
 robot = ms.RobotParams(n_modules=4, body_length=0.44, pitch_joints=(2,), self_contact=False)
 from mjx_sidewind import physics
-sim = ms.Simulator(robot, terrain="flat", physical=physics.profile("calibrated_v1"))
+sim = ms.Simulator(robot, terrain="flat")
 names = ("ground_friction", "cable_stiffness", "anchor_angle_deg", "module_mass")
 gait = ms.GaitParams(*(jnp.float64(x) for x in ms.reference_gait()))
 ic = jax.tree.map(lambda x: x[0], flat_initial_conditions(np.array([0.3])))
 
+# From the body settled for 1 s at the profile's values (the state held fixed), so that no
+# contact or line engages at the start: one that did would make the rollout jump.
+start = jax.jit(lambda: sim.episode_advance(sim.episode_start(gait, ic), gait, ic, 0, 5, 100)[0])()
+
 def mean_x(values):
   p = sim.physical._replace(**dict(zip(names, values)))
-  return sim.rollout(gait, ic, 1, 100, physical=p).markers[-1, :, 0].mean()
+  return sim.episode_advance(start, gait, ic, 5, 1, 100, physical=p)[1].markers[-1, :, 0].mean()
 
 jvp = jax.jit(lambda v, t: jax.jvp(mean_x, (v,), (t,)))
+value_of = jax.jit(mean_x)
 v0 = jnp.asarray([float(getattr(sim.physical, n)) for n in names])
 grad, fd = [], []
 with jax.default_matmul_precision("highest"):
   for i in range(len(names)):
     e = jnp.zeros(len(names)).at[i].set(1.0)
     value, d = jvp(v0, e)
-    h = 1e-4 * float(v0[i])
-    up, down = float(jvp(v0 + h * e, e)[0]), float(jvp(v0 - h * e, e)[0])
     grad.append(float(d))
-    fd.append((up - down) / (2 * h))
+    steps = {}
+    for rel in STEPS:
+      h = rel * float(v0[i])
+      steps[rel] = (float(value_of(v0 + h * e)) - float(value_of(v0 - h * e))) / (2 * h)
+    fd.append(steps)
 print(json.dumps({"names": names, "grad": grad, "fd": fd, "value": float(value),
                   "dtype": str(value.dtype)}))
-"""
+""" % (DIFFERENCE_STEPS,)
 
 
 @pytest.fixture(scope="module")
@@ -203,8 +208,8 @@ def _compiled_and_mapped(sim, p):
 @pytest.mark.parametrize("terrain", ["flat", "posts"])
 def test_model_fields_equal_a_model_compiled_with_the_values(terrain, flat_sim, posts_sim):
   """Every field of physics.FIELDS written from the default model's index equals MuJoCo's
-  compile with the values to 1e-9 relative (measured 4e-13: the inverse weights and the
-  damping from dampratio are rescaled, not recomputed), and every one of them changed."""
+  compile with the values to 1e-9 relative (measured 4e-13: the inverse weights are
+  rescaled, not recomputed), and every one of them changed."""
   sim = flat_sim if terrain == "flat" else posts_sim
   compiled, mapped = _compiled_and_mapped(sim, EVERY_FIELD)
   for name in physics.FIELDS:
@@ -241,16 +246,23 @@ def test_model_fields_batched_and_traced(flat_sim):
   ground = idx.ground_pair
   np.testing.assert_allclose(jac["pair_friction"].ground_friction[ground, :2], 1.0)
   np.testing.assert_allclose(jac["body_mass"].module_mass[idx.module_body], 1.0)
-  np.testing.assert_allclose(jac["actuator_gainprm"].cable_stiffness[:, 0], 1.0)
-  np.testing.assert_allclose(jac["actuator_forcerange"].max_tension[:, 0], -1.0)
+  # The servo gain kp' = 1 / (1 / kp - c) of each line's compliance c: d kp' / d kp = (kp' / kp)^2.
+  gain = m.actuator_gainprm[:, 0]
+  np.testing.assert_allclose(jac["actuator_gainprm"].cable_stiffness[:, 0],
+                             (gain / BASE.cable_stiffness) ** 2, rtol=1e-4)
+  np.testing.assert_allclose(jac["actuator_forcerange"].max_tension, [[-1.0, 1.0]] * m.nu)
   yaw = idx.yaw_jnt
   np.testing.assert_allclose(jac["jnt_range"].yaw_limit_deg[yaw], [[-math.pi / 180,
                                                                     math.pi / 180]] * yaw.sum(),
                              rtol=1e-6)
   np.testing.assert_allclose(jac["jnt_range"].yaw_limit_deg[~yaw], 0.0)
-  # kv = 2 dampratio sqrt(kp m_eff): d kv / d dampratio = kv / dampratio (biasprm[2] = -kv).
-  np.testing.assert_allclose(jac["actuator_biasprm"].cable_dampratio[:, 2],
-                             m.actuator_biasprm[:, 2] / BASE.cable_dampratio, rtol=1e-5)
+  # The spools: armature is the rotor's inertia, damping the back-EMF max_tension / reel_speed.
+  spool = idx.spool_dof
+  np.testing.assert_allclose(jac["dof_armature"].spool_inertia[spool], 1.0)
+  np.testing.assert_allclose(jac["dof_armature"].spool_inertia[~spool], 0.0)
+  np.testing.assert_allclose(jac["dof_damping"].max_tension[spool], 1 / BASE.reel_speed,
+                             rtol=1e-5)
+  np.testing.assert_allclose(jac["dof_damping"].max_tension[~spool], 0.0)
   # The anchors move only the cable sites.
   moved = np.any(jac["site_pos"].anchor_angle_deg != 0, axis=1)
   np.testing.assert_array_equal(moved, idx.cable_site)
@@ -314,9 +326,7 @@ def test_cpu_episode_does_not_depend_on_its_batch(fast_experiment):
   exp, gait = fast_experiment
   ic, phase0, _ = ex.sample_initial_conditions(5, 64, 1.0, 0)
   gaits = ex.gait_batch(gait, phase0)
-  # calibrated_v1, not the default: at dt 2 ms the default's stiffer servo loop is unstable
-  # at this 0.5 Hz gait (15 of 16 episodes, measured; stable at 0.25 Hz and at dt 1 ms).
-  physical = physics.stack([MIXED if e % 4 == 1 else V1 for e in range(64)])
+  physical = physics.stack([MIXED if e % 4 == 1 else BASE for e in range(64)])
   horizon = exp.horizon(gait)
   assert horizon == (CPU_SAMPLES, CPU_EVERY)
 
@@ -335,16 +345,18 @@ def test_cpu_episode_does_not_depend_on_its_batch(fast_experiment):
 
 # --- gradients -------------------------------------------------------------------------------
 def test_forward_gradient_in_physical_values_matches_central_differences(float64_gradient):
-  """float64, 100 steps: d mean marker x / d (ground friction, cable stiffness, anchor angle,
-  module mass) by forward mode through MJX within 1e-6 relative of central differences
-  (measured 3e-11, 2e-10, 4e-8 and 7e-9)."""
+  """float64, 100 steps of the default profile from a settled state: d mean marker x / d
+  (ground friction, cable stiffness, anchor angle, module mass) by forward mode through MJX
+  within 1e-4 relative of central differences at half the step sizes or more (`conftest.
+  agrees_with_differences`: a difference across a contact or line engaging jumps)."""
   out, err = float64_gradient.communicate(timeout=900)
   assert float64_gradient.returncode == 0, err[-3000:]
   result = json.loads(out.strip().splitlines()[-1])
-  grad, fd = np.asarray(result["grad"]), np.asarray(result["fd"])
   assert result["dtype"] == "float64"
-  assert np.all(np.isfinite(grad)) and np.all(grad != 0), dict(zip(result["names"], grad))
-  np.testing.assert_allclose(grad, fd, rtol=1e-6, err_msg=str(result["names"]))
+  for name, derivative, differences in zip(result["names"], result["grad"], result["fd"]):
+    assert np.isfinite(derivative) and derivative != 0, name
+    assert agrees_with_differences(derivative, differences, rtol=1e-4), (name, derivative,
+                                                                          differences)
 
 
 # --- errors ----------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import xarray as xr
 
 from conftest import PLAIN_RUN
 from mjx_sidewind import cli, show
+from mjx_sidewind import model as model_lib
 from mjx_sidewind.types import EpisodeMetrics
 
 N_SAMPLES = 2 * 20  # 2 cycles x 20 samples per cycle
@@ -71,7 +72,7 @@ def test_saved_trajectory_and_model(tiny_posts_sweep, replay):
   m = mujoco.MjModel.from_xml_path(str(files / "ep.xml"))
   assert ds.sizes["sample"] == N_SAMPLES and ds["qpos"].shape == (N_SAMPLES, m.nq)
   assert ds.sizes["cable"] == m.ntendon == m.nu and ds["tension"].shape == (N_SAMPLES, m.nu)
-  assert np.all(ds["tension"] >= 0) and float(ds["tension"].max()) > 0
+  assert np.all(ds["tension"] >= -1e-6) and float(ds["tension"].max()) > 0  # pulls only
   np.testing.assert_allclose(np.diff(ds["time"]), ds.attrs["sample_every"] * ds.attrs["dt_s"])
   # The model file places the posts and starts at the episode's initial state.
   # MJCF writes 6 significant digits.
@@ -86,7 +87,9 @@ def test_saved_trajectory_and_model(tiny_posts_sweep, replay):
     d.qpos[:] = ds["qpos"][s]
     mujoco.mj_fwdPosition(m, d)
     np.testing.assert_allclose(d.site_xpos[sites], ds["markers"][s], atol=1e-3)
-    np.testing.assert_allclose(d.ten_length, ds["cable_length"][s], atol=1e-6)  # 6 digits
+    spools = d.qpos[m.jnt_qposadr[m.actuator_trnid[:, 0]]]  # the span: the tendon less its spool
+    np.testing.assert_allclose(d.ten_length - (model_lib.SPOOL_LINE_M - spools),
+                               ds["cable_length"][s], atol=1e-6)  # 6 digits
   # Keyframe "initial": the centre of geometry where the sweep's IC put it, (0, -distance).
   distance = float(tiny_posts_sweep[1]["ic_distance"].sel(G=1.0).isel(ic=1))
   np.testing.assert_allclose(first[:, :2].mean(0), [0.0, -distance], atol=1e-5)

@@ -180,7 +180,7 @@ def test_time_step_from_the_file_or_the_command_line():
   assert flag.sim_config().dt == 0.003 and flag.overrides == {"dt": 0.003}
   assert store.physics_record(flag)["sim"]["dt"] == 0.003
   assert len({store.sweep_identity(s) for s in (default, from_file, flag)}) == 3
-  with pytest.raises(ValueError, match=r"--dt = 0.01 is outside the allowed range \(0, 0.005\]"):
+  with pytest.raises(ValueError, match=r"--dt = 0.01 is outside the allowed range \(0, 0.003\]"):
     parse_sweep(text, dt=0.01)
 
 

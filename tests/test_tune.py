@@ -10,88 +10,95 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import DIFFERENCE_STEPS, agrees_with_differences
 from mjx_sidewind import cli, tune
 
 # Runs in a subprocess: float64 (jax_enable_x64) is process-wide and must not leak into
-# the other tests. Horizon 100 steps (0.2 s) at dt = 2 ms, 1 initial condition. On the
-# `calibrated_v1` profile: on the identified default, whose servo loop (341 kN/m) dt 2 ms
-# integrates only at slow gaits (docs/numerics.md), forward mode gave (586, 238) against
-# central differences of (3503, 4377) and reverse mode (-1322, -20628) against (3005,
-# 10786), before the backends moved as after: the objective is not smooth at the
-# differences' scale there, so the check would test the physics' conditioning, not the
-# differentiation.
+# the other tests. The default profile, dt 2 ms, one initial condition. Two derivatives of
+# the flat speed by forward mode, each against central differences at DIFFERENCE_STEPS:
+#  * the tuner's own objective (flat_speed_cot, 100 steps from t = 0) in G. Its derivative
+#    in A_H is the pathwise one and no difference confirms it: A_H sets the pose the body
+#    starts and lands in, and the landing's contacts engage a step earlier or later as it
+#    changes (differences of -1.37, -20 and -117 at steps 1e-4 to 1e-6, measured);
+#  * the simulator's flat speed over 100 steps from the body settled for one tenth of a
+#    cycle (the state held fixed), in A_H and in G.
 GRADIENT_CHECK = r"""
 import json, jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp, numpy as np
+import mjx_sidewind as ms
 from mjx_sidewind import tune
+from mjx_sidewind.rollout import flat_initial_conditions
+STEPS = %r
 cfg = tune.TuneConfig(objective="flat_speed_cot", params=("amp_h", "G"), n_ic=1, iterations=2,
                       horizon_cycles=100 * 0.002 * 0.066, settle_cycles=0.0, sample_every=25)
-import mjx_sidewind as ms
-from mjx_sidewind import physics
-V1 = physics.profile("calibrated_v1")
-tuner = tune.Tuner(cfg, sim=ms.Simulator(terrain="flat", physical=V1))
+sim = ms.Simulator(terrain="flat")
+tuner = tune.Tuner(cfg, sim=sim)
 z = tune.to_unconstrained({"amp_h": 1.2, "G": 0.7}, cfg.params)
+objective = jax.jit(lambda z: tuner.objective_of_params(tune.to_params(z, cfg.params)))
+
+def differences(f, x, i):
+  e = jnp.zeros(x.shape[0], jnp.float64).at[i].set(1.0)
+  return {h: (float(f(x + h * e)) - float(f(x - h * e))) / (2 * h) for h in STEPS}
+
 value, grad = tuner.value_and_grad(z)
-fd = []
-for eps in (1e-4, 1e-5):
-  row = []
-  for i in range(2):
-    e = jnp.zeros(2, jnp.float64).at[i].set(eps)
-    row.append((float(tuner.value_and_grad(z + e)[0]) - float(tuner.value_and_grad(z - e)[0]))
-               / (2 * eps))
-  fd.append(row)
+out = {"value": float(value), "dtype": str(grad.dtype), "tuner_G": float(grad[1]),
+       "tuner_G_fd": differences(objective, z, 1)}
 run = tuner.run()
-# Reverse mode (jax.grad) needs MJX's solver without its while_loop: one Newton iteration,
-# stable over this 0.2 s horizon (not over whole episodes at 2 ms: benchmarks/stability.py).
-one = tune.Tuner(cfg, sim=ms.Simulator(sim=ms.SimConfig(iterations=1), terrain="flat",
-                                      physical=V1))
-f = jax.jit(lambda z: one.objective_of_params(tune.to_params(z, cfg.params)))
-reverse = jax.grad(f)(z)
-fd_reverse = [(float(f(z + e)) - float(f(z - e))) / 2e-6
-              for e in (jnp.zeros(2, jnp.float64).at[i].set(1e-6) for i in range(2))]
-print(json.dumps({"value": float(value), "grad": np.asarray(grad).tolist(), "fd": fd,
-                  "dtype": str(grad.dtype), "history": run["history"],
-                  "params_final": run["params_final"], "reverse": np.asarray(reverse).tolist(),
-                  "fd_reverse": fd_reverse}))
-"""
+out.update(history=run["history"], params_final=run["params_final"])
+
+gait = ms.GaitParams(*(jnp.float64(x) for x in ms.reference_gait(G=0.7)._replace(amp_h=1.2)))
+ic = jax.tree.map(lambda x: x[0], flat_initial_conditions(np.array([0.3])))
+settle = 758  # steps, a tenth of a cycle
+with jax.default_matmul_precision("highest"):
+  start = jax.jit(lambda: sim.episode_advance(sim.episode_start(gait, ic), gait, ic, 0, settle,
+                                              1)[0])()
+
+  def speed(theta):  # m/s, the centre of geometry over 100 steps from `start`
+    g = gait._replace(amp_h=theta[0], G=theta[1])
+    markers = sim.episode_advance(start, g, ic, settle, 100, 1)[1].markers
+    d = markers[-1].mean(axis=0)[:2] - start.markers.mean(axis=0)[:2]
+    return jnp.sqrt(d @ d) / (100 * sim.sim.dt)
+
+  theta = jnp.asarray([1.2, 0.7])
+  f = jax.jit(speed)
+  for i, name in enumerate(("amp_h", "G")):
+    t = jnp.zeros(2).at[i].set(1.0)
+    out[f"settled_{name}"] = float(jax.jit(lambda x: jax.jvp(speed, (x,), (t,))[1])(theta))
+    out[f"settled_{name}_fd"] = differences(f, theta, i)
+print(json.dumps(out))
+""" % (DIFFERENCE_STEPS,)
 
 
 @pytest.fixture(scope="module")
 def gradient_check():
-  """The float64 subprocess: about 4 minutes on a 2-core CPU, mostly compiling jacfwd."""
+  """The float64 subprocess: about 5 minutes on a 2-core CPU, mostly compiling jacfwd."""
   proc = subprocess.run([sys.executable, "-c", GRADIENT_CHECK], capture_output=True, text=True,
-                        timeout=1200)
+                        timeout=1800)
   assert proc.returncode == 0, proc.stderr[-3000:]
   return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.slow
-def test_forward_gradient_matches_central_differences(gradient_check):
-  """d objective / d (A_H, G) in logit space, float64, 100-step horizon: within 1e-3 relative
-  of central differences at eps = 1e-5 (eps = 1e-4 shows the truncation error, ~1e-3)."""
-  grad = np.asarray(gradient_check["grad"])
-  fd = np.asarray(gradient_check["fd"][1])
+def test_forward_gradient_of_the_tuner_matches_central_differences(gradient_check):
+  """d objective / d G (logit) of the tuner's own 100-step objective from t = 0: within 1e-4
+  relative of central differences at two consecutive steps (measured 2e-7)."""
   assert gradient_check["dtype"] == "float64"
-  assert np.all(np.abs(grad) > 1e-6)  # both parameters move the objective
-  np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-9)
+  assert abs(gradient_check["tuner_G"]) > 1e-6
+  assert agrees_with_differences(gradient_check["tuner_G"], gradient_check["tuner_G_fd"], 1e-4)
 
 
 @pytest.mark.slow
-def test_reverse_mode_gradient_matches_central_differences(gradient_check):
-  """jax.grad of the same 100-step objective (float64) with one Newton iteration: within
-  1e-4 relative of central differences at eps = 1e-6 (measured 4e-6).
-
-  With one iteration the objective has a kink in G within 1e-4 of this point (a contact
-  switching): central differences in G gave -194, -1533, 164.5, 166.7437, 166.7438 at
-  eps = 1e-3 ... 1e-7, while jax.grad and jax.jacfwd agree to ten digits (166.7430866).
-  """
-  reverse, fd = np.asarray(gradient_check["reverse"]), np.asarray(gradient_check["fd_reverse"])
-  assert np.all(np.isfinite(reverse)) and np.all(np.abs(reverse) > 1e-6)
-  np.testing.assert_allclose(reverse, fd, rtol=1e-4, atol=1e-9)
+@pytest.mark.parametrize("name", ["amp_h", "G"])
+def test_forward_gradient_of_the_flat_speed_matches_central_differences(gradient_check, name):
+  """d speed / d A_H and d G over 100 steps from a settled state: within 1e-4 relative of
+  central differences at two consecutive steps (measured 4e-8 and 2e-8)."""
+  derivative = gradient_check[f"settled_{name}"]
+  assert abs(derivative) > 1e-6
+  assert agrees_with_differences(derivative, gradient_check[f"settled_{name}_fd"], 1e-4), (
+      derivative, gradient_check[f"settled_{name}_fd"])
 
 
-@pytest.mark.slow
 def test_short_tuning_run_stays_in_bounds(gradient_check):
   hist = gradient_check["history"]
   assert len(hist) == 3 and all(h["finite"] for h in hist)

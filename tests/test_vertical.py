@@ -81,7 +81,7 @@ def test_body_points_match_mujoco_kinematics():
   sim = ms.Simulator()
   m, d = sim.mj_model, mujoco.MjData(sim.mj_model)
   angles = np.random.default_rng(1).uniform(-0.8, 0.8, ROBOT.n_joints)
-  d.qpos[7:] = angles
+  d.qpos[sim.hinge_qpos] = angles
   mujoco.mj_kinematics(m, d)
   world = np.array([d.site(f"marker_{k}").xpos for k in range(ROBOT.n_modules + 1)])
   head = world - d.xpos[1]

@@ -21,6 +21,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from mjx_sidewind import model as model_lib
 from mjx_sidewind import physics
 from mjx_sidewind import terrain as terrain_lib
 from mjx_sidewind.backends import STARTUP_CPU_S, Estimate
@@ -156,7 +157,11 @@ def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical
   chunk = (sample_every if sim.uses_slots
            else max(1, round(CHUNK_STEPS / sample_every)) * sample_every)
   qpos_state = slice(1, 1 + m.nq)  # FULLPHYSICS: time, qpos, qvel, ...
+  hinge_state = slice(1 + sim.hinge_qpos.start, 1 + sim.hinge_qpos.stop)
   qvel_lin = slice(1 + m.nq, 1 + m.nq + 3)
+  spool_qvel = slice(1 + m.nq + sim.spool_qvel.start, 1 + m.nq + sim.spool_qvel.stop)
+  back_emf = np.asarray(physics.back_emf_damping(physical), np.float64)[:, None, None]
+  spool_mass = np.asarray(sim.spool_mass(physical), np.float64)[:, None, None]
   prev_spool = spool0
   live = np.arange(batch)  # episodes still stepped
   next_check = check_every
@@ -172,9 +177,10 @@ def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical
     states, sens = mujoco.rollout.rollout([models[i] for i in live], datas, state[live],
                                           inputs, control_spec=control_spec)
     advance_step_progress(len(live) * (stop - start))
-    tension = -sens[:, :, lay.cable_forces]
-    spools = np.concatenate([prev_spool[live, None], controls], axis=1)
-    step_abs, step_signed = cable_work_step(tension, np.diff(spools, axis=1))
+    speed_after = states[:, :, spool_qvel]
+    tension = model_lib.cable_tensions(sens, speed_after, lay, spool_mass[live], back_emf[live],
+                                       sim.sim.dt)
+    step_abs, step_signed = cable_work_step(tension, speed_after * sim.sim.dt)
     cum_abs = done_abs[live, None] + np.cumsum(step_abs, axis=1)
     cum_signed = done_signed[live, None] + np.cumsum(step_signed, axis=1)
     done_abs[live], done_signed[live] = cum_abs[:, -1], cum_signed[:, -1]
@@ -184,7 +190,7 @@ def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical
     clock = np.concatenate([state[live, :1], states[:, :, 0]], axis=1)
     run_bad = bad[live, None] | np.logical_or.accumulate(
         (np.diff(clock, axis=1) <= 0) | ~np.all(np.isfinite(sens), axis=2)
-        | np.any(np.abs(states[:, :, 1 + 7:1 + m.nq]) > sim.bend_bound, axis=2), axis=1)
+        | np.any(np.abs(states[:, :, hinge_state]) > sim.bend_bound, axis=2), axis=1)
     vmax2[live], bad[live] = run_vmax2[:, -1], run_bad[:, -1]
     sel = take[(take >= start) & (take < stop)]
     idx = np.searchsorted(take, sel)
@@ -221,7 +227,7 @@ def _call(sim: Simulator, gait, ic, n_samples, sample_every, n_threads, physical
 def _host_initial_state(sim: Simulator, gaits, ics, physical, templates):
   """The CPU path's initial qpos, mocap positions and t = 0 controls, per episode."""
   def one(g, c, p, tm):
-    qpos = sim.initial_qpos(g, c, p)
+    qpos = sim.initial_qpos(g, c, p, tm)
     return qpos, sim.start_mocap_pos(c, qpos), sim.cable_targets(0.0, g, p, tm)
   return per_episode(one, gaits, ics, physical, templates)
 

@@ -1,5 +1,5 @@
 """`mjx-sidewind crosscheck DIR`: a sample of a finished sweep re-run on the other backend;
-exit 1 when the backends disagree."""
+exit 1 unless it shows the backends agree (a disagreement, or a sample too small to tell)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ def add_parser(sub) -> None:
   from mjx_sidewind.crosscheck import DEFAULT_SAMPLES
   p = sub.add_parser("crosscheck", help=COMMANDS["crosscheck"],
                      description="Re-runs a seeded random sample of a finished sweep's episodes "
-                     "on the other backend (MJX or Warp <-> C MuJoCo), compares outcomes and "
-                     "statistics, writes DIR/crosscheck.md and .json. Exit status: 0 "
-                     "agreement, 1 disagreement, 2 bad input, 3 an I/O failure.")
+                     "on the other backend (MJX or Warp <-> C MuJoCo), tests the equivalence of "
+                     "their statistics within physical margins, writes DIR/crosscheck.md and "
+                     ".json. Exit status: 0 agreement shown, 1 a disagreement or a sample too "
+                     "small to show agreement (the report says which), 2 bad input, 3 an I/O "
+                     "failure.")
   p.add_argument("dir", help="results directory of a finished sweep")
   p.add_argument("--samples", type=int, default=None,
                  help=f"episodes to re-run (default: min({DEFAULT_SAMPLES}, all))")

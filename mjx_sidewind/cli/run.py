@@ -80,7 +80,7 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
   p.add_argument("--seed", type=int, default=0, help="seed of the initial conditions")
   p.add_argument("--dt", type=float, default=None,
                  help=f"time step, s, in (0, {MAX_DT:g}] (default 0.002; docs/numerics.md "
-                 "gives the accuracy of 3-5 ms)")
+                 "gives the accuracy of each)")
   p.add_argument("--work", default="absolute", choices=("absolute", "signed"),
                  help="cable work in the cost of transport")
   p.add_argument("--phase-reference", default=None, choices=("body_position", "plane_index"))
@@ -141,7 +141,7 @@ def _check_run_flags(args) -> tuple[int, dict]:
   """`run`'s (and `show`'s) flags, each checked against its range (params.GAIT_PARAMETERS,
   SCENE_PARAMETERS, terrain_params.PARAMETERS) before jax or MuJoCo is imported, so that
   a bad flag is refused at once: (cycles, SimConfig keyword arguments)."""
-  from mjx_sidewind.params import GAIT_PARAMETERS, SCENE_PARAMETERS, SimConfig
+  from mjx_sidewind.params import GAIT_PARAMETERS, MAX_DT, SCENE_PARAMETERS, SimConfig
   from mjx_sidewind.validate import check_int_range, check_range
 
   family = args.terrain not in DEFAULT_CYCLES
@@ -163,9 +163,11 @@ def _check_run_flags(args) -> tuple[int, dict]:
     row = rows[name]
     if value is not None:
       check_range(flag, value, row.low, row.high, low_inclusive=row.low_inclusive)
+  if args.dt is not None:
+    check_range("--dt", args.dt, 0.0, MAX_DT, low_inclusive=False)
   sim_kwargs = {k: v for k, v in (("dt", args.dt), ("phase_reference", args.phase_reference))
                 if v is not None}
-  SimConfig(**sim_kwargs)  # checks --dt
+  SimConfig(**sim_kwargs)
   return cycles, sim_kwargs
 
 

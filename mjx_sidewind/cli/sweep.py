@@ -42,7 +42,7 @@ def add_parser(sub) -> None:
   p.add_argument("--dt", type=float, default=None,
                  help=f"physics and control step, s, in (0, {MAX_DT:g}], replacing the file's "
                  "(default: the file's, else 0.002; docs/numerics.md gives the accuracy "
-                 "of 3-5 ms)")
+                 "of each)")
   p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
   p.add_argument("--force", action="store_true",
                  help=f"start a sweep of more than {MAX_STEPS:.0e} simulated steps")
