@@ -442,11 +442,10 @@ def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> 
   yaw = np.array([p == HORIZONTAL for p in planes])
   hinge_dof = np.zeros(m.nv, bool)
   hinge_dof[m.jnt_dofadr[hinge]] = True
-  spool_dof, spool_body = np.zeros(m.nv, bool), np.zeros(m.nbody, bool)
+  spool_dof = np.zeros(m.nv, bool)
   for k in range(1, robot.n_modules):
     for side in SIDES:
       spool_dof[m.jnt_dofadr[m.joint(spool_name(k, side)).id]] = True
-      spool_body[m.body(spool_name(k, side)).id] = True
   module_body = np.zeros(m.nbody, bool)
   for i in range(robot.n_modules):
     module_body[m.body(module_name(i)).id] = True
@@ -468,6 +467,6 @@ def model_index(m: mujoco.MjModel, robot: RobotParams, base: PhysicalParams) -> 
                     base_spool_inertia=float(base.spool_inertia), dt=float(m.opt.timestep),
                     ground_pair=ground,
                     post_pair=post, hinge_jnt=hinge, yaw_jnt=yaw, hinge_dof=hinge_dof,
-                    spool_dof=spool_dof, module_body=module_body, spool_body=spool_body,
+                    spool_dof=spool_dof, module_body=module_body,
                     site_centre=site_centre, site_axial=axial, site_lateral=lateral,
                     cable_site=cable_site)

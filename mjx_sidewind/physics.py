@@ -401,7 +401,6 @@ class ModelIndex:
   hinge_dof: np.ndarray  # (nv,) bool
   spool_dof: np.ndarray  # (nv,) bool
   module_body: np.ndarray  # (nbody,) bool
-  spool_body: np.ndarray  # (nbody,) bool
   site_centre: np.ndarray  # (nsite, 3): cable site position without its L1, L2 offsets
   site_axial: np.ndarray  # (nsite, 3): unit direction of the L2 offset (0 for other sites)
   site_lateral: np.ndarray  # (nsite, 3): unit direction of the L1 offset
@@ -447,7 +446,7 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
 
   mass_ratio = p.module_mass / idx.base_mass
   l1_ratio2 = (l1 / idx.base_l1) ** 2
-  # A spool's mobility: 1 / (its body's mass + armature), compiled and new.
+  # A spool's mobility along its line: 1 / (its body's mass + armature), compiled and new.
   spool_ratio = (SPOOL_BODY_MASS_KG + idx.base_spool_inertia) / (SPOOL_BODY_MASS_KG
                                                                    + p.spool_inertia)
   out["body_mass"] = xp.where(idx.module_body, p.module_mass, f(b["body_mass"]))
@@ -460,10 +459,11 @@ def model_fields(idx: ModelIndex, p: PhysicalParams, xp=np) -> dict:
   out["body_subtreemass"] = xp.where(idx.module_body, subtree * mass_ratio,
                                      xp.where(world, subtree + robot_mass * (mass_ratio - 1),
                                               subtree))
-  body_scale = xp.where(idx.module_body, 1.0 / mass_ratio,
-                        xp.where(idx.spool_body, spool_ratio, 1.0))
-  out["body_invweight0"] = f(b["body_invweight0"]) * body_scale[:, None]
-  out["dof_invweight0"] = f(b["dof_invweight0"]) * xp.where(idx.spool_dof, spool_ratio,
+  # MuJoCo's body and dof inverse weights leave armature out (a spool's stay 1 / its body's
+  # mass); the tendon's below take it in.
+  out["body_invweight0"] = (f(b["body_invweight0"])
+                            * xp.where(idx.module_body, 1.0 / mass_ratio, 1.0)[:, None])
+  out["dof_invweight0"] = f(b["dof_invweight0"]) * xp.where(idx.spool_dof, 1.0,
                                                              1.0 / mass_ratio)
   # A cable's J M^-1 J^T at qpos0: its span's (through the robot) plus its spool's (a tree
   # of its own, unit lever arm).

@@ -42,7 +42,7 @@ def test_run_table(capsys):
     (["--amp-h", "91"], "--amp-h (deg) = 91.0"),
     (["--xi-h", "0"], "--xi-h = 0.0"),
     (["--omega", "-1"], "--omega (Hz) = -1.0"),
-    (["--dt", "0"], "--dt = 0 is outside the allowed range (0, 0.003]"),
+    (["--dt", "0"], "--dt = 0.0 is outside the allowed range (0, 0.003]"),
     (["--cycles", "1"], "--cycles"),
 ])
 def test_bad_input_exits_nonzero_naming_field(args, field, capsys):

@@ -874,7 +874,7 @@ def test_run_dt_is_named_and_its_help_gives_the_range_that_runs(capsys):
   assert cli.main(["run", "--backend", "mujoco", "--dt", "0.05"]) == 2
   assert "--dt = 0.05 is outside the allowed range (0, 0.003]" in capsys.readouterr().err
   assert cli.main(["run", "--backend", "mujoco", "--dt", "0"]) == 2
-  assert "--dt = 0 is outside the allowed range (0, 0.003]" in capsys.readouterr().err
+  assert "--dt = 0.0 is outside the allowed range (0, 0.003]" in capsys.readouterr().err
   assert cli.main(["run", "--backend", "mujoco", "--dt", "0.003", "--profile",
                    "uncalibrated"]) == 2
   assert ("--dt 0.003 is too large for these physical values: stop_timeconst = 0.005 s"
