@@ -124,9 +124,8 @@ UNKNOWNS = (
             "P Gain (640; full PWM at 177 ticks: 228.5 kN/m); the source reports no change "
             "of gains, and a lower gain makes the G = 0 body softer than the servo is out "
             "of the box. Upper: 1.5x that gain (960 of the control table's 0-16383), the "
-            "stiffest loop the 2 ms step integrates: benchmarks/results/stability.json's "
-            "profile (40 kN/m) runs at 6 ms and resets at 8 ms, and at equal k dt^2 6 ms at "
-            "40 kN/m is 2 ms at 360 kN/m"),
+            "stiffest loop the 2 ms step integrated as an explicit spring, the cable before "
+            "the servo-spool one (which resolves up to 3x: physics.PARAMETERS)"),
     Unknown("max_tension", 0.9 * physics.STALL_TENSION_N, physics.STALL_TENSION_N,
             "tension limit, N: the stall torque at the default PWM limit (885, full PWM) "
             "over the pulley radius, 1.4 N m / 4.75 mm at 11.1 V (datasheet); lower: 10 % "

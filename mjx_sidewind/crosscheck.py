@@ -200,17 +200,17 @@ def compare(ref: EpisodeMetrics | TerrainMetrics, check: EpisodeMetrics | Terrai
                      "fisher_p": fisher_exact(k_ref, size - k_ref, k_check, size - k_check)})
 
   cell_verdict = max((r["verdict"] for r in per_cell), key=VERDICTS.index)
-  rows = [{"name": "pooled success difference", "value": outcomes["success_difference"],
-           "interval": list(pooled), "margin": t.success_margin,
-           "verdict": equivalence(pooled, t.success_margin)},
-          {"name": "per-cell success differences", "value": None,
+  rows = [{"name": "pooled success difference", "kind": "equivalence",
+           "value": outcomes["success_difference"], "interval": list(pooled),
+           "margin": t.success_margin, "verdict": equivalence(pooled, t.success_margin)},
+          {"name": "per-cell success differences", "kind": "equivalence", "value": None,
            "interval": None, "margin": None, "verdict": cell_verdict},
-          {"name": "McNemar p, success (paired)", "value": outcomes["mcnemar_p"],
-           "interval": None, "margin": t.mcnemar_alpha,
+          {"name": "McNemar p, success (paired)", "kind": "difference",
+           "value": outcomes["mcnemar_p"], "interval": None, "margin": t.mcnemar_alpha,
            "verdict": "pass" if outcomes["mcnemar_p"] >= t.mcnemar_alpha else "fail"}]
-  rows += [{"name": f"median difference, {k.replace('_', ' ')}", "value": d.get("median"),
-            "interval": d["median_interval"], "margin": d["margin"], "verdict": d["verdict"]}
-           for k, d in differences.items()]
+  rows += [{"name": f"median difference, {k.replace('_', ' ')}", "kind": "equivalence",
+            "value": d.get("median"), "interval": d["median_interval"], "margin": d["margin"],
+            "verdict": d["verdict"]} for k, d in differences.items()]
   for r in rows:
     r["passed"] = r["verdict"] == "pass"
   verdict = max((r["verdict"] for r in rows), key=VERDICTS.index)
@@ -374,10 +374,12 @@ def report(result: dict) -> str:
               + ". Disagreement is the expected result.", ""]
   lines += ["| check | estimate | interval | margin | verdict |", "| --- " * 5 + "|"]
   for c in r["checks"]:
-    interval = "-" if c["interval"] is None else "[" + ", ".join(
-        _fmt(v) if v is not None else "inf" for v in c["interval"]) + "]"
-    margin = ("-" if c["margin"] is None else f"p >= {_fmt(c['margin'])}" if c["interval"] is None
-              else f"+-{_fmt(c['margin'])}")
+    if c["interval"] is None:  # McNemar, the per-cell rows, or a quantity without pairs
+      interval = "no pairs" if c["name"].startswith("median") else "-"
+    else:
+      interval = "[" + ", ".join(_fmt(v) if v is not None else "inf" for v in c["interval"]) + "]"
+    margin = ("per cell" if c["margin"] is None else f"p >= {_fmt(c['margin'])}"
+              if c["kind"] == "difference" else f"+-{_fmt(c['margin'])}")
     word = c["verdict"] if c["verdict"] == "pass" else f"**{c['verdict']}**"
     lines.append(f"| {c['name']} | {_fmt(c['value'])} | {interval} | {margin} | {word} |")
   lines += ["", "## Outcomes", "", "| outcome | reference | re-run | agreement |",

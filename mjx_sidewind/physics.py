@@ -143,9 +143,11 @@ PARAMETERS: dict[str, Parameter] = {
     "joint_damping": Parameter("N m s/rad", 0.0, 10.0, "assumption: none"),
     "joint_stiffness": Parameter("N m/rad", 0.0, 10.0, "assumption: the skin does not resist "
                                  "bending"),
-    "cable_stiffness": Parameter("N/m", 1e3, 1e7, "datasheet-derived: XL430 default position "
-                                 "gain (640; full PWM at 177 ticks) over the 4.75 mm pulley; "
-                                 "the line itself is inextensible"),
+    "cable_stiffness": Parameter("N/m", 1e3, 3 * UNCALIBRATED_CABLE_STIFFNESS,
+                                 "datasheet-derived: XL430 default position gain (640; full "
+                                 "PWM at 177 ticks) over the 4.75 mm pulley; the line itself is "
+                                 "inextensible. Upper: 3x that gain, below the line's stiffness "
+                                 "as the step resolves it (4x: LINE_COMPLIANCE_M_PER_N)"),
     "spool_inertia": Parameter("kg", 1.0, 2000.0, "estimate: a 5e-8 kg m^2 rotor through the "
                                "257.4:1 gears at the 4.75 mm pulley (J N^2 / r^2)"),
     "max_tension": Parameter("N", 1.0, 1000.0, "datasheet: stall torque 1.4 N m / pulley "
@@ -262,14 +264,17 @@ def validate(p: PhysicalParams, robot: RobotParams = RobotParams(), dt: float | 
         raise ValueError(f"{name} = {float(np.min(getattr(p, name))):g} s must be at least "
                          f"2 * dt = {2 * dt:g} s for MuJoCo to resolve it")
     # The servo loop acts on the spool's inertia alone while its line is slack: its natural
-    # frequency sqrt(kp / m) must be resolved by the step.
-    omega_dt = np.sqrt(np.asarray(p.cable_stiffness) / np.asarray(p.spool_inertia)) * dt
+    # frequency sqrt(kp / m) must be resolved by the step, kp the gain of a line at its full
+    # compliance (`servo_gain`), the largest any line gets.
+    gain = servo_gain(np.asarray(p.cable_stiffness), LINE_COMPLIANCE_M_PER_N)
+    omega_dt = np.sqrt(gain / np.asarray(p.spool_inertia)) * dt
     if np.any(omega_dt > SERVO_RESOLUTION):
       worst = int(np.argmax(np.broadcast_to(omega_dt, np.broadcast(omega_dt).shape).ravel()))
       kp = float(np.ravel(np.broadcast_to(p.cable_stiffness, np.shape(omega_dt)))[worst])
-      raise ValueError(f"spool_inertia must be at least cable_stiffness x (dt / "
-                       f"{SERVO_RESOLUTION:g})^2 = {kp * (dt / SERVO_RESOLUTION) ** 2:.4g} kg at "
-                       f"dt = {dt:g} s, for the step to resolve the servo loop on its spool")
+      need = float(servo_gain(kp, LINE_COMPLIANCE_M_PER_N)) * (dt / SERVO_RESOLUTION) ** 2
+      raise ValueError(f"spool_inertia must be at least {need:.4g} kg at dt = {dt:g} s with "
+                       f"cable_stiffness = {kp:g} N/m, for the step to resolve the servo loop "
+                       f"on its spool (its gain x (dt / {SERVO_RESOLUTION:g})^2)")
   return p
 
 
