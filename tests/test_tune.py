@@ -99,6 +99,7 @@ def test_forward_gradient_of_the_flat_speed_matches_central_differences(gradient
       derivative, gradient_check[f"settled_{name}_fd"])
 
 
+@pytest.mark.slow
 def test_short_tuning_run_stays_in_bounds(gradient_check):
   hist = gradient_check["history"]
   assert len(hist) == 3 and all(h["finite"] for h in hist)
