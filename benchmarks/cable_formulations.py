@@ -29,6 +29,8 @@ import math
 import pathlib
 import sys
 
+import numpy as np
+
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
@@ -52,6 +54,15 @@ def _install_variant(stability, variant: str) -> None:
     sim.index = model_lib.model_index(m, sim.robot, sim.physical)
     return sim
   stability.simulator = with_variant
+
+
+def _revision(package: pathlib.Path) -> str:
+  """The git revision of the package's checkout (with "-dirty" for uncommitted changes)."""
+  import subprocess  # noqa: PLC0415
+
+  run = lambda *a: subprocess.run(["git", "-C", str(package), *a], capture_output=True,  # noqa: E731
+                                  text=True).stdout.strip()
+  return run("rev-parse", "--short", "HEAD") + ("-dirty" if run("status", "--porcelain") else "")
 
 
 def measure(args) -> None:
@@ -90,6 +101,7 @@ def measure(args) -> None:
       stability.print_row(r)
     out.write_text(json.dumps({
         "command": " ".join(sys.argv), "package": str(pathlib.Path(mjx_sidewind.__file__).parent),
+        "revision": _revision(pathlib.Path(mjx_sidewind.__file__).parent),
         "variant": args.variant, "label": args.label, "backend": "mujoco (CPU, C)",
         "physical": physics.as_dict(base), "rows": rows}, indent=1))
   print(f"wrote {out}")
@@ -98,13 +110,15 @@ def measure(args) -> None:
 MOVING_BL_PER_CYCLE = 0.05  # a flat-ground reference speed below this is no gait to compare
 
 
-def table(paths) -> None:
-  """One line per formulation and dt: flat speed error (largest over the episodes whose
-  reference moves, MOVING_BL_PER_CYCLE),
-  unstable episodes, post-row success matches and |cycles| error, CPU time per step."""
-  print("| formulation | dt, ms | unstable (flat + posts) | flat speed error, max (moving G) | post-row "
-        "success as the reference | mean abs diff cycles to traverse | CPU s per sim s |")
-  print("| --- " * 7 + "|")
+def table(paths) -> list[str]:
+  """The comparison table's lines (markdown), one row per formulation and dt: unstable
+  episodes, flat speed error (largest over the episodes whose reference moves,
+  MOVING_BL_PER_CYCLE), post-row episodes whose success is the reference's, the largest
+  mean |difference| of cycles to traverse, CPU time per simulated second."""
+  lines = ["| formulation | dt, ms | unstable (flat + posts) | flat speed, BL/cycle (G 0 / 1) "
+           "| flat speed error, max (moving G) | post-row successes (G 0 / 1) "
+           "| post-row success as the reference | mean abs diff cycles to traverse "
+           "| CPU s per sim s |", "| --- " * 9 + "|"]
   for path in paths:
     run = json.loads(pathlib.Path(path).read_text())
     by_dt = {}
@@ -113,11 +127,10 @@ def table(paths) -> None:
     refs = {r["G"]: r for r in by_dt[min(by_dt)] if r["kind"] == "flat"}
     for dt, rows in by_dt.items():
       if any("error" in r for r in rows):
-        print(f"| {run['label']} | {dt * 1e3:g} | refused: {rows[0]['error']} | | | | |")
+        lines.append(f"| {run['label']} | {dt * 1e3:g} | refused: {rows[0]['error']} | | | | | | |")
         continue
       flat = [r for r in rows if r["kind"] == "flat"]
       posts = [r for r in rows if r["kind"] == "posts"]
-      n_flat = 2 * len(flat)
       unstable = sum(2 - 2 * r["stable"] for r in flat) + sum(r["n_unstable"] for r in posts)
       # Relative speed errors where the reference gait moves (G = 1.5 loses it: 0.01 BL/cycle).
       errors = [e for r in flat for e, v in zip(r.get("speed_rel_error", []),
@@ -127,10 +140,16 @@ def table(paths) -> None:
       same = sum(r.get("same_success", r["n_episodes"]) for r in posts)
       total = sum(r["n_episodes"] for r in posts)
       cycles = [r.get("cycles_abs_diff_mean", 0.0) for r in posts]
-      cyc = "-" if not posts or "same_success" not in posts[0] else f"{max(cycles):.2f}"
+      cyc = ("-" if not posts or "same_success" not in posts[0] else
+             f"{np.nanmax(cycles):.2f}" if np.isfinite(cycles).any() else "none crossed")
       cpu = sum(r["cpu_s_per_sim_s"] for r in rows) / len(rows)
-      print(f"| {run['label']} | {dt * 1e3:g} | {unstable} of {n_flat + total} | {err} | "
-            f"{same} of {total} | {cyc} | {cpu:.3f} |")
+      speeds = " / ".join(f"{np.mean(r['speed_bl_per_cycle']):.3f}" for r in flat
+                          if r["G"] in (0.0, 1.0))
+      wins = " / ".join(f"{r['n_success']}" for r in posts)
+      lines.append(f"| {run['label']} | {dt * 1e3:g} | {unstable} of {2 * len(flat) + total} | "
+                   f"{speeds} | {err} | {wins} of {posts[0]['n_episodes'] if posts else 0} | "
+                   f"{same} of {total} | {cyc} | {cpu:.3f} |")
+  return lines
 
 
 def main():
@@ -150,7 +169,7 @@ def main():
   parser.add_argument("--out", default="cable_formulation.json")
   args = parser.parse_args()
   if args.table:
-    table(args.table)
+    print("\n".join(table(args.table)))
     return
   args.label = args.label or args.variant
   measure(args)

@@ -11,6 +11,8 @@ import sys
 
 import numpy as np
 
+import cable_formulations
+
 ROOT = pathlib.Path(__file__).resolve().parent
 RESULTS = ROOT / "results"
 
@@ -91,55 +93,55 @@ def gpu(lines):
     lines.append("")
 
 
-def stability(lines):
-  s = load("stability.json")
-  if not s:
+FORMULATIONS = ("cable_formulation_servo_spool.json", "cable_formulation_spring.json",
+                "cable_formulation_spring_be.json", "cable_formulation_spring_capped.json")
+
+
+def formulations(lines):
+  paths = [RESULTS / name for name in FORMULATIONS if (RESULTS / name).exists()]
+  if not paths:
     return
-  ref = tuple(s["reference"][k] for k in ("dt", "integrator", "iterations"))
-  key = lambda r: (r["dt"], r["integrator"], r["iterations"])  # noqa: E731
-  flat_ref = {r["G"]: np.asarray(r["speed_bl_per_cycle"]) for r in s["rows"]
-              if r["kind"] == "flat" and key(r) == ref}
-  rows = []
-  for case in sorted({key(r) for r in s["rows"]}):
-    flat = [r for r in s["rows"] if key(r) == case and r["kind"] == "flat"]
-    posts = [r for r in s["rows"] if key(r) == case and r["kind"] == "posts"]
-    error = max(float(np.max(np.abs(np.asarray(r["speed_bl_per_cycle"]) / flat_ref[r["G"]] - 1)))
-                for r in flat)
-    same = (f"{sum(r['same_success'] for r in posts)} of {sum(r['n_episodes'] for r in posts)}"
-            if posts and "same_success" in posts[0] else "reference" if posts else "-")
-    rows.append([f"{case[0] * 1e3:g}", case[1], case[2],
-                 "yes" if all(r["stable"] for r in flat + posts) else "no",
-                 "reference" if case == ref else f"{100 * error:.1f} %", same,
-                 f"{posts[0]['cpu_s_per_sim_s']:.4f}" if posts else "-"])
-  lines.append("**Time step and solver** (`stability.py`, CPU MuJoCo, default profile; flat: "
-               "the reference gait at G 0, 0.5, 1, 2 episodes of 3 cycles; post row: 16 "
-               "episodes at G 0 and 1, spacing 0.7 m, 10 cycles; against dt 1 ms, "
-               "implicitfast, Newton 4; unstable = MuJoCo reset the state or a speed over 5 m/s):\n")
-  lines += table(["dt, ms", "integrator", "Newton iterations", "stable",
-                  "flat speed error, max", "post-row success as at 1 ms",
-                  "CPU s per simulated s (post row)"], rows)
+  revisions = ", ".join(sorted({json.loads(p.read_text()).get("revision", "unrecorded") for p in paths}))
+  lines.append("**The cable's formulation and the time step** (`cable_formulations.py`, CPU "
+               "MuJoCo on a 2-core CPU, default profile, implicitfast, Newton at the package's "
+               f"default iterations; revisions {revisions}; each formulation against its own "
+               "dt 0.25 ms run; flat: the reference gait at G 0, 1, 1.5, 2 episodes of 2 "
+               "cycles; post row: 16 episodes at each of G 0 and 1, spacing 0.7 m, 10 cycles; "
+               "unstable = MuJoCo reset the state or a speed over 5 m/s):\n")
+  lines += cable_formulations.table(paths)
   lines.append("")
 
 
-def cables(lines):
-  c = load("cable_models.json")
-  if not c:
-    return
-  lines.append("**Cable models** (`cable_models.py`, dt = 2 ms; MJX vs CPU: largest marker "
-               "difference over 200 steps from the same settled state; jvp: forward-mode "
-               "derivative of the centre's x after 100 more steps with respect to G):\n")
-  lines += table(["cable", "stable 2 cycles", "RMS joint error, deg", "displacement in 2 cycles, BL",
-                  "MJX vs CPU, m", "d x / d G (jvp), m"],
-                 [[r["kind"], "yes" if r["finite_2_cycles"] else "no",
-                   f"{r['rms_tracking_deg']:.2f}", f"{r['displacement_bl_2_cycles']:.3f}",
-                   f"{r['mjx_vs_cpu_marker_diff_m_200_steps']:.1e}", f"{r['jvp_dx_dG']:.3g}"]
-                  for r in c["rows"]])
-  lines.append("")
+def gradient_horizon_table(run) -> list[str]:
+  """A `gradient_horizon.py` result as a markdown table, one row per point, parameter and
+  horizon."""
+  steps = run.get("steps") or list(run["rows"][0]["central_differences"])
+  out = [f"{run['label']}: d speed / d parameter from a settled state (float64, dt 2 ms, "
+         f"confirmed = two consecutive steps within {run['rtol']:g} relative)", ""]
+  out += table(["point (A_H, G)", "parameter", "horizon, steps", "forward mode",
+                "central differences (steps " + ", ".join(f"{float(h):g}" for h in steps) + ")",
+                "confirmed", "max tangent, m per unit"],
+               [[f"{r['point'][0]:g}, {r['point'][1]:g}", r["parameter"], r["horizon_steps"],
+                 f"{r['forward_mode']:.6g}",
+                 ", ".join(f"{v:.4g}" for v in r["central_differences"].values()),
+                 "yes" if r["confirmed"] else "no", f"{r['tangent_max_m_per_unit']:.3g}"]
+                for r in run["rows"]])
+  return out
+
+
+def gradients(lines):
+  for name in ("gradient_horizon_servo_spool.json", "gradient_horizon_spring.json"):
+    run = load(name)
+    if run:
+      lines.append(f"**Gradients by horizon** (`gradient_horizon.py`, `{name}`, MJX on a "
+                   "2-core CPU):\n")
+      lines += gradient_horizon_table(run)
+      lines.append("")
 
 
 def main():
   lines = []
-  for section in (ablation, core, gpu, stability, cables):
+  for section in (ablation, core, gpu, formulations, gradients):
     section(lines)
   text = "\n".join(lines)
   if "--write" in sys.argv:

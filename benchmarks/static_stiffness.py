@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mjx_sidewind import physics, statics
+from mjx_sidewind.params import SimConfig
 from mjx_sidewind.params import RobotParams
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -65,7 +66,7 @@ def main():
   out = pathlib.Path(args.out)
   out.write_text(json.dumps({"profile": args.profile, "values": physics.as_dict(p),
                              "force_N": args.force, "module": args.module,
-                             "phase_rad": args.phase, "dt_s": statics.STATIC_DT,
+                             "phase_rad": args.phase, "dt_s": SimConfig().dt,
                              "device": "CPU MuJoCo", "rows": rows}, indent=1))
   fig = Figure(figsize=(11, 3.6), layout="constrained")
   joints = np.arange(1, len(planes) + 1)
