@@ -1,7 +1,7 @@
 """MJX against CPU MuJoCo on the same model, and compile-once batching.
 
 Tolerances. MJX runs in float32, C MuJoCo in float64, and both solve the
-contact problem iteratively with the same settings (Newton, 4 iterations, 4
+contact problem iteratively with the same settings (Newton, 8 iterations, 4
 line-search steps), so agreement is limited by float32 round-off amplified by
 stiff cables (228 kN/m) and contacts:
   * one step from the same state: velocities to 2e-3 (m/s or rad/s: constraint

@@ -2,7 +2,7 @@
 
 Warp runs its CPU kernels here (LLVM-compiled on first use, then cached in
 ~/.cache/warp; a few hundred env-steps/s), so horizons are short. Both
-implementations solve the same contact problem (Newton, 4 iterations, 4
+implementations solve the same contact problem (Newton, 8 iterations, 4
 line-search steps); Warp in float32, C MuJoCo in float64. Tolerances are
 those of tests/test_mjx.py for MJX's JAX implementation, which Warp meets with
 room to spare (measured here: markers within 2.3 mm of C MuJoCo over 1 s with
@@ -45,16 +45,14 @@ def test_warp_posts_act_and_agree_with_cpu_mujoco(reference):
 
 @needs_warp
 @pytest.mark.slow  # 43 s on 2 cores; Warp against CPU MuJoCo runs in the GPU lane (tests/test_gpu.py)
-def test_warp_episode_tracks_cpu_mujoco(reference):
-  """1 s of the reference gait from two headings, controller and sensors included:
-  markers within 1 cm and cable work within 10 % of C MuJoCo (test_mjx's bounds for a
-  1.5 s MJX episode), on the `calibrated_v1` profile (6.7 mm, measured). On the default,
-  whose servo loop is 8.5x stiffer, the two part by 7.5 cm in 1 s (MJX stays within 1 cm:
-  test_mjx; docs/numerics.md)."""
+def test_warp_episode_tracks_cpu_mujoco(flat_sim, reference):
+  """1 s of the reference gait from two headings on the default profile, controller and
+  sensors included: markers within 1 cm and cable work within 10 % of C MuJoCo (test_mjx's
+  bounds for a 1.5 s MJX episode; measured 0.75 mm and 0.02 %). Before the servo-spool cable the
+  default's explicit 341 kN/m servo spring parted the two by 7.5 cm in 1 s."""
   gaits = batch_gait(reference, 2)
   ic = flat_initial_conditions(np.array([0.3, 2.0]))
-  sim = ms.Simulator(terrain="flat", physical=physics.profile("calibrated_v1"))
-  warp, mj = (backends.run(sim, b, gaits, ic, 5, 100) for b in ("warp", "mujoco"))
+  warp, mj = (backends.run(flat_sim, b, gaits, ic, 5, 100) for b in ("warp", "mujoco"))
   err = np.max(np.abs(warp.markers - mj.markers))
   assert err < 1e-2, f"max |Warp - MuJoCo| marker over 1 s = {err:.3g} m"
   np.testing.assert_allclose(warp.cable_work_abs[:, -1], mj.cable_work_abs[:, -1], rtol=0.1)
