@@ -31,7 +31,6 @@ from mjx_sidewind.types import ExperimentConfig
 
 SMALL = ms.RobotParams(n_modules=4, body_length=0.44, pitch_joints=(2,), self_contact=False)
 BASE = physics.profile()
-V1 = physics.profile("calibrated_v1")
 # The mixed episode: bend limit, mass, anchors, cable, joint friction, tension, ground.
 MIXED = physics.with_values(BASE, {
     "yaw_limit_deg": 60.0, "module_mass": 0.25, "anchor_angle_deg": 43.0,
