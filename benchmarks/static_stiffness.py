@@ -18,8 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mjx_sidewind import physics, statics
-from mjx_sidewind.params import SimConfig
-from mjx_sidewind.params import RobotParams
+from mjx_sidewind.params import RobotParams, SimConfig
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 G_VALUES = (0.0, 0.5, 1.0)
