@@ -21,7 +21,9 @@ from mjx_sidewind import cli, tune
 #    starts and lands in, and the landing's contacts engage a step earlier or later as it
 #    changes (differences of -1.37, -20 and -117 at steps 1e-4 to 1e-6, measured);
 #  * the simulator's flat speed over 100 steps from the body settled for one tenth of a
-#    cycle (the state held fixed), in A_H and in G.
+#    cycle (the state held fixed), in A_H and in G, at (A_H, G) = (1.309 rad, 1.0): there
+#    both have a plateau of differences (benchmarks/results/gradient_horizon_servo_spool.json);
+#    at (1.2, 0.7) A_H's differences jump at every step but the smallest.
 GRADIENT_CHECK = r"""
 import json, jax
 jax.config.update("jax_enable_x64", True)
@@ -47,9 +49,11 @@ out = {"value": float(value), "dtype": str(grad.dtype), "tuner_G": float(grad[1]
 run = tuner.run()
 out.update(history=run["history"], params_final=run["params_final"])
 
-gait = ms.GaitParams(*(jnp.float64(x) for x in ms.reference_gait(G=0.7)._replace(amp_h=1.2)))
+SETTLED_POINT = (1.309, 1.0)  # (A_H rad, G)
+gait = ms.GaitParams(*(jnp.float64(x) for x in ms.reference_gait(G=SETTLED_POINT[1])._replace(
+    amp_h=SETTLED_POINT[0])))
 ic = jax.tree.map(lambda x: x[0], flat_initial_conditions(np.array([0.3])))
-settle = 758  # steps, a tenth of a cycle
+settle = 760  # steps, a tenth of a cycle (gradient_horizon.py's)
 with jax.default_matmul_precision("highest"):
   start = jax.jit(lambda: sim.episode_advance(sim.episode_start(gait, ic), gait, ic, 0, settle,
                                               1)[0])()
@@ -60,7 +64,7 @@ with jax.default_matmul_precision("highest"):
     d = markers[-1].mean(axis=0)[:2] - start.markers.mean(axis=0)[:2]
     return jnp.sqrt(d @ d) / (100 * sim.sim.dt)
 
-  theta = jnp.asarray([1.2, 0.7])
+  theta = jnp.asarray(SETTLED_POINT)
   f = jax.jit(speed)
   for i, name in enumerate(("amp_h", "G")):
     t = jnp.zeros(2).at[i].set(1.0)
@@ -82,8 +86,10 @@ def gradient_check():
 @pytest.mark.slow
 def test_forward_gradient_of_the_tuner_matches_central_differences(gradient_check):
   """d objective / d G (logit) of the tuner's own 100-step objective from t = 0: within 1e-4
-  relative of central differences at two consecutive steps (measured 2e-7)."""
+  relative of central differences at two consecutive steps (measured 3e-9 and 7e-8)."""
   assert gradient_check["dtype"] == "float64"
+  print(f"d objective / d G: forward mode {gradient_check['tuner_G']:.9g}, central differences "
+        f"{gradient_check['tuner_G_fd']}")  # the measurement, for the run's log (-rA)
   assert abs(gradient_check["tuner_G"]) > 1e-6
   assert agrees_with_differences(gradient_check["tuner_G"], gradient_check["tuner_G_fd"], 1e-4)
 
@@ -92,8 +98,11 @@ def test_forward_gradient_of_the_tuner_matches_central_differences(gradient_chec
 @pytest.mark.parametrize("name", ["amp_h", "G"])
 def test_forward_gradient_of_the_flat_speed_matches_central_differences(gradient_check, name):
   """d speed / d A_H and d G over 100 steps from a settled state: within 1e-4 relative of
-  central differences at two consecutive steps (measured 4e-8 and 2e-8)."""
+  central differences at two consecutive steps (measured 6e-10 and 5e-9 in A_H, 4e-5 and
+  4e-6 in G)."""
   derivative = gradient_check[f"settled_{name}"]
+  print(f"d speed / d {name}: forward mode {derivative:.9g}, central differences "
+        f"{gradient_check[f'settled_{name}_fd']}")  # the measurement, for the run's log (-rA)
   assert abs(derivative) > 1e-6
   assert agrees_with_differences(derivative, gradient_check[f"settled_{name}_fd"], 1e-4), (
       derivative, gradient_check[f"settled_{name}_fd"])
