@@ -33,8 +33,10 @@ distance = [0.3, 0.35]
 G = [0.0, 1.0]
 spacing = [0.60, 0.80]
 """
-# Ground friction 0.3 instead of 0.7 on the C MuJoCo side, a negative control.
-PERTURBATION = "ground_friction=0.3"
+# A negative control: ground friction 0.1 on the C MuJoCo side. On the default none of TINY's
+# four episodes crosses in its 4 cycles; at 0.1 the fourth (G = 1, 0.80 m) traverses (at 2.3
+# cycles on CPU MuJoCo, measured; at 0.3 none still crosses, so outcomes would not show it).
+PERTURBATION = "ground_friction=0.1"
 # The MJX sweep runs the default profile: MJX on CPU against CPU MuJoCo on the model it
 # ships, as far as four episodes tell (the GPU lane cross-checks 128: tests/test_gpu.py).
 MACHINERY_PROFILE = "calibrated"
@@ -198,15 +200,15 @@ def test_crosscheck_of_tiny_mjx_sweep_cannot_fail_nor_pass(mjx_sweep, capsys):
 
 @pytest.mark.slow  # mjx_sweep; CI: test_cpu_sweep_is_checked_against_mjx
 def test_crosscheck_carries_an_override_to_the_rerun(mjx_sweep, capsys):
-  """The negative control reaches the re-run: with the C MuJoCo side's ground friction at 0.3
-  the G = 1 episodes jam (measured on calibrated_v1 before the servo-spool cable: agreement
-  0.5), the report flags the change and the verdict is not a pass."""
+  """The negative control reaches the re-run: with the C MuJoCo side's ground friction at 0.1
+  an episode that does not cross on MJX traverses (PERTURBATION), the report flags the
+  change and the verdict is not a pass."""
   assert cli.main(["crosscheck", str(mjx_sweep), "--samples", "4", "--override", PERTURBATION,
                    "--quiet"]) == 1
   report = capsys.readouterr().out
-  assert "ground_friction = 0.3" in report and "PASS" not in report
+  assert "ground_friction = 0.1" in report and "PASS" not in report
   saved = json.loads((mjx_sweep / f"crosscheck_{PERTURBATION}.json").read_text())
-  assert saved["overrides"] == {"ground_friction": 0.3} and not saved["passed"]
+  assert saved["overrides"] == {"ground_friction": 0.1} and not saved["passed"]
   assert saved["outcomes"]["agreement"] < 1.0
 
 
@@ -249,9 +251,11 @@ def test_not_a_finished_sweep_exits_2(cpu_sweep, tmp_path, capsys):
   assert "has not finished" in capsys.readouterr().err
 
 
-@pytest.mark.slow  # an MJX compile, 40-50 s on a 2-core CPU (the trim for tests/test_decided.py)
 def test_cpu_sweep_is_checked_against_mjx(tmp_path):
-  """The reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz gait, 2 cycles of 250 steps) on MJX."""
+  """MJX on CPU against CPU MuJoCo in the CPU lane (an MJX compile, 40-50 s on a 2-core
+  CPU), on the default profile, the reverse direction: a CPU MuJoCo sweep (flat, a 2 Hz
+  gait, 2 cycles of 250 steps) re-run on MJX. The post row's cross-checks run with
+  --runslow (mjx_sweep) and in the GPU lane (128 episodes a backend: tests/test_gpu.py)."""
   flat = parse_sweep('terrain = "flat"\nn_cycles = 2\n[initial_conditions]\nn = 2\n'
                      '[fixed]\nomega = 2.0\n[grid]\nG = [0.0, 1.0]\n', "flat.toml")
   sweep.open_run(flat, tmp_path, sweep.SweepOptions(backend="mujoco", quiet=True)).run()
