@@ -21,7 +21,7 @@
 #                                               # per cell on BACKEND (`sweep A B`, decided
 #                                               # episodes stopped; ARGS e.g. --dt 0.003), then
 #                                               # `crosscheck --samples 384` on CPU MuJoCo:
-#                                               # $OUT/crosscheck_protocol_<card>_<backend>_*.json
+#                                               # $OUT/crosscheck_protocol_<card>_<backend>_*_<file>.json
 #   bash benchmarks/gpu_session.sh lane         # the GPU test lane (pytest -m gpu)
 #   bash benchmarks/gpu_session.sh terrain N    # sweeps/terrain/field (Warp) + rough
 #                                               # (MJX: no per-episode hfield on Warp) at N
@@ -111,16 +111,18 @@ case "${1:-}" in
     python3 -m mjx_sidewind.cli sweep sweeps/posts_G_spacing.toml sweeps/posts_G_wavelength.toml \
       --backend "$backend" --n-ic "$n_ic" --out "$RUNS/agreement_$tag" --quiet "$@" 2>&1 | tail -4
     echo "sweep $backend $n_ic $* $start $(date +%s.%N)" | tee -a "$OUT/agreement_wall.txt"
-    python3 - "$RUNS/agreement_$tag" <<'PY' | tee "$OUT/unstable_$tag.txt"
+    for name in posts_G_spacing posts_G_wavelength; do  # `sweep A B` writes DIR/<name> each
+      dir="$RUNS/agreement_$tag/$name"
+      python3 - "$dir" <<'PY' | tee "$OUT/unstable_${tag}_$name.txt"
 import sys, xarray as xr
 ds = xr.open_dataset(sys.argv[1] + "/results.nc")
 print("episodes", int(ds["success"].size), "unstable", int(ds["unstable"].sum()),
       "success", int(ds["success"].sum()), "device", ds.attrs.get("device"))
 PY
-    python3 -m mjx_sidewind.cli crosscheck "$RUNS/agreement_$tag" --samples 384 --quiet \
-      | head -30
-    cp "$RUNS/agreement_$tag/crosscheck.json" "$OUT/crosscheck_protocol_$tag.json"
-    cp "$RUNS/agreement_$tag/results.nc" "$OUT/results_protocol_$tag.nc"
+      python3 -m mjx_sidewind.cli crosscheck "$dir" --samples 384 --quiet | head -30
+      cp "$dir/crosscheck.json" "$OUT/crosscheck_protocol_${tag}_$name.json"
+      cp "$dir/results.nc" "$OUT/results_protocol_${tag}_$name.nc"
+    done
     echo "crosscheck $start $(date +%s.%N)" >> "$OUT/agreement_wall.txt" ;;
   lane)
     python3 -m pytest -m gpu tests/test_gpu.py -v -rA -p no:cacheprovider 2>&1 \
