@@ -78,9 +78,9 @@ class Thresholds:
   # cell of a few episodes is judged on what it can show, and says so.
   cell_power: float = 0.8
   # The paired quantities (`Experiment.paired`), medians of the paired differences:
-  # speed (progress per cycle on a band) relative to the pair's mean, 2 %: docs/numerics.md's
-  # accuracy of the flat-ground speed at dt 2 ms against 0.25 ms, so a backend is held to
-  # what the step itself costs;
+  # speed (progress per cycle on a band) relative to the pair's mean, 2 %: about
+  # docs/numerics.md's accuracy of the flat-ground speed at dt 2 ms against 0.25 ms (2.2 %,
+  # the largest of four episodes), so a backend is held to what the step itself costs;
   speed_margin: float = 0.02
   # cycles to traverse (to cross), 0.25 cycles: five samples (20 a cycle), a tenth of the
   # source's spread across its trials (+-1.7 to 2.6 cycles);

@@ -124,8 +124,9 @@ class RobotParams:
 MIN_ITERATIONS = 4
 # Largest time step a sweep or `run` may take, s: against dt 0.25 ms on the default profile
 # (CPU MuJoCo, benchmarks/results/cable_formulation_servo_spool.json), 2 and 3 ms keep the
-# flat-ground speed within 2.4 % and post-row traversals within 0.44 cycles on average; 4 ms
-# stays stable, but traversals move by 0.76 cycles, three times the cross-check's margin.
+# flat-ground speed within 2.2 and 3.5 % and post-row traversals 0.19 and 0.49 cycles apart
+# on average, without a common bias at 3 ms; 4 ms stays stable, but every G's traversals
+# come 0.5-0.74 cycles early, two to three times the cross-check's 0.25-cycle margin.
 MAX_DT = 0.003
 
 
