@@ -151,14 +151,33 @@ def test_swapped_batch_file_is_refused_by_crosscheck_and_rerun_on_resume(copy, s
   _assert_same_data(out, store[2])
 
 
-def test_edited_results_are_refused_by_crosscheck(copy, capsys):
+@pytest.mark.parametrize("command", ["crosscheck", "plot"])
+def test_edited_results_are_refused_by_its_readers(copy, command, capsys):
+  """Speeds edited x3 in results.nc: refused, never drawn (plot drew it, exit 0, at
+  de6f166)."""
   _, out = copy
   ds = xr.load_dataset(out / store_lib.RESULTS)
-  ds["speed_m_per_cycle"] += 0.01
+  ds["speed_m_per_cycle"] *= 3
   ds.to_netcdf(out / store_lib.RESULTS, engine="h5netcdf")
-  assert cli.main(["crosscheck", str(out), "--quiet"]) == 2
+  assert cli.main([command, str(out), "--quiet"] if command == "crosscheck"
+                  else [command, str(out)]) == 2
   assert "results.nc was not made from the batch files beside it (speed_m_per_cycle" in (
       capsys.readouterr().err)
+  assert not (out / "figures").exists()
+
+
+def test_results_of_another_sweep_are_refused_by_plot(copy, tmp_path, capsys):
+  """A results.nc copied from another sweep's directory into this one: refused, naming it
+  (plot drew it as this sweep's, exit 0, at de6f166)."""
+  file, out = copy
+  other = tmp_path / "other"
+  assert cli.main(["sweep", str(file.with_name("other.toml")), "--out", str(other),
+                   *SWEEP_ARGS, "--quiet"]) == 0
+  shutil.copy(other / store_lib.RESULTS, out / store_lib.RESULTS)
+  assert cli.main(["plot", str(out)]) == 2
+  assert f"{out / store_lib.RESULTS} was not made from the batch files beside it" in (
+      capsys.readouterr().err)
+  assert not (out / "figures").exists()
 
 
 def test_edited_batch_metrics_fail_their_checksum(copy):

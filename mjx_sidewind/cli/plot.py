@@ -9,8 +9,9 @@ __all__ = ["add_parser", "execute"]
 
 def add_parser(sub) -> None:
   p = sub.add_parser("plot", help=COMMANDS["plot"],
-                     description="Draws the figures of a sweep from DIR/results.nc "
-                     "(PNG and SVG).")
+                     description="Draws the figures of a finished sweep from DIR/results.nc "
+                     "(PNG and SVG), once it verifies against the manifest and batch files "
+                     "beside it (as `show` and `crosscheck` read it).")
   p.add_argument("dir", help="results directory of `mjx-sidewind sweep`")
   p.add_argument("--out", default=None, help="figure directory (default DIR/figures)")
 
@@ -18,11 +19,11 @@ def add_parser(sub) -> None:
 def execute(args) -> int:
   import pathlib
 
-  from mjx_sidewind.dataset import load_results
   from mjx_sidewind.plots import plot_sweep
-  from mjx_sidewind.store import RESULTS, check_writable
+  from mjx_sidewind.store import check_writable
+  from mjx_sidewind.sweep import open_sweep
 
-  ds = load_results(pathlib.Path(args.dir) / RESULTS)
+  _, ds = open_sweep(args.dir)
   out = pathlib.Path(args.out or pathlib.Path(args.dir) / "figures")
   check_writable(out, "--out")
   for f in plot_sweep(ds, out):
