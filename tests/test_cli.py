@@ -51,6 +51,21 @@ def test_bad_input_exits_nonzero_naming_field(args, field, capsys):
   assert field in err and "allowed range" in err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--terrain", "flat", "--spacing", "0.7"],
+     "--spacing applies to --terrain posts only, not --terrain flat"),
+    (["--vertical-strategy", "source", "--droop-ratio", "2"],
+     "--droop-ratio applies to --vertical-strategy asymmetric only, not --vertical-strategy "
+     "source"),
+])
+def test_flag_the_scene_does_not_use_is_refused_naming_both(args, message, capsys):
+  """Refused before any work (at de6f166 both ran, exit 0, the flag dropped); `show` takes
+  the same flags through the same check."""
+  for command in (["run", "--backend", "mujoco"], ["show", "--json"]):
+    assert cli.main([*command, *args]) == 2
+    assert message in capsys.readouterr().err
+
+
 def test_unknown_option_exits_nonzero(capsys):
   """argparse's exit, in process (tests/test_sweep.py and test_shards.py run
   `python -m mjx_sidewind.cli` itself)."""

@@ -54,16 +54,18 @@ def add_run_arguments(p, terrains: tuple[str, ...] = ("flat", "posts")) -> None:
                    help=f"{text} {row.range_text()}".replace("%", "%%"))
   p.add_argument("--terrain", default="flat", choices=terrains,
                  help="flat, posts (model §5.2's row) or a terrain family (docs/terrain.md)")
-  p.add_argument("--spacing", type=float, default=SCENE_PARAMETERS["spacing"].default,
-                 help="post spacing, m (posts only)")
+  p.add_argument("--spacing", type=float, default=None,
+                 help="post spacing, m (--terrain posts only; default "
+                 f"{SCENE_PARAMETERS['spacing'].default:g})")
   gait_flag("--G", "G", "compliance of horizontal joints")
   gait_flag("--G-v", "G_v", "compliance of vertical joints")
   p.add_argument("--vertical-strategy", default="source", choices=tuple(VERTICAL_STRATEGIES),
                  help="how G_v loosens the vertical joints' cables "
                  "(docs/vertical_compliance.md); source: model §4's law")
-  p.add_argument("--droop-ratio", type=float, default=ASYMMETRIC_DROOP_RATIO,
-                 help="asymmetric strategy: looseness toward drooping / G_v "
-                 f"{GAIT_PARAMETERS['droop_ratio'].range_text()}")
+  p.add_argument("--droop-ratio", type=float, default=None,
+                 help="--vertical-strategy asymmetric only: looseness toward drooping / G_v "
+                 f"{GAIT_PARAMETERS['droop_ratio'].range_text()} (default "
+                 f"{ASYMMETRIC_DROOP_RATIO:g})".replace("%", "%%"))
   gait_flag("--amp-h", "amp_h_deg", "horizontal amplitude A_H,")
   gait_flag("--xi-h", "xi_h", "horizontal waves per body")
   gait_flag("--amp-v", "amp_v_deg", "vertical amplitude A_V,")
@@ -140,12 +142,24 @@ def _print_table(result: dict, per_cycle) -> None:
 def _check_run_flags(args) -> tuple[int, dict]:
   """`run`'s (and `show`'s) flags, each checked against its range (params.GAIT_PARAMETERS,
   SCENE_PARAMETERS, terrain_params.PARAMETERS) before jax or MuJoCo is imported, so that
-  a bad flag is refused at once: (cycles, SimConfig keyword arguments)."""
-  from mjx_sidewind.params import GAIT_PARAMETERS, MAX_DT, SCENE_PARAMETERS, SimConfig
+  a bad flag is refused at once, and a flag the scene or the vertical strategy does not use
+  is refused naming both; fills in --spacing's and --droop-ratio's defaults. Returns
+  (cycles, SimConfig keyword arguments)."""
+  from mjx_sidewind.params import (ASYMMETRIC_DROOP_RATIO, GAIT_PARAMETERS, MAX_DT,
+                                   SCENE_PARAMETERS, SimConfig)
   from mjx_sidewind.validate import check_int_range, check_range
 
   family = args.terrain not in DEFAULT_CYCLES
   _terrain_values(args)  # validated before any simulation; unused flags refused
+  if args.spacing is not None and args.terrain != "posts":
+    raise ValueError(f"--spacing applies to --terrain posts only, not --terrain {args.terrain}")
+  if args.droop_ratio is not None and args.vertical_strategy != "asymmetric":
+    raise ValueError("--droop-ratio applies to --vertical-strategy asymmetric only, not "
+                     f"--vertical-strategy {args.vertical_strategy}")
+  if args.spacing is None:
+    args.spacing = SCENE_PARAMETERS["spacing"].default
+  if args.droop_ratio is None:
+    args.droop_ratio = ASYMMETRIC_DROOP_RATIO
   cycles = ((TERRAIN_CYCLES if family else DEFAULT_CYCLES[args.terrain]) if args.cycles is None
             else args.cycles)
   check_int_range("--cycles", cycles, 2, 1000)
