@@ -889,6 +889,18 @@ def test_sweep_grid_range_too_long_or_not_finite_names_the_key(grid, message, tm
   assert f"range.toml: {message}\n" in err and len(err) < 200
 
 
+@pytest.mark.parametrize("grid", ["", "[grid]\n"], ids=["no-grid", "empty-grid"])
+def test_sweep_without_a_grid_runs_one_cell_and_says_so(grid, tmp_path, capsys):
+  """A sweep file with no [grid] or an empty one is a one-cell sweep, run with a note on
+  stderr (at de6f166 it ran without a word)."""
+  path = tmp_path / "one.toml"
+  path.write_text(FLAT.replace("[grid]\nG = [0.0, 1.0]\n", grid))
+  assert _sweep(path, tmp_path / "D", "--quiet") == 0
+  assert ("note: one.toml has no [grid] (or an empty one): one cell, 2 initial conditions"
+          in capsys.readouterr().err)
+  assert xr.load_dataset(tmp_path / "D" / store_lib.RESULTS)["success"].size == 2
+
+
 def test_run_dt_is_named_and_its_help_gives_the_range_that_runs(capsys):
   assert cli.main(["run", "--backend", "mujoco", "--dt", "0.05"]) == 2
   assert "--dt = 0.05 is outside the allowed range (0, 0.003]" in capsys.readouterr().err

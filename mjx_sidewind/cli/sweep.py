@@ -98,6 +98,10 @@ def execute(args) -> int:
   from mjx_sidewind.sweep_file import load_sweep
   # Every file parsed and checked before any of them runs.
   sweeps = [load_sweep(p, args.n_ic, physical, args.profile, args.dt) for p in paths]
+  for path, sweep in zip(paths, sweeps):
+    if not sweep.dims:  # a one-cell sweep is legitimate (its values all [fixed]): said, not refused
+      print(f"note: {pathlib.Path(path).name} has no [grid] (or an empty one): one cell, "
+            f"{sweep.n_ic} initial conditions", file=sys.stderr)
   from mjx_sidewind.sweep import SweepOptions, open_run
   options = SweepOptions(backend=args.backend, batch_size=args.batch_size, quiet=args.quiet,
                          force=args.force,
