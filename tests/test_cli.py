@@ -66,13 +66,30 @@ def test_flag_the_scene_does_not_use_is_refused_naming_both(args, message, capsy
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["run", "--G"], "mjx-sidewind run: error: argument --G: expected one argument"),
+    (["run", "--backend", "gpu"], "mjx-sidewind run: error: argument --backend: invalid choice"),
+    (["sweep"], "mjx-sidewind sweep: error: the following arguments are required"),
+    ([], "mjx-sidewind: error: the following arguments are required: COMMAND"),
+])
+def test_flag_errors_are_one_line(argv, message, capsys):
+  with pytest.raises(SystemExit) as info:
+    cli.main(argv)
+  assert info.value.code == 2
+  err = capsys.readouterr().err
+  assert err.startswith(message) and err.count("\n") == 1, err
+
+
 def test_unknown_option_exits_nonzero(capsys):
   """argparse's exit, in process (tests/test_sweep.py and test_shards.py run
   `python -m mjx_sidewind.cli` itself)."""
   with pytest.raises(SystemExit) as info:
     cli.main(["run", "--no-such-flag"])
   assert info.value.code == 2
-  assert "unrecognized arguments: --no-such-flag" in capsys.readouterr().err
+  err = capsys.readouterr().err
+  # One line, the usage left to --help (at de6f166 argparse printed 7-19 lines of it).
+  assert err == ("mjx-sidewind: error: unrecognized arguments: --no-such-flag (--help lists "
+                 "the flags)\n")
 
 
 def test_bad_run_flag_refused_before_jax_or_mujoco_is_loaded():

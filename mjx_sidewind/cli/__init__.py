@@ -45,11 +45,19 @@ def version() -> str:
     return mjx_sidewind.__version__
 
 
+class _OneLineErrors(argparse.ArgumentParser):
+  """argparse with a flag error as one line (exit 2), the usage left to --help."""
+
+  def error(self, message: str):
+    self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (--help lists the flags)\n")
+
+
 def _parser(command: str | None) -> argparse.ArgumentParser:
   """The command line with `command`'s full parser, the others as one-line entries."""
-  parser = argparse.ArgumentParser(prog="mjx-sidewind", description=__doc__)
+  parser = _OneLineErrors(prog="mjx-sidewind", description=__doc__)
   parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
-  sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+  sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                              parser_class=_OneLineErrors)
   for name, text in COMMANDS.items():
     if name == command:
       _command(name).add_parser(sub)
