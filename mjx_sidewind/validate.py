@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import math
 import pathlib
 import tempfile
@@ -49,6 +50,10 @@ def check_output_file(flag: str, path, suffixes: Sequence[str] = ()) -> None:
   path = pathlib.Path(path)
   parent = path.absolute().parent
   if not parent.is_dir():
+    blocker = next((p for p in (parent, *parent.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():  # as `sweep --out` reports it: exit 3
+      raise NotADirectoryError(errno.ENOTDIR, f"{flag} {path}: a file is in the way of folder "
+                               f"{parent}", str(blocker))
     raise ValueError(f"{flag} {path}: folder {parent} does not exist")
   if path.is_dir():
     raise ValueError(f"{flag} {path}: is a directory, not a file name")

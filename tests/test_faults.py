@@ -233,6 +233,15 @@ def test_truncated_batch_file_is_rerun_on_resume(copy, store, capsys):
 
 
 # --- 3. results lost at the last step -------------------------------------------------------
+def test_show_save_under_a_file_is_exit_3_as_sweep_out_is(tmp_path, capsys):
+  """`show --save afile/t.nc` with `afile` a file: exit 3, "a file is in the way", as
+  `sweep --out` says it (at de6f166: exit 2, "folder ... does not exist")."""
+  (tmp_path / "afile").write_text("x")
+  assert cli.main(["show", "--save", str(tmp_path / "afile" / "t.nc"), "--cycles", "2"]) == 3
+  assert (f"--save {tmp_path / 'afile' / 't.nc'}: a file is in the way of folder "
+          f"{tmp_path / 'afile'}") in capsys.readouterr().err
+
+
 def test_tune_figure_destination_is_checked_before_tuning(capsys):
   assert cli.main(["tune", "--iterations", "1", "--figure", "/nonexistent_dir/fig.png"]) == 2
   out = capsys.readouterr()
