@@ -389,11 +389,12 @@ class Simulator:
     d = jax.tree.map(lambda x, like: x.astype(like.dtype), d, jax.eval_shape(mjx.step, m, d))
 
     dt = self.sim.dt
+    # The episode's spool inertia and back-EMF, once (the step's loop invariants).
+    spool_mass, back_emf = self.spool_mass(physical), physics.back_emf_damping(physical)
 
     def tensions(d):  # the lines' over the step just taken
-      return model_lib.cable_tensions(d.sensordata, d.qvel[self.spool_qvel], lay,
-                                      self.spool_mass(physical),
-                                      physics.back_emf_damping(physical), dt)
+      return model_lib.cable_tensions(d.sensordata, d.qvel[self.spool_qvel], lay, spool_mass,
+                                      back_emf, dt)
 
     def physics_step(carry, step):
       d, spool, work_abs, work_signed, vmax2, bad = carry
