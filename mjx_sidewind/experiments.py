@@ -295,6 +295,17 @@ class Experiment:
                           physical=tuple(float(x) for x in physical), n_episodes=n_episodes,
                           cycles=cycles, sample_every=self.horizon(gait)[1])
 
+  def travel_offsets(self, points: list[tuple[GaitParams, PhysicalParams]], backend: str,
+                     n_episodes: int = 4, cycles: int = 3) -> list[float]:
+    """`travel_offset` of each (host gait, host physical values) of `points`, rad: all of
+    them in one flat-ground batch on `backend` (a sweep's cells on its device, where one
+    CPU MuJoCo calibration per cell would take longer than the sweep)."""
+    if backend == backends.HOST:
+      return [self.travel_offset(g, p, n_episodes, cycles) for g, p in points]
+    return list(_travel_offsets(self.sim.robot, self.sim.sim, self.sim.physical, points,
+                                n_episodes=n_episodes, cycles=cycles,
+                                sample_every=self.horizon(points[0][0])[1], backend=backend))
+
   def horizon(self, gait: GaitParams) -> tuple[int, int]:
     """(n_samples, sample_every) for cfg.n_cycles at the gait's (host) frequency."""
     sample_every = max(1, self.sim.steps_per_cycle(gait) // SAMPLES_PER_CYCLE)
@@ -373,15 +384,34 @@ def _travel_offset(robot: RobotParams, sim_cfg, compiled: PhysicalParams, *,
                    cycles: int, sample_every: int) -> float:
   """`Experiment.travel_offset` of host values (tuples of floats): CPU MuJoCo on the
   flat-ground scene, rad."""
+  return float(_travel_offsets(robot, sim_cfg, compiled,
+                               [(GaitParams(*gait), PhysicalParams(*physical))],
+                               n_episodes=n_episodes, cycles=cycles, sample_every=sample_every,
+                               backend=backends.HOST)[0])
+
+
+def _travel_offsets(robot: RobotParams, sim_cfg, compiled: PhysicalParams, points, *,
+                    n_episodes: int, cycles: int, sample_every: int, backend: str) -> np.ndarray:
+  """Travel direction minus heading (rad) of each (host gait, host physical values) of
+  `points`, `n_episodes` starting phases each, in one flat-ground batch on `backend`: the
+  centre of geometry's displacement after the first cycle against the mean heading."""
   phases = np.linspace(0, 2 * math.pi, n_episodes, endpoint=False)
-  ic, _, _ = sample_initial_conditions(0, n_episodes, 1.0, 0)
-  traj = backends.run(flat_simulator(robot, sim_cfg, compiled), backends.HOST,
-                      gait_batch(GaitParams(*gait), phases), ic, cycles * SAMPLES_PER_CYCLE,
-                      sample_every, physical=physics.batch(PhysicalParams(*physical), n_episodes))
-  disp, _ = metrics.window_displacement(traj.time, traj.markers, SAMPLES_PER_CYCLE - 1)
+  n = len(points) * n_episodes
+  ic, _, _ = sample_initial_conditions(0, n, 1.0, 0)
+  gaits = GaitParams(*(np.repeat([float(getattr(g, f)) for g, _ in points], n_episodes)
+                       for f in GaitParams._fields))._replace(phase0=np.tile(phases, len(points)))
+  gaits = jax.tree.map(lambda x: jnp.asarray(x, real_dtype()), gaits)
+  physical = PhysicalParams(*(np.repeat([float(getattr(p, f)) for _, p in points], n_episodes)
+                              for f in PhysicalParams._fields))
+  traj = backends.run(flat_simulator(robot, sim_cfg, compiled), backend, gaits, ic,
+                      cycles * SAMPLES_PER_CYCLE, sample_every, physical=physical)
+  markers = np.asarray(traj.markers, np.float64)
+  disp, _ = metrics.window_displacement(np.asarray(traj.time, np.float64), markers,
+                                        SAMPLES_PER_CYCLE - 1)
   travel = np.arctan2(disp[:, 1], disp[:, 0])
-  head = np.asarray(geometry.mean_angle(geometry.heading(traj.markers[:, SAMPLES_PER_CYCLE:])))
-  return float(geometry.mean_angle(jnp.asarray(travel - head)))
+  head = np.asarray(geometry.mean_angle(geometry.heading(markers[:, SAMPLES_PER_CYCLE:])))
+  return np.array([float(geometry.mean_angle(jnp.asarray(d)))
+                   for d in np.reshape(travel - head, (len(points), n_episodes))])
 
 
 @dataclasses.dataclass(frozen=True)

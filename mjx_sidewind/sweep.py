@@ -106,16 +106,18 @@ CPU_POOL_PER_DEVICE = 4  # XLA CPU threads (PJRT_NPROC) per host device, see _de
 def job_size(n_episodes: int, steps_per_episode: int, backend: str, force: bool, *,
              travel_steps: int = 0, compiles: int = 1) -> str:
   """The job's size and an estimate of its whole wall time (one line): start-up, the
-  travel-direction calibration (`travel_steps` on CPU MuJoCo, with its own compile),
+  travel-direction calibration (`travel_steps`, with its own compile: on CPU MuJoCo, or
+  on a device `backend` in one batch, `sweep_inputs.travel_offsets`),
   `compiles` programs on `backend` (one per horizon; `compiles_of`) and the stepping, from
   the backends' measured figures (`Backend.estimate`). Refuses beyond MAX_STEPS unless
   `force`."""
   steps = n_episodes * steps_per_episode
   figures, host = backends.get(backend).estimate(), backends.get(backends.HOST).estimate()
   rate = figures.steps_per_s
+  travel = host if backend == backends.HOST else figures  # where `travel_offsets` runs
   parts = [("start-up", figures.startup_s, ""),
-           ("travel direction", travel_steps / host.steps_per_s + host.compile_s
-            if travel_steps else 0.0, " (CPU MuJoCo)"),
+           ("travel direction", travel_steps / travel.steps_per_s + travel.compile_s
+            if travel_steps else 0.0, f" ({travel.key})"),
            ("compile", compiles * figures.compile_s,
             f" ({compiles} x {figures.compile_s:g} s)"),
            ("stepping", steps / rate, f" at {rate:.3g} steps/s")]
@@ -256,7 +258,7 @@ def _publish_manifest(plan: SweepPlan, out_dir: pathlib.Path, options: SweepOpti
       "config": s.config(), "sweep_id": store.sweep_identity(s), "backend": chosen,
       "batch_size": size, "n_devices": n_devices, "device": runner.device_description(),
       "stop_decided": stop_decided, "software": software_versions, "started": invocation(),
-      "physics": store.physics_record(s), "travel_offset_rad": travel_offsets(plan, quiet)})
+      "physics": store.physics_record(s), "travel_offset_rad": travel_offsets(plan, quiet, chosen)})
   if atomic_write(out_dir / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=1).encode()),
                   first_wins=True):
     return manifest

@@ -22,6 +22,7 @@ import numpy as np
 
 from mjx_sidewind import experiments as ex
 from mjx_sidewind import physics
+from mjx_sidewind.backends import HOST
 from mjx_sidewind import terrain_experiment as te
 from mjx_sidewind.gait import trackable_frequency
 from mjx_sidewind.params import (FREQUENCY_MAX_HZ, REEL_SPEED_MARGIN, SWEPT_GAIT, GaitParams,
@@ -123,17 +124,21 @@ def travel_steps(plan: SweepPlan) -> int:
           * ex.SAMPLES_PER_CYCLE * plan.horizon[1])
 
 
-def travel_offsets(plan: SweepPlan, quiet: bool = False) -> list[float]:
+def travel_offsets(plan: SweepPlan, quiet: bool = False, backend: str = HOST) -> list[float]:
   """Per cell: travel direction minus heading (rad), so that episodes head at the row or
-  the band; measured on CPU MuJoCo once per distinct (gait, physical values) of the cells,
-  with a progress bar of its steps unless `quiet`. Zero on flat ground."""
+  the band; measured once per distinct (gait, physical values) of the cells, on CPU MuJoCo
+  or, for a sweep on a device backend, all of them in one batch there (`backend`), with a
+  progress bar of its steps unless `quiet`. Zero on flat ground."""
   if not plan.experiment.aims_travel:
     return [0.0] * len(plan.cells)
   points = _travel_points(plan)
-  with step_progress(f"travel direction of {len(set(points))} gaits (CPU MuJoCo)",
+  distinct = list(dict.fromkeys(points))
+  where = "CPU MuJoCo" if backend == HOST else backend
+  with step_progress(f"travel direction of {len(distinct)} gaits ({where})",
                      travel_steps(plan), disable=quiet):
-    return [plan.experiment.travel_offset(g, p, TRAVEL_EPISODES, TRAVEL_CYCLES)
-            for g, p in points]
+    offsets = dict(zip(distinct, plan.experiment.travel_offsets(
+        distinct, backend, TRAVEL_EPISODES, TRAVEL_CYCLES)))
+  return [offsets[p] for p in points]
 
 
 def cell_seed(seed: int, cell: int) -> int:
