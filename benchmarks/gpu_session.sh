@@ -22,6 +22,9 @@
 #                                               # episodes stopped; ARGS e.g. --dt 0.003), then
 #                                               # `crosscheck --samples 384` on CPU MuJoCo:
 #                                               # $OUT/crosscheck_protocol_<card>_<backend>_*_<file>.json
+#   bash benchmarks/gpu_session.sh ensemble     # the ensemble design (sweeps/ensemble/) on Warp,
+#                                               # flat ground then the post row, into
+#                                               # $OUT/ensemble_*; resumes from ENSEMBLE_FROM/
 #   bash benchmarks/gpu_session.sh lane         # the GPU test lane (pytest -m gpu)
 #   bash benchmarks/gpu_session.sh terrain N    # sweeps/terrain/field (Warp) + rough
 #                                               # (MJX: no per-episode hfield on Warp) at N
@@ -52,6 +55,14 @@ terrain_sweep_on() {
 export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
 case "${1:-}" in
+  ensemble)
+    for part in flat posts; do
+      [ -d "${ENSEMBLE_FROM:-none}/ensemble_$part" ] && cp -r "$ENSEMBLE_FROM/ensemble_$part" "$OUT/"
+      start=$(date +%s.%N)
+      python3 -m mjx_sidewind.cli sweep "sweeps/ensemble/design_$part.toml" --backend warp \
+        --batch-size 4096 --out "$OUT/ensemble_$part" 2>&1 | tr '\r' '\n' | grep -v '^$' | tail -6
+      echo "design_$part $start $(date +%s.%N)" >> "$OUT/ensemble_wall.txt"
+    done ;;
   throughput)
     python3 benchmarks/throughput.py --scenes posts --device-backends warp --steps 500 \
       --repeats 1 --batches 16384 65536 262144 524288 --cpu-batches 1024 \

@@ -21,7 +21,7 @@ STAGES = (
     ("backends.mjx", "backends.warp"),
     ("metrics",),
     ("experiments",),
-    ("sweep_file", "tune", "calibrate", "terrain_experiment"),
+    ("sweep_file", "tune", "calibrate", "terrain_experiment", "ensemble"),
     ("sweep_inputs", "store", "dataset"),
     ("sweep",),
     ("cluster", "crosscheck", "vertical"),
