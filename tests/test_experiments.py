@@ -12,7 +12,7 @@ from scipy import stats
 
 import mjx_sidewind as ms
 from mjx_sidewind import experiments as ex
-from mjx_sidewind import geometry, metrics
+from mjx_sidewind import geometry, metrics, physics
 from mjx_sidewind.stats import wilson_interval
 from mjx_sidewind.types import (ExperimentConfig, InitialCondition, InitialConditionRanges,
                                 Trajectory)
@@ -297,6 +297,21 @@ def test_post_row_experiment_small_batch(posts_sim, amp_deg, xi):
   _plausible(summary, "posts")
   assert np.all(np.isfinite(m.reorientation_deg[m.crossed]))
   assert np.all((m.cycles_to_traverse[m.crossed] > 0) & (m.cycles_to_traverse[m.crossed] <= 6))
+
+
+@pytest.mark.slow  # MJX on CPU: its compile, about 4 min on 2 cores
+def test_travel_offsets_in_one_device_batch_match_cpu_mujoco(flat_sim):
+  """A sweep on a device backend measures its cells' travel directions there, all in one
+  batch (`Experiment.travel_offsets`): per (gait, physical values), within 1 deg of CPU
+  MuJoCo's one run each (MJX computes in float32; measured 0.14-0.26 deg apart)."""
+  exp = ex.Experiment(flat_sim, ExperimentConfig(terrain="flat"))
+  base = physics.profile()
+  points = [(ms.reference_gait(G=G), base._replace(yaw_limit_deg=limit))
+            for G in (0.0, 1.0) for limit in (57.6, 45.0)]
+  host = np.degrees(exp.travel_offsets(points, "mujoco"))
+  device = np.degrees(exp.travel_offsets(points, "mjx"))
+  np.testing.assert_allclose(device, host, atol=1.0)
+  assert np.ptp(host) > 5  # the points differ, so a mix-up of their order would show
 
 
 def test_travel_offset_is_to_the_right_of_the_heading(flat_sim):
