@@ -178,12 +178,19 @@ def cell_table(ds: xr.Dataset) -> str:
 
 
 def load_results(path) -> xr.Dataset:
-  """A sweep's results.nc, loaded; refuses, naming it, one that is missing, not netCDF
-  (truncated, foreign) or not a sweep dataset."""
+  """A sweep's results.nc file, loaded as it is; refuses, naming it, one that is missing, not
+  netCDF (truncated, foreign) or not a sweep dataset, and a directory."""
   path = pathlib.Path(path)
+  if path.is_dir():
+    raise ValueError(f"{path} is a directory: load_results reads a results.nc file as it is; "
+                     f"for a sweep's dataset checked against its batch files, "
+                     f"mjx_sidewind.sweep.open_sweep({str(path)!r})")
   if not path.is_file():
-    raise ValueError(f"{path} not found: run (or finish) `mjx-sidewind sweep FILE --out "
-                     f"{path.parent}` first")
+    where = (f"`mjx-sidewind sweep FILE --out {path.parent}` writes it when it finishes"
+             if path.name == "results.nc" and path.parent.is_dir() else
+             "load_results reads a sweep's DIR/results.nc, which `mjx-sidewind sweep FILE "
+             "--out DIR` writes when it finishes")
+    raise ValueError(f"{path} not found: {where}")
   try:
     ds = xr.load_dataset(path, engine="h5netcdf")
   except PermissionError:

@@ -24,9 +24,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_sidewind import physics
-from mjx_sidewind.params import (HORIZONTAL, REEL_SPEED_MARGIN, VERTICAL, GaitParams,
-                                  RobotParams, gait_from_values)
+from mjx_sidewind.params import (GAIT_PARAMETERS, HORIZONTAL, REEL_SPEED_MARGIN, VERTICAL,
+                                  GaitParams, RobotParams, gait_from_values)
 from mjx_sidewind.physics import PhysicalParams
+from mjx_sidewind.validate import check_instance, check_range
 
 __all__ = ["TEMPLATE_CONTACT_MARGIN", "TEMPLATE_PHASES", "wave_coordinate", "commanded_angles",
            "geometric_lengths", "compliant_lengths", "body_points", "template_contact",
@@ -257,6 +258,9 @@ def reference_gait(physical: PhysicalParams | None = None, G: float = 0.0, G_v: 
                    phase0: float = 0.0) -> GaitParams:
   """model §2 reference gait (params.GAIT_PARAMETERS's defaults) at the frequency the servo
   can track with `physical`'s anchors and reel speed (default: the default profile's)."""
-  physical = physics.profile() if physical is None else physical
-  gait = gait_from_values({"G": G, "G_v": G_v}, 1.0, phase0)
+  physical = physics.profile() if physical is None else check_instance(
+      "physical", physical, PhysicalParams, "e.g. mjx_sidewind.physics.profile()")
+  values = {name: GAIT_PARAMETERS[name].check(name, value)
+            for name, value in (("G", G), ("G_v", G_v))}
+  gait = gait_from_values(values, 1.0, check_range("phase0", phase0, -1e6, 1e6))
   return gait._replace(omega=trackable_frequency(physical, gait, REEL_SPEED_MARGIN))

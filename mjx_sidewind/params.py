@@ -243,6 +243,11 @@ class Parameter:
     return (f"{'[' if self.low_inclusive else '('}{self.low * scale:g}, "
             f"{self.high * scale:g}]{unit}")
 
+  def check(self, name: str, value) -> float:
+    """`value` as a float if it is a number inside the range, else ValueError naming
+    `name` and the range (`validate.check_range`)."""
+    return check_range(name, value, self.low, self.high, low_inclusive=self.low_inclusive)
+
   def contains(self, values, scale: float = 1.0) -> np.ndarray:
     """Whether each value (the table's units times `scale`) is finite and in range."""
     x = np.asarray(values, dtype=float)

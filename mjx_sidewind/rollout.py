@@ -48,7 +48,7 @@ from mjx_sidewind.params import HORIZONTAL, GaitParams, RobotParams, SimConfig
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.terrain import TerrainLayout
 from mjx_sidewind.types import InitialCondition, Trajectory
-from mjx_sidewind.validate import check_choice
+from mjx_sidewind.validate import check_array, check_choice, check_instance, check_int_range
 
 TERRAINS = ("flat", "posts", *terrain_lib.FAMILIES)
 _CLEARANCE = 1e-3  # m between the lowest point of the body and the ground at t = 0
@@ -498,6 +498,8 @@ def real_dtype():
 
 def batch_gait(gait: GaitParams, batch: int) -> GaitParams:
   """Broadcasts every gait field to shape (batch,) in the default float dtype."""
+  check_instance("gait", gait, GaitParams, "e.g. mjx_sidewind.reference_gait()")
+  check_int_range("batch", batch, 1, 10**9)
   return GaitParams(*(jnp.broadcast_to(jnp.asarray(x, dtype=real_dtype()), (batch,))
                       for x in gait))
 
@@ -506,9 +508,11 @@ def flat_initial_conditions(headings: np.ndarray, centres: np.ndarray | None = N
                             ) -> InitialCondition:
   """Initial conditions on flat ground: (B,) headings (rad), optional (B, 2) centres (m)."""
   dtype = real_dtype()
-  headings = jnp.asarray(headings, dtype=dtype)
+  headings = jnp.asarray(check_array("headings", headings, (None,),
+                                     "one heading per episode, rad"), dtype=dtype)
   batch = headings.shape[0]
-  centres = jnp.zeros((batch, 2), dtype) if centres is None else jnp.asarray(centres, dtype)
+  centres = jnp.zeros((batch, 2), dtype) if centres is None else jnp.asarray(check_array(
+      "centres", centres, (batch, 2), "one (x, y) per heading, m"), dtype)
   return InitialCondition(centre_xy=centres, heading=headings,
                           post_xy=jnp.zeros((batch, 0, 2), dtype))
 

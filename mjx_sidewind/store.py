@@ -11,6 +11,7 @@ Module docstring of `sweep` for how these fit together.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import hashlib
@@ -31,8 +32,8 @@ from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 __all__ = ["RESULTS", "MANIFEST", "BATCHES", "MANIFEST_FORMAT", "MANIFEST_KEYS", "CHECKSUMS",
            "IDENTITY", "physics_record", "metrics_type", "check_writable", "flags_of",
            "read_manifest", "seal_manifest", "results_dir", "sweep_identity", "checksum",
-           "BatchFileError", "read_batch", "batch_path", "write_batch", "episodes_on_disk",
-           "check_manifest", "orphan_batches"]
+           "BatchFileError", "read_batch", "batch_path", "claim_batch", "write_batch",
+           "episodes_on_disk", "check_manifest", "orphan_batches"]
 
 RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 # 2: records the device count; 3: the model and solver settings; 4: the sweep identity
@@ -191,6 +192,34 @@ def read_batch(path: pathlib.Path, record: type = EpisodeMetrics):
 def batch_path(out_dir: pathlib.Path, k: int) -> pathlib.Path:
   """DIR/batches/batch_K.npz."""
   return out_dir / BATCHES / f"batch_{k:06d}.npz"
+
+
+@contextlib.contextmanager
+def claim_batch(out_dir: pathlib.Path, k: int, wait: bool = False):
+  """Claims batch k of DIR for this writer while the block runs; yields whether it did.
+
+  The claim is an exclusive lock (flock) on DIR/batches/batch_K.lock: another writer of the
+  same sweep (a second `sweep` command on the same --out) finds it held and moves on to
+  another batch, instead of computing the same one. `wait`: block until the holder is done
+  (then True). The system drops a dead writer's lock, so no claim outlives its process.
+  Where the platform has no flock (Windows), every claim succeeds: writers repeat work, as
+  they did before claims, but never corrupt it (batch files are written atomically).
+  """
+  try:
+    import fcntl  # noqa: PLC0415
+  except ImportError:  # pragma: no cover (no flock on this platform)
+    yield True
+    return
+  with open(out_dir / BATCHES / f"batch_{k:06d}.lock", "a") as lock:
+    try:
+      fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+    except BlockingIOError:
+      yield False
+      return
+    try:
+      yield True
+    finally:
+      fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def write_batch(path: pathlib.Path, metrics: dict[str, np.ndarray], identity: dict) -> None:

@@ -87,7 +87,7 @@ from mjx_sidewind.store import BATCHES, MANIFEST, MANIFEST_FORMAT, RESULTS, Batc
 from mjx_sidewind.sweep_file import Sweep, load_sweep, parse_recorded
 from mjx_sidewind.sweep_inputs import (SweepPlan, episode_inputs, plan_sweep, travel_offsets,
                                        travel_steps)
-from mjx_sidewind.validate import check_bool, check_choice, check_int_range
+from mjx_sidewind.validate import check_bool, check_choice, check_instance, check_int_range
 from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
 
 __all__ = ["BATCH_AXIS", "MAX_STEPS", "MAX_SHARDS", "MAX_BATCH_SIZE", "CPU_POOL_PER_DEVICE",
@@ -175,6 +175,17 @@ class SweepOptions:
       check_bool("stop_decided", self.stop_decided)
 
 
+def check_shard(shard, name: str = "shard") -> tuple[int, int] | None:
+  """`shard` as (I, N) if None or two integers with 0 <= I < N <= MAX_SHARDS, else
+  ValueError naming `name` (the command line's --shard)."""
+  if shard is None:
+    return None
+  if not isinstance(shard, (tuple, list)) or len(shard) != 2:
+    raise ValueError(f"{name} must be (I, N), two integers with 0 <= I < N, got {shard!r}")
+  n = check_int_range(f"{name} N", shard[1], 1, MAX_SHARDS)
+  return check_int_range(f"{name} I", shard[0], 0, n - 1), n
+
+
 def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> SweepRun:
   """The sweep bound to its results directory, ready to `run()`.
 
@@ -184,6 +195,8 @@ def open_run(sweep: Sweep, out_dir, options: SweepOptions = SweepOptions()) -> S
   hold this sweep and the recorded `options` (`SweepOptions`: backend, batch size and
   stop_decided as recorded or left out).
   """
+  check_instance("sweep", sweep, Sweep, "mjx_sidewind.load_sweep(PATH) reads a sweep file")
+  check_instance("options", options, SweepOptions, "e.g. SweepOptions(backend='mujoco')")
   backend, batch_size, quiet = options.backend, options.batch_size, options.quiet
   force, stop_decided = options.force, options.stop_decided
   out_dir = store.results_dir(out_dir)
@@ -324,7 +337,7 @@ class SweepRun:
   def pending(self, shard: tuple[int, int] | None = None) -> list[int]:
     """Batches without a batch file that verifies: all, or shard (I, N)'s, those k with
     k % N == I. A file that fails is named (once) and left to be re-run."""
-    i, n = shard or (0, 1)
+    i, n = check_shard(shard) or (0, 1)
     return [k for k in range(i, self.n_batches, n) if not self._verifies(k)]
 
   def _verifies(self, k: int) -> bool:
@@ -421,13 +434,26 @@ class SweepRun:
     with tqdm(total=total, initial=total - sum(self._count(k) for k in todo), unit="ep",
               disable=self.quiet, dynamic_ncols=True,
               desc=self.sweep.source + (f" shard {i}/{n}" if shard else "")) as bar:
-      for k in todo:
-        with step_progress(f"batch {k}", self._count(k) * steps, leave=False,
-                           disable=self.quiet or backends.get(self.backend).on_device):
-          self.run_batch(k)
-        new += self._count(k)
+      def claim_and_run(k: int, wait: bool) -> bool:
+        """Runs batch k unless another writer of this directory holds it (then False;
+        `wait`: until it is done) or it is done (`store.claim_batch`)."""
+        nonlocal new
+        with store.claim_batch(self.dir, k, wait=wait) as claimed:
+          if not claimed:
+            return False
+          if not self._verifies(k):
+            with step_progress(f"batch {k}", self._count(k) * steps, leave=False,
+                               disable=self.quiet or backends.get(self.backend).on_device):
+              self.run_batch(k)
+            new += self._count(k)
         bar.update(self._count(k))
         bar.set_postfix_str(f"{new * steps / (time.perf_counter() - start):.3g} steps/s")
+        return True
+
+      # Another writer's batches are left to it, then waited for and run here only if it
+      # left them undone.
+      for k in [k for k in todo if not claim_and_run(k, wait=False)]:
+        claim_and_run(k, wait=True)
     wall, missing = time.perf_counter() - start, self.pending()
     ds = None if missing else self.dataset()
     if ds is not None:
@@ -493,6 +519,7 @@ def run_sweep(path, out_dir, options: SweepOptions = SweepOptions(), *,
   (`sweep_file.parse_sweep`). Returns the dataset, or None while other shards' batches are
   missing.
   """
+  shard = check_shard(shard)  # before the sweep's travel directions are measured
   return open_run(load_sweep(path, n_ic, physical, profile, dt), out_dir, options).run(shard)
 
 

@@ -8,7 +8,8 @@ import pathlib
 import tempfile
 from collections.abc import Sequence
 
-__all__ = ["check_range", "check_int_range", "check_output_file", "check_bool", "check_choice"]
+__all__ = ["check_range", "check_int_range", "check_output_file", "check_bool", "check_choice",
+           "check_instance", "check_array"]
 
 
 def check_range(name: str, value: float, low: float, high: float, *,
@@ -79,3 +80,32 @@ def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
   if value not in choices:
     raise ValueError(f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}")
   return value
+
+
+def check_instance(name: str, value, kind: type, hint: str = ""):
+  """Returns `value` if it is a `kind`, else raises TypeError naming the argument, what it
+  accepts and, where given, how to make one (`hint`)."""
+  if not isinstance(value, kind):
+    how = f" ({hint})" if hint else ""
+    raise TypeError(f"{name} must be a {kind.__name__}{how}, got {type(value).__name__} "
+                    f"{value!r:.60}")
+  return value
+
+
+def check_array(name: str, value, shape: tuple, what: str):
+  """`value` as a float64 numpy array if it has `shape` (None: any length there, an int:
+  that length) and only finite numbers, else raises ValueError naming the argument and
+  `what` it must be (e.g. "one heading per episode, rad") and the shape."""
+  import numpy as np  # noqa: PLC0415 (this module loads without numpy: the command line)
+
+  try:
+    x = np.asarray(value, dtype=float)
+  except (TypeError, ValueError):
+    raise ValueError(f"{name} must be {what}: numbers, got {value!r:.60}") from None
+  if x.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, x.shape)):
+    want = "(" + ", ".join("any" if n is None else str(n) for n in shape) + ",)" * (
+        len(shape) == 1) + ")" * (len(shape) != 1)
+    raise ValueError(f"{name} must be {what}, of shape {want}; got shape {x.shape}")
+  if not np.all(np.isfinite(x)):
+    raise ValueError(f"{name} must be {what} with finite values; got {x[~np.isfinite(x)][0]}")
+  return x

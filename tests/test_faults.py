@@ -9,6 +9,7 @@ otherwise, and are skipped with the reason where neither works.
 """
 
 import ast
+import concurrent.futures
 import contextlib
 import errno
 import io
@@ -16,6 +17,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -933,3 +935,33 @@ def test_sweep_parses_every_file_before_running_any(copy, capsys):
                    "--quiet"]) == 2
   assert "bad.toml: terrain = 'moon' is not one of" in capsys.readouterr().err
   assert not both.exists()
+
+
+def test_two_writers_of_one_sweep_split_its_batches(copy, monkeypatch):
+  """Issue 42, case 6: a second writer of the same --out leaves the batch another holds to
+  it (`store.claim_batch`), runs the others, then waits for that one instead of computing
+  it again. Here this test holds batch 0's claim as the other writer would, writes batch 0
+  meanwhile from its own run of the sweep, and releases it."""
+  file, out = copy
+  shutil.rmtree(out / store_lib.BATCHES)
+  (out / store_lib.RESULTS).unlink()
+  (out / store_lib.BATCHES).mkdir()
+  sweep_obj = sweep_file.load_sweep(file)
+  options = sweep.SweepOptions(backend="mujoco", batch_size=2, quiet=True)
+  other, second = sweep.open_run(sweep_obj, out, options), sweep.open_run(sweep_obj, out, options)
+  computed = []
+  run_batch = sweep.SweepRun.run_batch
+  monkeypatch.setattr(sweep.SweepRun, "run_batch",
+                      lambda self, k: (computed.append((self is second, k)), run_batch(self, k)))
+  with concurrent.futures.ThreadPoolExecutor(1) as pool:
+    with store_lib.claim_batch(out, 0) as claimed:
+      assert claimed
+      finished = pool.submit(second.run)
+      while not _batch(out, 1).exists():  # the second writer went on to batch 1
+        assert not finished.done(), finished.exception()
+        time.sleep(0.05)
+      assert not _batch(out, 0).exists()
+      other.run_batch(0)
+    ds = finished.result(timeout=120)
+  assert sorted(computed) == [(False, 0), (True, 1)]  # each batch computed once
+  assert ds is not None and int(ds.cell_n_episodes.sum()) == 4

@@ -99,6 +99,9 @@ def run(sim, name: str, gaits, ics, n_samples: int, sample_every: int, *, physic
   MuJoCo they leave the batch, on the device backends the others move into smaller
   batches (`device.compacting_rollout`). `mesh`: device backends, a 1-D mesh of devices
   to shard the batch over (`device.batch_fn`)."""
+  if not all(hasattr(sim, a) for a in ("mj_model", "episode_physical")):
+    raise TypeError(f"sim must be a mjx_sidewind.Simulator (e.g. Simulator(terrain='flat')), "
+                    f"got {type(sim).__name__} {sim!r:.60}")
   backend = get(name)
   check_int_range("n_samples", n_samples, 1, 10**7)
   check_int_range("sample_every", sample_every, 1, 10**7)

@@ -63,15 +63,12 @@ def add_parser(sub) -> None:
 
 def _parse_shard(text: str) -> tuple[int, int]:
   """`--shard I/N` as (I, N), 0 <= I < N."""
-  from mjx_sidewind.sweep import MAX_SHARDS
-  from mjx_sidewind.validate import check_int_range
+  from mjx_sidewind.sweep import check_shard
   try:
     i, n = (int(x) for x in text.split("/"))
   except ValueError:
     raise ValueError(f"--shard must be I/N, two integers with 0 <= I < N, got {text!r}") from None
-  check_int_range("--shard N", n, 1, MAX_SHARDS)
-  check_int_range("--shard I", i, 0, n - 1)
-  return i, n
+  return check_shard((i, n), "--shard")
 
 
 def execute(args) -> int:
