@@ -965,3 +965,14 @@ def test_two_writers_of_one_sweep_split_its_batches(copy, monkeypatch):
     ds = finished.result(timeout=120)
   assert sorted(computed) == [(False, 0), (True, 1)]  # each batch computed once
   assert ds is not None and int(ds.cell_n_episodes.sum()) == 4
+
+
+@pytest.mark.parametrize("flags, named", [(["--G", "2"], "--G with --sweep DIR"),
+                                          (["--spacing", "0.7", "--seed", "3"],
+                                           "--spacing, --seed with --sweep DIR")])
+def test_show_of_a_sweep_episode_refuses_the_flags_of_a_new_one(copy, flags, named, capsys):
+  """Issue 42, case 2: `show --sweep DIR --cell 0 --ic 0 --G 2` replayed G = 0, exit 0."""
+  _, out = copy
+  assert cli.main(["show", "--sweep", str(out), "--cell", "0", "--ic", "0", "--json",
+                   *flags]) == 2
+  assert named in capsys.readouterr().err

@@ -16,9 +16,14 @@ def add_parser(sub) -> None:
   p = sub.add_parser("show", help=COMMANDS["show"],
                      description=show.__doc__.split("\n\n", 1)[1].split("\n\nOutputs")[0]
                      .replace("%", "%%"))
+  before = {a.dest for a in p._actions}
   add_run_arguments(p)
   p.add_argument("--episode", type=int, default=0,
                  help="which of run's --n-ic episodes [0, n_ic - 1] (default 0)")
+  # The flags of an episode of `run`'s kind, which a replay of a sweep's episode must not
+  # be given (it replays the episode as the sweep ran it): dest -> (flag, default).
+  p.set_defaults(episode_flags={a.dest: (a.option_strings[0], a.default) for a in p._actions
+                                if a.dest not in before and a.dest != "backend"})
   p.add_argument("--sweep", default=None, metavar="DIR",
                  help="replay an episode of this finished sweep instead (its flags only)")
   p.add_argument("--cell", default=None, help="with --sweep: the cell, an index or "
@@ -79,6 +84,13 @@ def execute(args) -> int:
   size = _parse_size(args.size)
   if args.sweep is None and args.cell is not None:
     raise ValueError("--cell and --ic need --sweep DIR")
+  given = [flag for dest, (flag, default) in args.episode_flags.items()
+           if getattr(args, dest) != default]
+  if args.sweep is not None and given:
+    raise ValueError(f"{', '.join(given)} with --sweep DIR: a sweep's episode is replayed as "
+                     "the sweep ran it (its gait, scene and values); leave "
+                     f"{'it' if len(given) == 1 else 'them'} out, or show a new episode "
+                     "without --sweep")
   try:
     platform = show.gl_platform() if args.out else None  # fail before simulating
   except RuntimeError as err:
