@@ -102,7 +102,8 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics | Terrai
   for name, x in draws.items():
     data[f"ic_{name}"] = (ep_dims, x.reshape(ep_shape))
   if s.terrain == "posts":  # failures are NaN in the metrics; their reason, a code
-    data["failure"] = (ep_dims, ex.failure_codes(m).reshape(ep_shape), {
+    codes = ex.failure_codes(m, experiment.cfg.reorient_jam_deg)
+    data["failure"] = (ep_dims, codes.reshape(ep_shape), {
         "long_name": "why the episode did not traverse", "units": "1",
         "flag_values": np.array(list(ex.FAILURES), np.int8),
         "flag_meanings": " ".join(ex.FAILURES.values())})
@@ -111,6 +112,11 @@ def build_dataset(sweep: Sweep, manifest: dict, metrics: EpisodeMetrics | Terrai
   cells = [experiment.summarize(type(m)(*(x[c * n:(c + 1) * n] for x in m)))
            for c in range(math.prod(shape))]
   for key in cells[0]:
+    if isinstance(cells[0][key], dict):  # counts by name (failure_counts): cell_n_<name>
+      for name in cells[0][key]:  # n_unstable, summarized before, counts failure "unstable"
+        counts = np.reshape([cell[key][name] for cell in cells], shape)
+        data.setdefault(f"cell_n_{name}", (grid, counts, cell_attrs(f"n_{name}", experiment)))
+      continue
     values = np.array([cell[key] for cell in cells])
     if key in experiment.summary_dims:  # a vector per cell
       data[f"cell_{key}"] = ((*grid, *experiment.summary_dims[key]),

@@ -43,6 +43,29 @@ the trajectory up to that sample and hold its last values after it, so an episod
 stopped stepping there (`backends.run(..., decided_at=...)`, as sweeps do) has the
 metrics of one that ran on: success is decided by then, instability after a crossing
 does not undo it, and the per-cycle displacement of later cycles is NaN.
+
+Failure modes (`FAILURES`, `failure_codes`: the dataset's `failure`). Why an episode did not
+traverse, told from the markers, joint angles and posts up to the decided sample (the
+trajectory records no contact forces, so a contact is a post within contact distance):
+the first that applies of
+  * traversed: success.
+  * unstable.
+  * wedged: jammed with two or more distinct posts in contact at one sample
+    (`posts_touched`, up to the decided sample, the end of the jam cycle) and the heading
+    turned by less than `ExperimentConfig.reorient_jam_deg` (`heading_change_deg`: the
+    circular-mean heading over the decided sample's gait cycle, here the jam cycle, minus
+    the heading before the row); the source's rigid robot, unable to deform enough to
+    squeeze between two posts.
+  * reoriented_jam: jammed with |heading change| of `reorient_jam_deg` or more; the
+    source's robot that, unable to absorb a collision, turns rapidly into a jam.
+  * stalled: jammed otherwise (against one post, little turning).
+  * slid_along_row: not crossed, not jammed, and the centre of geometry moved along the row
+    (x) by more than one post spacing (the smallest distance between two posts) from
+    first post contact to the decided sample (`slide_along_row_spacings`).
+  * not_crossed: the rest (still short of the row, or still crossing, when the cycles end).
+A crossing after a jam is decided at the jam, so it is a jam. `joint_deflection_deg` (mean
+|measured - commanded| horizontal joint angle over the samples in post contact) goes with
+them but tells none apart.
 """
 
 from __future__ import annotations
@@ -58,12 +81,12 @@ import numpy as np
 from mjx_sidewind import gait as gait_lib
 from mjx_sidewind import backends, geometry, metrics, physics
 from mjx_sidewind.backends import cpu
-from mjx_sidewind.params import GaitParams, RobotParams
+from mjx_sidewind.params import HORIZONTAL, SCENE_PARAMETERS, GaitParams, RobotParams
 from mjx_sidewind.physics import PhysicalParams
 from mjx_sidewind.rollout import Simulator, batch_gait, real_dtype, row_of_posts
 from mjx_sidewind.schema import EPISODE_METRICS
 from mjx_sidewind.stats import MIN_SPREAD_N, circular_mean_sd, wilson_interval
-from mjx_sidewind.validate import check_int_range
+from mjx_sidewind.validate import check_array, check_instance, check_int_range
 from mjx_sidewind.types import (EpisodeMetrics, ExperimentConfig, InitialCondition,
                                 InitialConditionRanges, Trajectory)
 
@@ -96,14 +119,22 @@ def reach_warning(n_cycles: int, distance_m: float, flag: str) -> str | None:
 
 
 # Why an episode did not traverse (the dataset's `failure`; CF flag_values/flag_meanings):
-# the first that applies, in this order.
-FAILURES = {0: "traversed", 1: "unstable", 2: "jammed", 3: "not_crossed"}
+# the first that applies, in this order (module docstring, "Failure modes").
+FAILURES = {0: "traversed", 1: "unstable", 2: "wedged", 3: "reoriented_jam", 4: "stalled",
+            5: "slid_along_row", 6: "not_crossed"}
 
 
-def failure_codes(m: EpisodeMetrics) -> np.ndarray:
-  """Per-episode FAILURES code (int8) of host metrics of a post-row batch."""
-  unstable, jammed, crossed = (np.asarray(x, bool) for x in (m.unstable, m.jammed, m.crossed))
-  return np.select([unstable, jammed, ~crossed], [1, 2, 3], 0).astype(np.int8)
+def failure_codes(m: EpisodeMetrics,
+                  reorient_jam_deg: float = ExperimentConfig.reorient_jam_deg) -> np.ndarray:
+  """Per-episode FAILURES code (int8) of host metrics of a post-row batch; a jam whose
+  |heading_change_deg| is `reorient_jam_deg` (deg, `ExperimentConfig`) or more is a
+  reoriented one."""
+  success, unstable, jammed = (np.asarray(x, bool) for x in (m.success, m.unstable, m.jammed))
+  turned = np.abs(np.asarray(m.heading_change_deg)) >= reorient_jam_deg
+  wedged = jammed & (np.asarray(m.posts_touched) >= 2) & ~turned
+  slid = np.asarray(m.slide_along_row_spacings) > 1.0
+  return np.select([success, unstable, wedged, jammed & turned, jammed, slid],
+                   [0, 1, 2, 3, 4, 5], 6).astype(np.int8)
 
 
 def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_offset=0.0, *,
@@ -115,11 +146,21 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
   sampled values).
   """
   check_int_range("n", n, 1, 10**8)
+  check_int_range("n_posts", n_posts, 0, 1000)
+  check_instance("ranges", ranges, InitialConditionRanges)
+  spacing = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))
+  if not SCENE_PARAMETERS["spacing"].contains(spacing).all():
+    raise ValueError(f"spacing must be finite and in {SCENE_PARAMETERS['spacing'].range_text()}"
+                     f", got {spacing[~SCENE_PARAMETERS['spacing'].contains(spacing)][0]}")
+  offset = check_array("travel_offset", np.reshape(travel_offset, -1), (None,),
+                       "travel direction minus heading, rad")
+  if offset.size not in (1, n):
+    raise ValueError(f"travel_offset must be a scalar or one per episode ({n},), got "
+                     f"{offset.size} values")
   rng = np.random.default_rng(seed)
   draw = {name: rng.uniform(*getattr(ranges, name), n)
           for name in ("distance", "attack_angle_deg", "lattice_offset", "phase")}
-  spacing = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))
-  heading = math.pi / 2 - np.asarray(travel_offset) + np.radians(draw["attack_angle_deg"])
+  heading = math.pi / 2 - offset + np.radians(draw["attack_angle_deg"])
   centre = np.stack([np.zeros(n), -draw["distance"]], axis=1)
   posts = np.stack([row_of_posts(s, n_posts, offset=u * s)
                     for s, u in zip(spacing, draw["lattice_offset"])]) if n_posts else (
@@ -140,12 +181,19 @@ def _beyond_row(markers):
   return jnp.all(markers[..., 1] > 0.0, axis=-1)
 
 
+def _contact_reach(robot: RobotParams, cfg: ExperimentConfig) -> float:
+  """Largest distance from a post's centre to the body's centre line that counts as in
+  contact, m: module radius + post radius + `contact_margin`."""
+  return robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
+
+
 def _touching(markers, ic: InitialCondition, robot: RobotParams, cfg: ExperimentConfig):
-  """(S,) bool: some post within contact distance of the body's centre line (posts)."""
+  """(S,) bool: some post within contact distance (`_contact_reach`) of the body's centre
+  line (posts)."""
   if cfg.terrain != "posts":
     return jnp.zeros(markers.shape[0], bool)
   dist = geometry.distance_to_posts(markers, ic.post_xy).min(axis=-1)
-  return dist < robot.module_radius + robot.post_diameter / 2 + cfg.contact_margin
+  return dist < _contact_reach(robot, cfg)
 
 
 def decided_sample(traj: Trajectory, ic: InitialCondition, sim: Simulator,
@@ -227,7 +275,7 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
   patches = jnp.sum(in_window * metrics.contact_patches(contact)) / jnp.sum(in_window)
   slip = metrics.slip_speed(time, markers, contact, in_window)
 
-  # Crossing, jamming, reorientation.
+  # Crossing, jamming, reorientation; what tells the failure modes apart.
   progress = jnp.where(metrics.cycle_ends(n_samples, spc) <= decided,
                        metrics.per_cycle_displacement(markers, spc), jnp.nan)  # cycles 2..n
   if cfg.terrain == "posts":
@@ -236,16 +284,29 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
     first_cross = _first(beyond)
     cycles = jnp.where(crossed, time[jnp.minimum(first_cross, n_samples - 1)] / period, jnp.nan)
     jammed = metrics.jammed(progress, touching, spc, first_cross, cfg.jam_progress)
-    heading = geometry.heading(markers)
-    before = geometry.mean_angle(heading, (idx >= spc // 2) & (idx < spc))
-    after_mask = (idx >= first_cross) & (idx < first_cross + spc)
-    after = geometry.mean_angle(heading, after_mask)
-    reorient = jnp.where(crossed, jnp.degrees(geometry.wrap_angle(after - before)), jnp.nan)
+    before = (idx >= spc // 2) & (idx < spc)
+    after = (idx >= first_cross) & (idx < first_cross + spc)
+    reorient = jnp.where(crossed, jnp.degrees(metrics.heading_change(markers, before, after)),
+                         jnp.nan)
     success = crossed & ~jammed & ~unstable
+    last = jnp.minimum(decided, n_samples - 1)  # the decided sample, or the last one
+    decided_cycle = (idx > last - spc) & (idx <= last)
+    heading_change = jnp.degrees(metrics.heading_change(markers, before, decided_cycle))
+    # up to the decided sample: the trajectory holds that sample's values after it
+    posts_touched = jnp.max(metrics.posts_in_contact(markers, ic.post_xy,
+                                                     _contact_reach(robot, cfg)))
+    slide = (metrics.slide_along_row(markers, touching, last)
+             / metrics.post_spacing(ic.post_xy))
+    commanded = jax.vmap(lambda t: gait_lib.commanded_angles(t, gait, robot,
+                                                             sim.sim.phase_reference))(time)
+    joints = robot.plane_joint_ids(HORIZONTAL)
+    deflection = jnp.degrees(metrics.joint_deflection(traj.joint_angles[:, joints],
+                                                      commanded[:, joints], touching))
   else:
     crossed = jammed = success = jnp.zeros((), bool)
-    cycles = jnp.full((), jnp.nan)
-    reorient = jnp.full((), jnp.nan)
+    cycles = reorient = heading_change = deflection = jnp.full((), jnp.nan)
+    posts_touched = jnp.zeros((), jnp.int32)
+    slide = jnp.zeros(())
   return EpisodeMetrics(speed_m_per_cycle=speed, speed_bl_per_cycle=speed / robot.body_length,
                         cost_of_transport=cot, wavelength_m=wavelength, crossed=crossed,
                         jammed=jammed, success=success, cycles_to_traverse=cycles,
@@ -256,7 +317,9 @@ def episode_metrics(traj: Trajectory, ic: InitialCondition, gait: GaitParams, si
                         contact_pattern_error=pattern_error, contact_patches=patches,
                         slip_speed_m_per_s=slip,
                         decided_cycles=jnp.minimum(decided + 1, n_samples) / spc,
-                        wavelength_per_wave_m=wavelength_per_wave)
+                        wavelength_per_wave_m=wavelength_per_wave,
+                        heading_change_deg=heading_change, posts_touched=posts_touched,
+                        slide_along_row_spacings=slide, joint_deflection_deg=deflection)
 
 
 class Experiment:
@@ -266,6 +329,7 @@ class Experiment:
   MuJoCo: the rollout runs in C, the same jitted metrics run on its output.
   """
 
+  config_type = ExperimentConfig  # what `cfg` is
   metrics_type = EpisodeMetrics  # what `episode_reduce` returns; `run` gives it as numpy
   metric_rows = EPISODE_METRICS  # `schema`'s rows of metrics_type, in its field order
   # The values `sample_cell` draws per episode (a sweep dataset's ic_* variables).
@@ -276,6 +340,8 @@ class Experiment:
   summary_dims: dict[str, tuple[str, ...]] = {}  # `summarize` keys of a vector: its dims
 
   def __init__(self, sim: Simulator, cfg: ExperimentConfig):
+    check_instance("sim", sim, Simulator, "e.g. mjx_sidewind.Simulator(terrain='posts')")
+    check_instance("cfg", cfg, self.config_type)
     if cfg.terrain != sim.terrain:
       raise ValueError(f"experiment terrain {cfg.terrain!r} does not match the simulator's "
                        f"{sim.terrain!r}")
@@ -342,7 +408,7 @@ class Experiment:
 
   def summarize(self, m: EpisodeMetrics) -> dict:
     """Per-cell summary of host metrics (`summarize`)."""
-    return summarize(m, self.cfg.terrain)
+    return summarize(m, self.cfg.terrain, reorient_jam_deg=self.cfg.reorient_jam_deg)
 
   @property
   def stops_decided(self) -> bool:
@@ -445,11 +511,13 @@ def episode_batch(gait: GaitParams, terrain: str, *, n_ic: int, seed: int, n_cyc
   return EpisodeBatch(simulator, experiment, gait, ic, phase0, experiment.horizon(gait), offset)
 
 
-def summarize(m: EpisodeMetrics, terrain: str) -> dict:
+def summarize(m: EpisodeMetrics, terrain: str, *,
+              reorient_jam_deg: float = ExperimentConfig.reorient_jam_deg) -> dict:
   """Per-cell summary of a batch of episodes (plain floats, JSON-ready): means over the
   episodes that count (the stable ones for the metrics `schema` marks `cell_mean`),
   standard deviations from MIN_SPREAD_N of them on (else NaN), the reorientation's as
-  circular statistics (`circular_mean_sd`)."""
+  circular statistics (`circular_mean_sd`); at the post row, how many episodes ended in each
+  of FAILURES (`failure_counts`; `failure_codes` with `reorient_jam_deg`, deg)."""
   stable = ~m.unstable
   n, n_unstable = int(m.unstable.size), int(m.unstable.sum())
 
@@ -467,10 +535,13 @@ def summarize(m: EpisodeMetrics, terrain: str) -> dict:
     low, high = wilson_interval(k, n)
     cyc, cyc_sd = stats(m.cycles_to_traverse, m.success)
     rot, rot_sd = circular_mean_sd(m.reorientation_deg[m.success])
+    codes = failure_codes(m, reorient_jam_deg)
     out.update({"n_success": k, "n_jammed": int(m.jammed.sum()),
                 "traverse_probability": k / n, "traverse_probability_ci": [float(low), float(high)],
                 "cycles_to_traverse_mean": cyc, "cycles_to_traverse_std": cyc_sd,
-                "reorientation_deg_mean": rot, "reorientation_deg_std": rot_sd})
+                "reorientation_deg_mean": rot, "reorientation_deg_std": rot_sd,
+                "failure_counts": {name: int(np.sum(codes == code))
+                                   for code, name in FAILURES.items()}})
   return out
 
 

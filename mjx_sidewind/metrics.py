@@ -9,12 +9,15 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_sidewind.geometry import body_axis, centre_of_geometry
+from mjx_sidewind.geometry import (body_axis, centre_of_geometry, distance_to_posts, heading,
+                                   mean_angle, wrap_angle)
 
 __all__ = ["window_displacement", "distance", "window_speed", "steady_speed",
            "per_cycle_displacement", "cycle_ends", "jam_cycles", "jammed", "cost_of_transport",
            "wavelength_per_sample", "window_mean", "wavelength", "projected_length",
-           "wavelength_per_wave", "ground_clearance", "contact_patches", "slip_speed"]
+           "wavelength_per_wave", "ground_clearance", "contact_patches", "slip_speed",
+           "heading_change", "posts_in_contact", "post_spacing", "slide_along_row",
+           "joint_deflection"]
 
 
 def window_displacement(time, markers, start, stop=-1):
@@ -192,3 +195,39 @@ def slip_speed(time, markers, contact, window):
   count = jnp.sum(held)
   return jnp.where(count > 0, jnp.sum(jnp.where(held, speed, 0.0)) / jnp.maximum(count, 1),
                    jnp.nan)
+
+
+def heading_change(markers, before, after):
+  """Circular-mean heading (`geometry.heading`) over the samples where `after` (S,) bool holds
+  minus that where `before` holds, wrapped to (-pi, pi], rad."""
+  angles = heading(markers)
+  return wrap_angle(mean_angle(angles, after) - mean_angle(angles, before))
+
+
+def posts_in_contact(markers, post_xy, reach):
+  """How many distinct posts (centres (n_posts, 2), m) lie within `reach` (m) of the body's
+  centre line at each sample, (S,) int32 (0 with no posts)."""
+  return jnp.sum(distance_to_posts(markers, post_xy) < reach, axis=-1, dtype=jnp.int32)
+
+
+def post_spacing(post_xy):
+  """The spacing of a row of posts (centres (..., n_posts, 2), m): the smallest distance
+  between two of them, (...), m; inf with fewer than two."""
+  gap = jnp.linalg.norm(post_xy[..., :, None, :] - post_xy[..., None, :, :], axis=-1)
+  itself = jnp.eye(post_xy.shape[-2], dtype=bool)
+  return jnp.min(jnp.where(itself, jnp.inf, gap), axis=(-2, -1), initial=jnp.inf)
+
+
+def slide_along_row(markers, touching, end):
+  """How far the centre of geometry moved along a row of posts on the x axis: |x
+  displacement| from the first sample where `touching` (S,) bool holds to sample `end` (an
+  index; a traced one works), m; 0 where it holds nowhere."""
+  x = centre_of_geometry(markers)[:, 0]
+  first = jnp.argmax(touching)  # 0 where none: then x[end] - x[0] is masked out
+  return jnp.where(jnp.any(touching), jnp.abs(x[end] - x[first]), 0.0)
+
+
+def joint_deflection(joint_angles, commanded, window):
+  """Mean |joint_angles - commanded| ((S, n_joints) each, rad) over the joints and the samples
+  where `window` (S,) bool holds, rad; NaN where it holds nowhere."""
+  return window_mean(jnp.mean(jnp.abs(joint_angles - commanded), axis=-1), window)

@@ -15,6 +15,8 @@ Figures, each as PNG and SVG (in DIR/figures unless --out says otherwise):
                           (histograms of the wrapped angle, circular means and s.d.,
                           `stats.circular_mean_sd`) per G, successful episodes pooled over
                           the other grid dimensions
+  failure_modes           posts: share of each cell's episodes in each failure mode
+                          (`experiments.FAILURES`), stacked bars, one panel per G
   success_heatmap         terrain bands: success probability on the swept grid (G up), each
                           cell with its 95% Wilson interval
   terrains                terrain bands: four of the sweep's terrains, generated again
@@ -61,7 +63,7 @@ from mjx_sidewind.types import Trajectory
 
 __all__ = ["MAX_LINES", "FORMATS", "RATIO_LABEL", "SPACING_LABEL", "G_LABEL", "heatmap",
            "traverse_vs_spacing", "traverse_vs_ratio", "speed_cot_vs_G", "traverse_distributions",
-           "success_heatmap", "terrains",
+           "FAILURE_COLOURS", "failure_modes", "success_heatmap", "terrains",
            "FIGURES", "plot_sweep", "sweep_figure", "convergence_vs_n_ic", "body_outline",
            "timelapse", "tracking_and_tensions", "animate_episode", "animate_frames",
            "qpos_from_trajectory", "gl_available", "render_episode", "backend_comparison"]
@@ -317,6 +319,47 @@ def traverse_distributions(grid: _Grid, fig: Figure) -> None:
                + "; dashed: circular mean")
 
 
+# Colours of the failure modes (`experiments.FAILURES`, read from the dataset's `failure`
+# flags): success green, instability grey, the jams warm, the misses cool.
+FAILURE_COLOURS = {"traversed": "tab:green", "unstable": "0.6", "wedged": "tab:red",
+                   "reoriented_jam": "tab:orange", "stalled": "tab:brown",
+                   "slid_along_row": "tab:purple", "not_crossed": "tab:blue"}
+
+
+def failure_modes(grid: _Grid, fig: Figure) -> None:
+  """Share of each cell's episodes in each failure mode (the dataset's `failure` codes and
+  their CF flag_meanings), stacked bars: one panel per G, the other grid dimensions (post
+  spacing, m) along x."""
+  ds = grid.ds
+  failure = ds["failure"]
+  codes = grid.view(failure)  # (n_G, n_columns, n_ic)
+  names = failure.attrs["flag_meanings"].split()
+  shares = np.stack([np.mean(codes == code, axis=-1) for code in failure.attrs["flag_values"]])
+  x = np.arange(len(grid.columns))
+  spacings = grid.other == ["spacing"]
+  if spacings:
+    ticks, xlabel = [f"{v:g}" for v in ds["spacing"].values], SPACING_LABEL
+  else:
+    ticks, xlabel = grid.columns, ", ".join(grid.other) or "(one cell)"
+  slanted = not spacings and len(x) > 2
+  axes = fig.subplots(1, len(grid.G), sharey=True, squeeze=False)[0]
+  for ax, g, share in zip(axes, grid.G, np.moveaxis(shares, 1, 0)):
+    bottom = np.zeros(len(x))
+    for i, (name, part) in enumerate(zip(names, share)):
+      ax.bar(x, part, bottom=bottom, width=0.8, color=FAILURE_COLOURS.get(name, f"C{i}"),
+             label=name.replace("_", " "))
+      bottom += part
+    ax.set_xticks(x, ticks, rotation=15 if slanted else 0, ha="right" if slanted else "center",
+                  fontsize="small")
+    ax.set_xlabel(xlabel)
+    ax.set_title(f"G = {g:g}", fontsize="medium")
+  axes[0].set_ylim(0.0, 1.0)
+  axes[0].set_ylabel("share of episodes")
+  _outside_legend(fig, axes[0])
+  fig.suptitle(f"outcome of each cell's {ds.sizes['ic']} episodes: traversed, or why not "
+               "(experiments.FAILURES)")
+
+
 def success_heatmap(grid: _Grid, fig: Figure) -> None:
   """A terrain band's success probability on the swept grid: G up, the other dimensions
   across; each cell says its probability and 95 % Wilson interval."""
@@ -412,6 +455,7 @@ FIGURES = {"traverse_heatmap": (heatmap, (7.5, 5.0), _posts),
            "speed_cot_vs_G": (speed_cot_vs_G, (11.0, 4.0),
                               lambda ds: ds.attrs["terrain"] in SCENES),
            "traverse_distributions": (traverse_distributions, (12.0, 4.0), _posts),
+           "failure_modes": (failure_modes, (11.0, 4.0), _posts),
            "success_heatmap": (success_heatmap, (5.0, 4.0), _band),
            "terrains": (terrains, (12.8, 3.6), _band)}
 

@@ -71,6 +71,17 @@ EPISODE_METRICS = (
            cell_mean=True),
     Metric("decided_cycles", "cycles until the outcome was decided (experiments.decided_sample)",
            "cycles"),
+    Metric("heading_change_deg",
+           "heading over the decided sample's gait cycle minus heading before the row", "deg",
+           scenes=(POSTS,)),
+    Metric("posts_touched", "most distinct posts in contact at one sample", "1",
+           scenes=(POSTS,)),
+    Metric("slide_along_row_spacings",
+           "centre-of-geometry travel along the row from first post contact", "post spacings",
+           scenes=(POSTS,)),
+    Metric("joint_deflection_deg",
+           "mean |measured - commanded| horizontal joint angle in post contact", "deg",
+           scenes=(POSTS,)),
 )
 
 # `types.TerrainMetrics`, in the record's order.

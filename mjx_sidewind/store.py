@@ -40,8 +40,9 @@ RESULTS, MANIFEST, BATCHES = "results.nc", "manifest.json", "batches"
 # (batch files carry it, their episode range and a checksum); 5: ground-contact metrics;
 # 6: metrics read up to the decided sample (experiments, "Decided episodes"), stop_decided;
 # 7: a checksum of every key (`seal_manifest`); 8: the wavelength per commanded wave, the
-# physical value cable_slack
-MANIFEST_FORMAT = 8
+# physical value cable_slack; 9: the failure modes' metrics (heading change, posts touched,
+# slide along the row, joint deflection)
+MANIFEST_FORMAT = 9
 MANIFEST_KEYS = ("format", "source", "text", "overrides", "config", "sweep_id", "backend",
                  "batch_size", "n_devices", "device", "software", "physics", "travel_offset_rad",
                  "checksums")

@@ -187,6 +187,7 @@ class TerrainExperiment(ex.Experiment):
   backend, its travel offset and horizon) with the terrain's episodes, metrics and
   summaries."""
 
+  config_type = TerrainExperimentConfig
   metrics_type = TerrainMetrics
   metric_rows = TERRAIN_METRICS
   draws = ("distance", "attack_angle_deg", "phase")

@@ -96,6 +96,9 @@ class ExperimentConfig:
   # tens of mm up (the template's side view, gait.side_view)
   ground_margin: float = 0.005
   unstable_speed: float = 5.0  # m/s: a body faster than this has blown up
+  # deg: a jam whose heading turned this much or more from before the row is a
+  # reorientation into a jam, not a wedge (`experiments.FAILURES`)
+  reorient_jam_deg: float = 45.0
 
   def __post_init__(self):
     check_choice("terrain", self.terrain, ("flat", "posts"))
@@ -105,6 +108,7 @@ class ExperimentConfig:
     check_range("contact_margin", self.contact_margin, 0.0, 0.1)
     check_range("ground_margin", self.ground_margin, 0.0, 0.1)
     check_range("unstable_speed", self.unstable_speed, 0.0, 100.0, low_inclusive=False)
+    check_range("reorient_jam_deg", self.reorient_jam_deg, 0.0, 180.0, low_inclusive=False)
 
 
 class EpisodeMetrics(NamedTuple):
@@ -134,6 +138,17 @@ class EpisodeMetrics(NamedTuple):
   # the body's projected length over the commanded waves xi_H (metrics.wavelength_per_wave),
   # the definition the calibration targets (docs/body_shape.md)
   wavelength_per_wave_m: jax.Array
+  # What the failure modes (`experiments.FAILURES`) are told by, up to the decided sample:
+  # heading over the decided sample's gait cycle minus that before the row, deg (NaN on flat)
+  heading_change_deg: jax.Array
+  # int32, the most distinct posts in contact at one sample (metrics.posts_in_contact)
+  posts_touched: jax.Array
+  # |x displacement| of the centre of geometry along the row from first post contact, in
+  # post spacings (metrics.post_spacing); 0 where no post was touched
+  slide_along_row_spacings: jax.Array
+  # mean |measured - commanded| horizontal joint angle over samples in post contact, deg;
+  # NaN where no post was touched
+  joint_deflection_deg: jax.Array
 
 
 class TerrainMetrics(NamedTuple):

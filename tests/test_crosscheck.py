@@ -73,7 +73,9 @@ def _metrics(success, speed, unstable=None, cycles=None):
       per_cycle_displacement_m=np.zeros((n, 2)), ground_contact_fraction=np.zeros((n, 12)),
       template_contact_fraction=np.zeros((n, 12)), contact_pattern_error=np.zeros(n),
       contact_patches=np.ones(n), slip_speed_m_per_s=np.zeros(n),
-      decided_cycles=np.full(n, 3.0), wavelength_per_wave_m=np.ones(n))
+      decided_cycles=np.full(n, 3.0), wavelength_per_wave_m=np.ones(n),
+      heading_change_deg=np.where(success, 40.0, 0.0), posts_touched=np.zeros(n, np.int32),
+      slide_along_row_spacings=np.zeros(n), joint_deflection_deg=np.full(n, np.nan))
 
 
 @pytest.mark.parametrize("table, p", [

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from mjx_sidewind import backends
 from mjx_sidewind import plots
-from mjx_sidewind.experiments import gait_batch
+from mjx_sidewind.experiments import FAILURES, gait_batch
 from mjx_sidewind.rollout import flat_initial_conditions
 from mjx_sidewind.stats import circular_mean_sd, wilson_interval
 
@@ -121,6 +121,9 @@ def _sweep_dataset(success, speed, wavelength, reorientation, G=None, spacing=(0
     return (ep, np.broadcast_to(np.asarray(values, float), success.shape).copy(),
             {"long_name": long_name, "units": units})
   data = {"success": (ep, success), "unstable": (ep, np.zeros_like(success)),
+          "failure": (ep, np.where(success, 0, 6).astype(np.int8),  # traversed, not_crossed
+                      {"flag_values": np.array(list(FAILURES), np.int8),
+                       "flag_meanings": " ".join(FAILURES.values())}),
           "speed_bl_per_cycle": metric(speed, "speed", "body lengths/cycle"),
           "cost_of_transport": metric(speed, "mechanical cost of transport c_mt", "1"),
           "cycles_to_traverse": metric(np.where(success, 4.0, np.nan), "cycles to traverse",

@@ -61,9 +61,9 @@ def test_failure_codes_order():
                         per_cycle_displacement_m=np.zeros((5, 1)),
                         **{f: np.zeros(5) for f in EpisodeMetrics._fields[11:]})
   codes = ex.failure_codes(m)
-  assert codes.tolist() == [0, 3, 2, 1, 2]
-  assert [ex.FAILURES[c] for c in codes] == ["traversed", "not_crossed", "jammed",
-                                             "unstable", "jammed"]
+  assert codes.tolist() == [0, 6, 4, 1, 4]
+  assert [ex.FAILURES[c] for c in codes] == ["traversed", "not_crossed", "stalled",
+                                             "unstable", "stalled"]
 
 
 def test_dataset_failures_are_nan_with_reason(tiny_posts_sweep):
