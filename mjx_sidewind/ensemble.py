@@ -21,6 +21,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from mjx_sidewind.calibrate import TIED, UNKNOWNS, Unknown
+from mjx_sidewind.files import write_text
 from mjx_sidewind.validate import check_int_range
 
 __all__ = ["OBSTACLE_UNKNOWNS", "ENSEMBLE_UNKNOWNS", "FLAT_CONDITIONS", "design",
@@ -90,17 +91,17 @@ def design_sweeps(out_dir, n: int, seed: int = 0, *, spacings=(0.65, 0.70, 0.75)
 
   flat = out_dir / f"{name}_flat.toml"
   G_c, amp, xi = zip(*FLAT_CONDITIONS)
-  flat.write_text(
+  write_text(flat, (
       header + f'description = "Ensemble design, flat ground: {n_sets} parameter sets x '
       f'{len(FLAT_CONDITIONS)} gaits"\nterrain = "flat"\nn_cycles = 3\n\n'
       f"[initial_conditions]\nn = {n_ic_flat}\nseed = {seed}\n\n[grid]\n"
       + table([k for k in values if k not in obstacle])
       + f"condition = {{ G = {_toml_list(G_c)}, amp_h_deg = {_toml_list(amp)}, "
-      f"xi_h = {_toml_list(xi)} }}\n")
+      f"xi_h = {_toml_list(xi)} }}\n"))
   posts = out_dir / f"{name}_posts.toml"
-  posts.write_text(
+  write_text(posts, (
       header + f'description = "Ensemble design, post row: {n_sets} parameter sets x G x '
       f'spacing"\nterrain = "posts"\nn_cycles = 10\n\n'
       f"[initial_conditions]\nn = {n_ic_posts}\nseed = {seed}\n\n[grid]\n" + table(values)
-      + f"G = {_toml_list(G)}\nspacing = {_toml_list(spacings)}\n")
+      + f"G = {_toml_list(G)}\nspacing = {_toml_list(spacings)}\n"))
   return flat, posts

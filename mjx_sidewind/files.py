@@ -22,7 +22,7 @@ import socket
 import textwrap
 
 __all__ = ["atomic_write", "write_text", "write_netcdf", "read_text", "save_figure",
-           "json_checksum", "differences", "no_data"]
+           "exclusive_lock", "json_checksum", "differences", "no_data"]
 
 
 def atomic_write(path, write, first_wins: bool = False) -> bool:
@@ -55,6 +55,29 @@ def atomic_write(path, write, first_wins: bool = False) -> bool:
   finally:
     with contextlib.suppress(OSError):  # gone once renamed; never made in a read-only folder
       tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def exclusive_lock(path, wait: bool = False):
+  """Holds an exclusive lock (flock) on the empty file `path` (made if missing) while the
+  block runs; yields whether it got it (`wait`: block until it does, then True). The
+  system drops the lock of a process that dies. Where the platform has no flock (Windows)
+  every lock succeeds."""
+  try:
+    import fcntl  # noqa: PLC0415
+  except ImportError:  # pragma: no cover (no flock on this platform)
+    yield True
+    return
+  with open(path, "a") as lock:  # appends nothing: the file is only the lock's name
+    try:
+      fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+    except BlockingIOError:
+      yield False
+      return
+    try:
+      yield True
+    finally:
+      fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def write_text(path, text: str) -> None:

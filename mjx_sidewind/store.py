@@ -11,7 +11,6 @@ Module docstring of `sweep` for how these fit together.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import errno
 import hashlib
@@ -24,7 +23,7 @@ import zlib
 import numpy as np
 
 from mjx_sidewind import physics, terrain_params
-from mjx_sidewind.files import atomic_write, differences, json_checksum
+from mjx_sidewind.files import atomic_write, differences, exclusive_lock, json_checksum
 from mjx_sidewind.params import RobotParams
 from mjx_sidewind.sweep_file import SCENES, Sweep, parse_recorded
 from mjx_sidewind.types import EpisodeMetrics, TerrainMetrics
@@ -195,32 +194,19 @@ def batch_path(out_dir: pathlib.Path, k: int) -> pathlib.Path:
   return out_dir / BATCHES / f"batch_{k:06d}.npz"
 
 
-@contextlib.contextmanager
 def claim_batch(out_dir: pathlib.Path, k: int, wait: bool = False):
-  """Claims batch k of DIR for this writer while the block runs; yields whether it did.
+  """Claims batch k of DIR for this writer while the `with` block runs; yields whether it
+  did.
 
-  The claim is an exclusive lock (flock) on DIR/batches/batch_K.lock: another writer of the
-  same sweep (a second `sweep` command on the same --out) finds it held and moves on to
-  another batch, instead of computing the same one. `wait`: block until the holder is done
-  (then True). The system drops a dead writer's lock, so no claim outlives its process.
-  Where the platform has no flock (Windows), every claim succeeds: writers repeat work, as
-  they did before claims, but never corrupt it (batch files are written atomically).
+  The claim is an exclusive lock on DIR/batches/batch_K.lock (`files.exclusive_lock`):
+  another writer of the same sweep (a second `sweep` command on the same --out) finds it
+  held and moves on to another batch, instead of computing the same one. `wait`: block
+  until the holder is done (then True). The system drops a dead writer's lock, so no claim
+  outlives its process. Where the platform has no flock (Windows), every claim succeeds:
+  writers repeat work, as they did before claims, but never corrupt it (batch files are
+  written atomically).
   """
-  try:
-    import fcntl  # noqa: PLC0415
-  except ImportError:  # pragma: no cover (no flock on this platform)
-    yield True
-    return
-  with open(out_dir / BATCHES / f"batch_{k:06d}.lock", "a") as lock:
-    try:
-      fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-    except BlockingIOError:
-      yield False
-      return
-    try:
-      yield True
-    finally:
-      fcntl.flock(lock, fcntl.LOCK_UN)
+  return exclusive_lock(out_dir / BATCHES / f"batch_{k:06d}.lock", wait)
 
 
 def write_batch(path: pathlib.Path, metrics: dict[str, np.ndarray], identity: dict) -> None:

@@ -87,7 +87,8 @@ def check_instance(name: str, value, kind: type, hint: str = ""):
   accepts and, where given, how to make one (`hint`)."""
   if not isinstance(value, kind):
     how = f" ({hint})" if hint else ""
-    raise TypeError(f"{name} must be a {kind.__name__}{how}, got {type(value).__name__} "
+    article = "an" if kind.__name__[0] in "AEIOU" else "a"
+    raise TypeError(f"{name} must be {article} {kind.__name__}{how}, got {type(value).__name__} "
                     f"{value!r:.60}")
   return value
 

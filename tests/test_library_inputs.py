@@ -74,3 +74,25 @@ def test_load_results_of_a_missing_file_or_a_directory_says_what_it_reads(tmp_pa
     ms.load_results(tmp_path / "results.nc")
   with pytest.raises(ValueError, match="is a directory: .*open_sweep"):
     ms.load_results(tmp_path)
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    (dict(spacing=math.nan), ValueError, r"spacing must be finite and in \[0.1, 5\] m, got nan"),
+    (dict(spacing=0.0), ValueError, "spacing must be finite and in"),
+    (dict(travel_offset=math.nan), ValueError, "travel_offset must be .* with finite values"),
+    (dict(travel_offset=np.zeros(2)), ValueError, r"one per episode \(3,\), got 2 values"),
+    (dict(n_posts=-1), ValueError, r"n_posts = -1 is outside the allowed range \[0, 1000\]"),
+    (dict(ranges="wide"), TypeError, "ranges must be an InitialConditionRanges"),
+])
+def test_sample_initial_conditions_refuses_what_would_place_no_post(kwargs, error, message):
+  """`sample_initial_conditions(spacing=nan)` returned NaN post positions."""
+  args = dict(seed=0, n=3, spacing=0.7, n_posts=5) | kwargs
+  with pytest.raises(error, match=message):
+    ms.sample_initial_conditions(**args)
+  ic, _, _ = ms.sample_initial_conditions(0, 3, [0.6, 0.7, 0.8], 5, np.zeros(3))
+  assert np.all(np.isfinite(ic.post_xy)) and ic.post_xy.shape == (3, 5, 2)
+
+
+def test_experiment_of_a_string_names_its_arguments():
+  with pytest.raises(TypeError, match="sim must be a Simulator"):
+    ms.Experiment("posts", ms.ExperimentConfig(terrain="posts"))
