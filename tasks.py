@@ -2,7 +2,7 @@
 
 Each command creates `.venv` on first use, installs the package into it and
 runs: `demo` a small post-row sweep on the default backend (results and
-figures in runs/demo, the traverse table per cell printed last; rerunning resumes it),
+figures in runs/demo, its traverse table per cell printed last; rerunning resumes it),
 `test` the CPU test suite with skip reasons and the 15 slowest tests (extra arguments
 go to pytest).
 """
@@ -43,13 +43,9 @@ def main(argv: list[str]) -> int:
     out = ROOT / "runs" / "demo"
     sweep = [BIN / "mjx-sidewind", "sweep", "sweeps/posts_demo_ci.toml", "--out", out]
     code = subprocess.run(sweep, cwd=ROOT).returncode
-    if code == 0:
-      code = subprocess.run([BIN / "mjx-sidewind", "plot", out], cwd=ROOT).returncode
-    if code == 0:  # the result last, as `run` prints it: the traverse table per cell
-      table = ("import sys; from mjx_sidewind.dataset import cell_table, load_results; "
-               "print(cell_table(load_results(sys.argv[1])))")
-      code = subprocess.run([BIN / "python", "-c", table, out / "results.nc"], cwd=ROOT
-                            ).returncode
+    if code == 0:  # the figures' paths not listed: the sweep's traverse table stays last
+      code = subprocess.run([BIN / "mjx-sidewind", "plot", out], cwd=ROOT,
+                            stdout=subprocess.DEVNULL).returncode
     if code == 0:
       print(f"results: {out / 'results.nc'}; figures: {out / 'figures'}")
     return code

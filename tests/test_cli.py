@@ -107,3 +107,13 @@ def test_bad_run_flag_refused_before_jax_or_mujoco_is_loaded():
   lines = out.stderr.strip().splitlines()
   assert "--G = 5.0 is outside the allowed range [0, 3]" in lines[0]
   assert "--roughness (m) = 1.0 is outside the allowed range" in lines[1]
+
+
+@pytest.mark.parametrize("command", ["run", "show", "tune", "sweep"])
+def test_profile_help_names_every_profile(command, capsys):
+  """`run --profile`'s help named 2 of the 3 profiles (issue 43, small)."""
+  from mjx_sidewind import physics
+  with pytest.raises(SystemExit):
+    cli.main([command, "--help"])
+  text = " ".join(capsys.readouterr().out.split())
+  assert all(name in text for name in physics.PROFILES), text

@@ -30,8 +30,10 @@ ALIASES = {"terrain-sweep": "sweep"}
 
 def add_physical_arguments(p) -> None:
   """--profile and --set (repeatable NAME=VALUE) on parser `p` (`physical_values`)."""
+  from mjx_sidewind import physics
   p.add_argument("--profile", default=None,
-                 help="physical parameter profile: calibrated (default) or uncalibrated")
+                 help=f"physical parameter profile: {', '.join(physics.PROFILES)} (default "
+                 f"{physics.DEFAULT_PROFILE})")
   p.add_argument("--set", dest="set_values", action="append", default=[], metavar="NAME=VALUE",
                  help="set a physical parameter, e.g. --set yaw_limit_deg=60 (repeatable; "
                  "names and ranges: docs/physical_parameters.md)")
