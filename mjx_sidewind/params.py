@@ -33,6 +33,7 @@ __all__ = ["SERVO_STALL_TORQUE_NM", "SERVO_NO_LOAD_SPEED_RPM", "SERVO_MASS_KG", 
            "REEL_SPEED_MARGIN", "G_MAX", "DROOP_RATIO_MAX", "FREQUENCY_MAX_HZ",
            "ASYMMETRIC_DROOP_RATIO", "AMP_MAX_DEG", "Parameter", "GAIT_PARAMETERS", "SWEPT_GAIT",
            "SCENE_PARAMETERS", "gait_from_values", "gait_values", "VERTICAL_STRATEGIES",
+           "PROFILE_NAMES", "DEFAULT_PROFILE",
            "vertical_strategy", "validate_gait"]
 
 # --- Servo: DYNAMIXEL 2XL430-W250-T datasheet, per axis at 11.1 V (model §1). ---
@@ -211,6 +212,10 @@ REFERENCE_XI_V = 1.0
 # peak; the rest is headroom for the servo slowing under load. Assumption.
 REEL_SPEED_MARGIN = 0.8
 G_MAX = 3.0  # largest compliance accepted; model §5 sweeps go to 1.5.
+# The physical profiles' names (`physics.PROFILES`, which asserts them) and the default's,
+# here so that the command line's help names them without loading jax or MuJoCo.
+PROFILE_NAMES = ("uncalibrated", "calibrated", "calibrated_v1")
+DEFAULT_PROFILE = "calibrated"
 DROOP_RATIO_MAX = 4.0  # droop looseness up to 4 x G_v: beyond G_MAX for any G_v > 0.75
 FREQUENCY_MAX_HZ = 2.0
 ASYMMETRIC_DROOP_RATIO = 0.75  # the "asymmetric" strategy's default droop_ratio: assumption

@@ -36,9 +36,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_sidewind.params import (PULLEY_INNER_DIAMETER_M, SERVO_GEAR_RATIO, SERVO_MASS_KG,
-                                  Parameter, SERVO_NO_LOAD_SPEED_RPM, SERVO_STALL_TORQUE_NM,
-                                  RobotParams)
+from mjx_sidewind.params import (DEFAULT_PROFILE, PROFILE_NAMES, PULLEY_INNER_DIAMETER_M,
+                                  SERVO_GEAR_RATIO, SERVO_MASS_KG, SERVO_NO_LOAD_SPEED_RPM,
+                                  SERVO_STALL_TORQUE_NM, Parameter, RobotParams)
 from mjx_sidewind.validate import check_choice, check_range
 
 __all__ = ["PhysicalParams", "UNCALIBRATED_CABLE_STIFFNESS", "UNCALIBRATED_SPOOL_INERTIA",
@@ -221,7 +221,7 @@ CALIBRATED = UNCALIBRATED._replace(
 
 PROFILES = {"uncalibrated": UNCALIBRATED, "calibrated": CALIBRATED,
             "calibrated_v1": CALIBRATED_V1}
-DEFAULT_PROFILE = "calibrated"
+assert tuple(PROFILES) == PROFILE_NAMES and DEFAULT_PROFILE in PROFILES
 
 
 def profile(name: str | None = None) -> PhysicalParams:

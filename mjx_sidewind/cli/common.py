@@ -30,10 +30,10 @@ ALIASES = {"terrain-sweep": "sweep"}
 
 def add_physical_arguments(p) -> None:
   """--profile and --set (repeatable NAME=VALUE) on parser `p` (`physical_values`)."""
-  from mjx_sidewind import physics
+  from mjx_sidewind.params import DEFAULT_PROFILE, PROFILE_NAMES
   p.add_argument("--profile", default=None,
-                 help=f"physical parameter profile: {', '.join(physics.PROFILES)} (default "
-                 f"{physics.DEFAULT_PROFILE})")
+                 help=f"physical parameter profile: {', '.join(PROFILE_NAMES)} (default "
+                 f"{DEFAULT_PROFILE})")
   p.add_argument("--set", dest="set_values", action="append", default=[], metavar="NAME=VALUE",
                  help="set a physical parameter, e.g. --set yaw_limit_deg=60 (repeatable; "
                  "names and ranges: docs/physical_parameters.md)")
