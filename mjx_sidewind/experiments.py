@@ -149,9 +149,10 @@ def sample_initial_conditions(seed: int, n: int, spacing, n_posts: int, travel_o
   check_int_range("n_posts", n_posts, 0, 1000)
   check_instance("ranges", ranges, InitialConditionRanges)
   spacing = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))
-  if not SCENE_PARAMETERS["spacing"].contains(spacing).all():
-    raise ValueError(f"spacing must be finite and in {SCENE_PARAMETERS['spacing'].range_text()}"
-                     f", got {spacing[~SCENE_PARAMETERS['spacing'].contains(spacing)][0]}")
+  allowed = SCENE_PARAMETERS["spacing"]
+  if not allowed.contains(spacing).all():
+    raise ValueError(f"spacing must be finite and in {allowed.range_text()}, got "
+                     f"{spacing[~allowed.contains(spacing)][0]}")
   offset = check_array("travel_offset", np.reshape(travel_offset, -1), (None,),
                        "travel direction minus heading, rad")
   if offset.size not in (1, n):
@@ -192,8 +193,7 @@ def _touching(markers, ic: InitialCondition, robot: RobotParams, cfg: Experiment
   line (posts)."""
   if cfg.terrain != "posts":
     return jnp.zeros(markers.shape[0], bool)
-  dist = geometry.distance_to_posts(markers, ic.post_xy).min(axis=-1)
-  return dist < _contact_reach(robot, cfg)
+  return metrics.posts_in_contact(markers, ic.post_xy, _contact_reach(robot, cfg)) > 0
 
 
 def decided_sample(traj: Trajectory, ic: InitialCondition, sim: Simulator,
@@ -467,8 +467,8 @@ def _travel_offsets(robot: RobotParams, sim_cfg, compiled: PhysicalParams, point
   gaits = GaitParams(*(np.repeat([float(getattr(g, f)) for g, _ in points], n_episodes)
                        for f in GaitParams._fields))._replace(phase0=np.tile(phases, len(points)))
   gaits = jax.tree.map(lambda x: jnp.asarray(x, real_dtype()), gaits)
-  physical = PhysicalParams(*(np.repeat([float(getattr(p, f)) for _, p in points], n_episodes)
-                              for f in PhysicalParams._fields))
+  physical = PhysicalParams(*(np.repeat(x, n_episodes)
+                              for x in physics.stack([p for _, p in points])))
   traj = backends.run(flat_simulator(robot, sim_cfg, compiled), backend, gaits, ic,
                       cycles * SAMPLES_PER_CYCLE, sample_every, physical=physical)
   markers = np.asarray(traj.markers, np.float64)

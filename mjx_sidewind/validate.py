@@ -104,8 +104,8 @@ def check_array(name: str, value, shape: tuple, what: str):
   except (TypeError, ValueError):
     raise ValueError(f"{name} must be {what}: numbers, got {value!r:.60}") from None
   if x.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, x.shape)):
-    want = "(" + ", ".join("any" if n is None else str(n) for n in shape) + ",)" * (
-        len(shape) == 1) + ")" * (len(shape) != 1)
+    lengths = ", ".join("any" if n is None else str(n) for n in shape)
+    want = f"({lengths},)" if len(shape) == 1 else f"({lengths})"
     raise ValueError(f"{name} must be {what}, of shape {want}; got shape {x.shape}")
   if not np.all(np.isfinite(x)):
     raise ValueError(f"{name} must be {what} with finite values; got {x[~np.isfinite(x)][0]}")
