@@ -68,7 +68,10 @@ def figure(panels, path) -> None:
       ax.imshow(im.convert("RGB"))
     ax.set_title(f"{mode.replace('_', ' ')}\n{label.replace(',', ', ')}, ic {ic}, "
                  f"cycle {(frame + 1) / FRAMES_PER_CYCLE:g}", fontsize=9)
-  fig.tight_layout()
+  fig.text(0.5, 0.005, "red: the row line through the post centres (y = 0), crossed upward; "
+           "orange: the centre of geometry's path so far; frame at the decided sample",
+           ha="center", va="bottom", fontsize=9)
+  fig.tight_layout(rect=(0, 0.03, 1, 1))
   fig.savefig(path, dpi=110)
   plt.close(fig)
 
